@@ -1,0 +1,114 @@
+//! The one error type: every failure a user can cause, written for the person at the cell.
+//!
+//! Messages say what is wrong and what to do, with the file name last (ripgrep style). Input
+//! problems never panic; they end up here.
+
+use std::fmt;
+
+/// Where in a file a fault was found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Location {
+    /// 1-based line of a text file.
+    Line(usize),
+    /// 0-based byte offset in a binary file.
+    Byte(usize),
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Location::Line(n) => write!(f, "line {n}"),
+            Location::Byte(n) => write!(f, "byte {n}"),
+        }
+    }
+}
+
+fn at(location: &Option<Location>) -> String {
+    location
+        .as_ref()
+        .map(|l| format!(" at {l}"))
+        .unwrap_or_default()
+}
+
+/// Everything that can go wrong with the inputs of a job.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Error {
+    /// A geometry file could not be read: bad, truncated or unsupported content.
+    #[error("cannot read {what}{}: {fault} — {file}", at(.location))]
+    Parse {
+        /// What the file was meant to be ("STL file", "PLY file", ...).
+        what: &'static str,
+        /// The file's name as the user gave it.
+        file: String,
+        /// Where in the file, when known.
+        location: Option<Location>,
+        /// What is wrong, in plain words.
+        fault: String,
+    },
+    /// The file's name has no extension weldpath knows.
+    #[error(
+        "unknown file type '{extension}': use STL, PLY, OBJ, GLB/glTF or XYZ/CSV/TXT — {file}"
+    )]
+    UnknownFormat {
+        /// The file's name.
+        file: String,
+        /// Its extension.
+        extension: String,
+    },
+    /// The file was read but holds nothing usable (no triangles in a CAD model, no points in a
+    /// scan).
+    #[error("{fault} — {file}")]
+    Empty {
+        /// The file's name.
+        file: String,
+        /// What is missing.
+        fault: String,
+    },
+    /// A JSON input (clicks, view, pose, config, job) is malformed or has a bad value.
+    #[error("{fault}{} — {file}", at(.location))]
+    Json {
+        /// The file's name.
+        file: String,
+        /// Where in the file, when known.
+        location: Option<Location>,
+        /// What is wrong.
+        fault: String,
+    },
+    /// A click's ray does not hit the CAD model (or the scan, in online mode).
+    #[error("click {index} does not hit the {target}: tap on the part itself — {file}")]
+    ClickMissed {
+        /// The clicks file's name.
+        file: String,
+        /// 0-based index of the click.
+        index: usize,
+        /// "CAD model" or "scan".
+        target: &'static str,
+    },
+    /// Registration could not be carried out (too few visible points, no correspondences, or a
+    /// scan that does not constrain the pose).
+    #[error("registration failed: {0}")]
+    Registration(String),
+    /// The job was cancelled by the user.
+    #[error("cancelled")]
+    Cancelled,
+}
+
+/// Result with the crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// A parse error at a location.
+    pub fn parse(
+        what: &'static str,
+        file: &str,
+        location: Option<Location>,
+        fault: impl Into<String>,
+    ) -> Self {
+        Error::Parse {
+            what,
+            file: file.to_string(),
+            location,
+            fault: fault.into(),
+        }
+    }
+}

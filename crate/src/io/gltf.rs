@@ -1,0 +1,9 @@
+//! gltf reader (stub: being written).
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+
+/// Reads a gltf file.
+pub fn read(_bytes: &[u8], file: &str) -> Result<Mesh> {
+    Err(Error::parse("gltf file", file, None, "not implemented yet"))
+}

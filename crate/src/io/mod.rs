@@ -1,0 +1,137 @@
+//! Reading (and, for the sample job, writing) geometry files.
+//!
+//! One file per format; each has `read(bytes, file_name) -> Result<Mesh>` in the file's own
+//! units. [`read`] picks the format from the file name's extension and converts to mm.
+//!
+//! | format | module | read | write |
+//! |---|---|---|---|
+//! | STL binary / ASCII | [`stl`] | yes | binary |
+//! | PLY ascii / binary LE / BE | [`ply`] | yes | binary LE |
+//! | OBJ | [`obj`] | yes | |
+//! | glTF 2.0 `.glb` / `.gltf` (data URIs) | [`gltf`] | yes | `.glb` |
+//! | XYZ / CSV / TXT point lists | [`xyz`] | yes | |
+
+pub mod gltf;
+pub mod obj;
+pub mod ply;
+pub mod stl;
+pub mod xyz;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+
+/// Length unit of a file's coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Units {
+    /// Millimetres (the default, and the unit used inside weldpath).
+    #[default]
+    Mm,
+    /// Metres.
+    M,
+    /// Inches.
+    In,
+}
+
+impl Units {
+    /// Millimetres per file unit.
+    pub fn mm_per_unit(self) -> f64 {
+        match self {
+            Units::Mm => 1.0,
+            Units::M => 1000.0,
+            Units::In => 25.4,
+        }
+    }
+
+    /// Parses `mm`, `m` or `in`.
+    pub fn parse(text: &str) -> Option<Units> {
+        match text.trim().to_ascii_lowercase().as_str() {
+            "mm" => Some(Units::Mm),
+            "m" => Some(Units::M),
+            "in" | "inch" => Some(Units::In),
+            _ => None,
+        }
+    }
+}
+
+/// A file format weldpath reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// `.stl`
+    Stl,
+    /// `.ply`
+    Ply,
+    /// `.obj`
+    Obj,
+    /// `.glb` or `.gltf`
+    Gltf,
+    /// `.xyz`, `.csv`, `.txt`, `.pts`
+    Xyz,
+}
+
+impl Format {
+    /// The format named by `file_name`'s extension.
+    pub fn from_file_name(file_name: &str) -> Result<Format> {
+        let extension = file_name
+            .rsplit_once('.')
+            .map(|(_, e)| e.to_ascii_lowercase())
+            .unwrap_or_default();
+        Ok(match extension.as_str() {
+            "stl" => Format::Stl,
+            "ply" => Format::Ply,
+            "obj" => Format::Obj,
+            "glb" | "gltf" => Format::Gltf,
+            "xyz" | "csv" | "txt" | "pts" | "asc" => Format::Xyz,
+            _ => {
+                return Err(Error::UnknownFormat {
+                    file: file_name.to_string(),
+                    extension,
+                })
+            }
+        })
+    }
+}
+
+/// Reads a geometry file of any supported format, chosen by `file_name`'s extension, and converts
+/// it to mm. The result is validated (finite coordinates, indices in range) but may be empty.
+pub fn read(bytes: &[u8], file_name: &str, units: Units) -> Result<Mesh> {
+    let mut mesh = match Format::from_file_name(file_name)? {
+        Format::Stl => stl::read(bytes, file_name)?,
+        Format::Ply => ply::read(bytes, file_name)?,
+        Format::Obj => obj::read(bytes, file_name)?,
+        Format::Gltf => gltf::read(bytes, file_name)?,
+        Format::Xyz => xyz::read(bytes, file_name)?,
+    };
+    mesh.validate("file", file_name)?;
+    mesh.scale(units.mm_per_unit());
+    Ok(mesh)
+}
+
+/// Reads a CAD model: like [`read`], but it must have triangles.
+pub fn read_cad(bytes: &[u8], file_name: &str, units: Units) -> Result<Mesh> {
+    let mesh = read(bytes, file_name, units)?;
+    if mesh.triangles.is_empty() {
+        return Err(Error::Empty {
+            file: file_name.to_string(),
+            fault: "the CAD model has no triangles: export it as a surface mesh (STL, OBJ, glTF, PLY with faces)".into(),
+        });
+    }
+    Ok(mesh)
+}
+
+/// Reads a scan: like [`read`], but it must have at least a few points.
+pub fn read_scan(bytes: &[u8], file_name: &str, units: Units) -> Result<Mesh> {
+    let mesh = read(bytes, file_name, units)?;
+    if mesh.positions.len() < 10 {
+        return Err(Error::Empty {
+            file: file_name.to_string(),
+            fault: format!(
+                "the scan has {} points: at least 10 are needed, scan the weld area again",
+                mesh.positions.len()
+            ),
+        });
+    }
+    Ok(mesh)
+}

@@ -1,0 +1,9 @@
+//! ply reader (stub: being written).
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+
+/// Reads a ply file.
+pub fn read(_bytes: &[u8], file: &str) -> Result<Mesh> {
+    Err(Error::parse("ply file", file, None, "not implemented yet"))
+}

@@ -1,0 +1,9 @@
+//! stl reader (stub: being written).
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+
+/// Reads a stl file.
+pub fn read(_bytes: &[u8], file: &str) -> Result<Mesh> {
+    Err(Error::parse("stl file", file, None, "not implemented yet"))
+}

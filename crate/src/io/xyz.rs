@@ -1,0 +1,9 @@
+//! xyz reader (stub: being written).
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+
+/// Reads a xyz file.
+pub fn read(_bytes: &[u8], file: &str) -> Result<Mesh> {
+    Err(Error::parse("xyz file", file, None, "not implemented yet"))
+}

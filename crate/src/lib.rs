@@ -1,0 +1,44 @@
+//! weldpath: robot weld paths checked against a 3D scan of the real part.
+//!
+//! The method of Rodrigues et al., "Robot trajectory planning using OLP and structured light 3D
+//! machine vision" (LNCS 8034, 2013), as a pure library: no file system, no threads, no browser.
+//! Every stage takes bytes, points and matrices and returns values, so the same code runs in the
+//! native `weldpath` command and, through [`web`], in the browser.
+//!
+//! The pipeline, one module per stage:
+//! - [`io`]: bytes of STL / PLY / OBJ / glTF / XYZ files to a [`mesh::Mesh`] in mm.
+//! - [`mesh`], [`spatial`]: the geometry and its indices (BVH for rays, k-d tree for points).
+//! - [`tagging`]: a click (a ray in CAD coordinates) to approach point p1, weld point p2 and the
+//!   tool frame of eqs. 1-6.
+//! - [`visibility`]: which CAD samples a camera sees, from a depth buffer (eq. 11).
+//! - [`registration`]: ICP of the visible CAD to the partial scan (eqs. 8-10).
+//! - [`metrics`]: global and local RMSE (eq. 12, standard form) and overlap.
+//! - [`translation`]: each control point moved along its approach direction onto the scan.
+//! - [`export`]: the path as XML and ABB RAPID.
+//! - [`plan`]: the whole chain with a verdict; [`job`] holds its inputs.
+//! - [`sample`]: the demo job (a welded T-joint and a simulated partial scan).
+//!
+//! Frames: `cad` is the CAD file's frame, `robot` the scan's (the scanner rides on the robot).
+//! Registration yields `robot_from_cad`. Lengths are millimetres everywhere inside.
+
+pub mod error;
+pub mod export;
+pub mod io;
+pub mod job;
+pub mod linalg;
+pub mod mesh;
+pub mod metrics;
+pub mod plan;
+pub mod registration;
+pub mod rng;
+pub mod sample;
+pub mod spatial;
+pub mod tagging;
+pub mod translation;
+pub mod visibility;
+
+#[cfg(target_arch = "wasm32")]
+pub mod web;
+
+pub use error::{Error, Result};
+pub use mesh::Mesh;

@@ -1,0 +1,1 @@
+//! tagging (being written).
