@@ -1,1 +1,433 @@
-//! plan (being written).
+//! The whole chain of the paper, one call per step, and the GO / NO-GO verdict.
+//!
+//! Offline (with a CAD model): [`tag_cad`] → [`visible_cad`] → [`registration::Icp`] (or
+//! [`registration::register`]) → [`evaluate`]. [`plan`] runs them all. Online (no CAD, the
+//! paper's conclusion): [`plan_online`] picks the path directly on the scan.
+//!
+//! [`Cad`] and [`Scan`] hold a loaded file with the indices built once and reused by every step.
+
+use glam::{DAffine3, DMat4, DVec3, Vec3};
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+
+use crate::error::{Error, Result};
+use crate::io::{self, Units};
+use crate::job::{Click, Config, View};
+use crate::mesh::{Aabb, Mesh};
+use crate::metrics::{self, GlobalMetrics};
+use crate::registration::{self, IterationReport, Registration, ScanView};
+use crate::spatial::{estimate_normals, MeshIndex, PointIndex};
+use crate::tagging::{self, abb_quaternion, ControlPoint, EulerAngles};
+use crate::translation::{self, TranslationFailure};
+use crate::visibility::{self, DepthBuffer, Surface};
+
+/// Hex SHA-256 of bytes.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    let digest = Sha256::digest(bytes);
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// A loaded CAD model with its ray index.
+pub struct Cad {
+    /// File name.
+    pub name: String,
+    /// SHA-256 of the file's bytes.
+    pub sha256: String,
+    /// The mesh, mm, CAD frame.
+    pub mesh: Mesh,
+    /// Ray index.
+    pub index: MeshIndex,
+    /// Bounding box (the paper's approach box).
+    pub aabb: Aabb,
+}
+
+impl Cad {
+    /// Reads a CAD file.
+    pub fn from_bytes(bytes: &[u8], name: &str, units: Units) -> Result<Cad> {
+        let mesh = io::read_cad(bytes, name, units)?;
+        Cad::from_mesh(mesh, name, sha256_hex(bytes))
+    }
+
+    /// Wraps a mesh already in mm.
+    pub fn from_mesh(mesh: Mesh, name: &str, sha256: String) -> Result<Cad> {
+        let index = MeshIndex::new(&mesh);
+        let aabb = mesh
+            .aabb()
+            .filter(|_| !index.is_empty())
+            .ok_or_else(|| Error::Empty {
+                file: name.into(),
+                fault: "the CAD model has no triangle of non-zero area".into(),
+            })?;
+        Ok(Cad {
+            name: name.into(),
+            sha256,
+            mesh,
+            index,
+            aabb,
+        })
+    }
+}
+
+/// A loaded scan (one or several patches in robot coordinates) with its indices and normals.
+pub struct Scan {
+    /// File name(s), joined by " + ".
+    pub name: String,
+    /// SHA-256 of the file's bytes (of all patches' bytes in load order).
+    pub sha256: String,
+    /// Points (and triangles, for a meshed scan), mm, robot frame.
+    pub mesh: Mesh,
+    /// Unit normals per point (from the file, the triangles, or PCA over 16 neighbours).
+    pub normals: Vec<Vec3>,
+    /// Nearest-neighbour index.
+    pub index: PointIndex,
+    /// Ray index, for a meshed scan.
+    pub mesh_index: Option<MeshIndex>,
+}
+
+/// Neighbours for PCA normals of a scan.
+const NORMAL_NEIGHBOURS: usize = 16;
+
+impl Scan {
+    /// Reads one scan file.
+    pub fn from_bytes(bytes: &[u8], name: &str, units: Units) -> Result<Scan> {
+        let mesh = io::read_scan(bytes, name, units)?;
+        Ok(Scan::from_mesh(mesh, name, sha256_hex(bytes)))
+    }
+
+    /// Reads several patches (file bytes and names) as one scan.
+    pub fn from_patches(patches: &[(&[u8], &str)], units: Units) -> Result<Scan> {
+        let mut mesh = Mesh::default();
+        let mut hasher = Sha256::new();
+        let mut names = Vec::new();
+        for (bytes, name) in patches {
+            mesh.merge(&io::read_scan(bytes, name, units)?);
+            hasher.update(bytes);
+            names.push(name.to_string());
+        }
+        let sha = hasher
+            .finalize()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        Ok(Scan::from_mesh(mesh, &names.join(" + "), sha))
+    }
+
+    /// Wraps points already in mm (robot frame).
+    pub fn from_mesh(mesh: Mesh, name: &str, sha256: String) -> Scan {
+        let index = PointIndex::new(&mesh.positions);
+        let normals = match &mesh.normals {
+            Some(n) => n.iter().map(|v| v.normalize_or_zero()).collect(),
+            None => estimate_normals(&mesh, &index, NORMAL_NEIGHBOURS, None),
+        };
+        let mesh_index = (!mesh.triangles.is_empty())
+            .then(|| MeshIndex::new(&mesh))
+            .filter(|m| !m.is_empty());
+        Scan {
+            name: name.into(),
+            sha256,
+            mesh,
+            normals,
+            index,
+            mesh_index,
+        }
+    }
+
+    /// The view registration, metrics and translation take.
+    pub fn view(&self) -> ScanView<'_> {
+        ScanView {
+            points: &self.mesh.positions,
+            normals: &self.normals,
+            index: &self.index,
+        }
+    }
+}
+
+/// Tags clicks (CAD coordinates) on the CAD model.
+pub fn tag_cad(
+    cad: &Cad,
+    clicks: &[Click],
+    config: &Config,
+    clicks_file: &str,
+) -> Result<Vec<ControlPoint>> {
+    if clicks.is_empty() {
+        return Err(Error::Json {
+            file: clicks_file.into(),
+            location: None,
+            fault: "there are no clicks: tap at least one weld point".into(),
+        });
+    }
+    tagging::tag(
+        &cad.index,
+        &cad.aabb,
+        clicks,
+        &config.approach,
+        clicks_file,
+        "CAD model",
+    )
+}
+
+/// The CAD's visible surface (CAD frame) from a depth buffer of the CAD placed at
+/// `robot_from_cad` and seen through `clip_from_robot`.
+pub fn visible_cad(
+    cad: &Cad,
+    depth: &DepthBuffer,
+    clip_from_robot: &DMat4,
+    robot_from_cad: &DAffine3,
+    config: &Config,
+) -> Surface {
+    let clip_from_cad = *clip_from_robot * DMat4::from(*robot_from_cad);
+    visibility::visible_surface(
+        &cad.mesh,
+        depth,
+        &clip_from_cad,
+        config.samples,
+        config.visibility.tolerance_mm,
+    )
+}
+
+/// The CPU depth buffer of the CAD placed at `robot_from_cad`, seen from `view`.
+pub fn render_cad(cad: &Cad, view: &View, robot_from_cad: &DAffine3) -> DepthBuffer {
+    let clip_from_cad = view.clip_from_robot() * DMat4::from(*robot_from_cad);
+    visibility::rasterize(&cad.mesh, &clip_from_cad, view.width, view.height)
+}
+
+/// A robot target: position (robot frame, mm) and orientation (ABB quaternion w, x, y, z).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Target {
+    /// Position, mm.
+    pub position: DVec3,
+    /// Quaternion [q1..q4] = [w, x, y, z], q1 >= 0.
+    pub quaternion: [f64; 4],
+}
+
+/// One point of the output path.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PathPoint {
+    /// Approach target (p1).
+    pub approach: Target,
+    /// Weld target (p2 moved onto the scan; the registered CAD point when that failed).
+    pub weld: Target,
+    /// Retreat target (p1 again).
+    pub retreat: Target,
+    /// The CAD control point through the registration transform (offline mode).
+    pub cad: Option<DVec3>,
+    /// Distance between `cad` and the weld point, mm.
+    pub deviation_mm: Option<f64>,
+    /// The paper's eq. 5 angles of the tool frame, robot frame.
+    pub angles: EulerAngles,
+    /// Why the point could not be moved onto the scan.
+    pub failure: Option<TranslationFailure>,
+}
+
+/// The verdict and everything behind it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Outcome {
+    /// GO when every check passed.
+    pub go: bool,
+    /// A plain sentence per failed check.
+    pub failed: Vec<String>,
+    /// The path.
+    pub points: Vec<PathPoint>,
+    /// The registration (offline mode).
+    pub registration: Option<Registration>,
+    /// Global RMSE and overlap (offline mode).
+    pub global: Option<GlobalMetrics>,
+    /// Local RMSE over the translated points, mm.
+    pub local_rmse_mm: Option<f64>,
+    /// The thresholds applied.
+    pub thresholds: crate::job::Thresholds,
+}
+
+/// Metrics, translation and verdict after a registration (paper section 6).
+pub fn evaluate(
+    scan: &Scan,
+    control: &[ControlPoint],
+    visible: &Surface,
+    registration: Registration,
+    config: &Config,
+) -> Outcome {
+    let t = registration.robot_from_cad;
+    let r = t.matrix3;
+    let global = metrics::global(visible, scan.view(), &t, config.coverage_mm);
+    let mut points = Vec::with_capacity(control.len());
+    let mut pairs = Vec::new();
+    let mut failed = Vec::new();
+    for (k, c) in control.iter().enumerate() {
+        let p1 = t.transform_point3(c.p1);
+        let p2 = t.transform_point3(c.p2);
+        let frame = r * c.frame;
+        let u = frame.x_axis;
+        let q = abb_quaternion(&frame);
+        let moved = translation::translate(
+            scan.view(),
+            scan.mesh_index.as_ref(),
+            p1,
+            u,
+            Some(r * c.surface_normal),
+            config.translation.radius_mm,
+        );
+        let (weld, failure) = match moved {
+            Ok(m) => {
+                pairs.push((p2, m.point));
+                (m.point, None)
+            }
+            Err(e) => {
+                failed.push(format!("point {k} could not be moved onto the scan: {e}"));
+                (p2, Some(e))
+            }
+        };
+        points.push(PathPoint {
+            approach: Target {
+                position: p1,
+                quaternion: q,
+            },
+            weld: Target {
+                position: weld,
+                quaternion: q,
+            },
+            retreat: Target {
+                position: p1,
+                quaternion: q,
+            },
+            cad: Some(p2),
+            deviation_mm: failure.is_none().then(|| (weld - p2).length()),
+            angles: EulerAngles::from_frame(&frame),
+            failure,
+        });
+    }
+    let local_rmse_mm = metrics::local_rmse(&pairs);
+    let th = config.thresholds;
+    let mut checks = Vec::new();
+    if !(global.rmse_mm <= th.global_mm) {
+        checks.push(format!(
+            "global RMSE {:.3} mm is above the threshold {:.3} mm: the part differs from its CAD model or is misplaced beyond reach; re-place the part, re-scan, or check the CAD",
+            global.rmse_mm, th.global_mm
+        ));
+    }
+    if let Some(l) = local_rmse_mm {
+        if !(l <= th.local_mm) {
+            checks.push(format!(
+                "local RMSE {:.3} mm at the weld points is above the threshold {:.3} mm: the weld area differs from the CAD model",
+                l, th.local_mm
+            ));
+        }
+    }
+    if !(global.overlap >= th.min_overlap) {
+        checks.push(format!(
+            "overlap {:.3} is below the minimum {:.3}: the scan covers too little of the visible CAD; scan the weld area or compute visibility from the scanner's side",
+            global.overlap, th.min_overlap
+        ));
+    }
+    checks.extend(failed);
+    Outcome {
+        go: checks.is_empty(),
+        failed: checks,
+        points,
+        registration: Some(registration),
+        global: Some(global),
+        local_rmse_mm,
+        thresholds: th,
+    }
+}
+
+/// The offline chain in one call: tag, visibility (from `depth`, or the CPU rasterizer when
+/// `None`), registration from `initial` (robot_from_cad), evaluation.
+#[allow(clippy::too_many_arguments)]
+pub fn plan(
+    cad: &Cad,
+    scan: &Scan,
+    clicks: &[Click],
+    clicks_file: &str,
+    view: &View,
+    depth: Option<&DepthBuffer>,
+    initial: &DAffine3,
+    config: &Config,
+    progress: impl FnMut(&IterationReport) -> bool,
+) -> Result<Outcome> {
+    let control = tag_cad(cad, clicks, config, clicks_file)?;
+    let rendered;
+    let depth = match depth {
+        Some(d) => d,
+        None => {
+            rendered = render_cad(cad, view, initial);
+            &rendered
+        }
+    };
+    let visible = visible_cad(cad, depth, &view.clip_from_robot(), initial, config);
+    let reg = registration::register(&visible, scan.view(), *initial, &config.icp, progress)?;
+    Ok(evaluate(scan, &control, &visible, reg, config))
+}
+
+/// Online mode: clicks are rays in robot coordinates onto the scan itself; p2 is the ray's hit
+/// on the scan (the translation's surface fit), p1 the entry into the scan's bounding box.
+pub fn plan_online(
+    scan: &Scan,
+    clicks: &[Click],
+    clicks_file: &str,
+    config: &Config,
+) -> Result<Outcome> {
+    if clicks.is_empty() {
+        return Err(Error::Json {
+            file: clicks_file.into(),
+            location: None,
+            fault: "there are no clicks: tap at least one weld point".into(),
+        });
+    }
+    let aabb = scan.mesh.aabb().ok_or_else(|| Error::Empty {
+        file: scan.name.clone(),
+        fault: "the scan has no points".into(),
+    })?;
+    let mut p1s = Vec::new();
+    let mut p2s = Vec::new();
+    for (index, click) in clicks.iter().enumerate() {
+        let missed = || Error::ClickMissed {
+            file: clicks_file.into(),
+            index,
+            target: "scan",
+        };
+        let dir = click.direction().try_normalize().ok_or_else(missed)?;
+        let hit = translation::translate(
+            scan.view(),
+            scan.mesh_index.as_ref(),
+            click.origin(),
+            dir,
+            None,
+            config.translation.radius_mm,
+        )
+        .map_err(|_| missed())?;
+        let p1 = tagging::approach_point(&aabb, click.origin(), dir, hit.point, &config.approach)
+            .ok_or_else(missed)?;
+        p1s.push(p1);
+        p2s.push(hit.point);
+    }
+    let frames = tagging::tool_frames(&p1s, &p2s);
+    let points = frames
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let q = abb_quaternion(f);
+            let target = |p| Target {
+                position: p,
+                quaternion: q,
+            };
+            PathPoint {
+                approach: target(p1s[k]),
+                weld: target(p2s[k]),
+                retreat: target(p1s[k]),
+                cad: None,
+                deviation_mm: None,
+                angles: EulerAngles::from_frame(f),
+                failure: None,
+            }
+        })
+        .collect();
+    Ok(Outcome {
+        go: true,
+        failed: Vec::new(),
+        points,
+        registration: None,
+        global: None,
+        local_rmse_mm: None,
+        thresholds: config.thresholds,
+    })
+}

@@ -1,1 +1,432 @@
-//! registration (being written).
+//! ICP registration of the visible CAD to the partial scan (paper section 5, eqs. 8-10).
+//!
+//! The model is the visible CAD surface (samples with the CAD's exact normals, in the CAD frame);
+//! the data is the scan (robot frame). Each iteration finds correspondences, rejects those
+//! farther than a distance that shrinks as the fit improves (the scan is partial and the visible
+//! CAD reaches beyond it), and solves for a rigid update in f64:
+//! - point-to-point: the closed-form least-squares step of eq. 10 (Horn's quaternions);
+//! - point-to-plane: the linearised least squares on the normals (6x6 normal equations).
+//!
+//! Correspondences go either way ([`Matching`]): scan to CAD (default: every scan point has a
+//! true partner on the visible CAD, on the CAD's exact planes) or CAD to scan (the paper's
+//! eq. 8, on the scan's estimated normals).
+//!
+//! Entry points: [`Icp::new`] then [`Icp::step`] until done (the browser reports progress and can
+//! cancel between steps), or [`register`] for the whole loop.
+
+use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::job::{IcpConfig, IcpMethod, Matching};
+use crate::linalg::{solve_spd, sym_eigen, RigidAccumulator};
+use crate::mesh::Aabb;
+use crate::rng::Rng;
+use crate::spatial::PointIndex;
+use crate::visibility::Surface;
+
+/// The scan as registration sees it: points and unit normals in the robot frame, with an index.
+#[derive(Debug, Clone, Copy)]
+pub struct ScanView<'a> {
+    /// Scan points, robot frame, mm.
+    pub points: &'a [Vec3],
+    /// Unit normals (zero where unknown), sign arbitrary.
+    pub normals: &'a [Vec3],
+    /// Nearest-neighbour index over `points`.
+    pub index: &'a PointIndex,
+}
+
+/// What one iteration did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct IterationReport {
+    /// 1-based iteration number.
+    pub iteration: usize,
+    /// RMSE of the accepted correspondences before this update, mm.
+    pub rmse_mm: f64,
+    /// Accepted correspondences.
+    pub inliers: usize,
+    /// Rejection distance used, mm.
+    pub max_distance_mm: f64,
+    /// Largest motion of the model's bounding box corners by this update, mm.
+    pub motion_mm: f64,
+}
+
+/// The result of a registration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Registration {
+    /// The registered pose: CAD frame to robot frame.
+    #[serde(serialize_with = "serialize_affine")]
+    pub robot_from_cad: DAffine3,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Whether the update fell below the tolerance before the iteration limit.
+    pub converged: bool,
+    /// One report per iteration.
+    pub history: Vec<IterationReport>,
+    /// The metric used.
+    pub method: IcpMethod,
+    /// The correspondence direction used.
+    pub matching: Matching,
+    /// Eigenvalues of the last point-to-plane normal equations (rotations scaled by the part's
+    /// radius so all six are in mm² per point), ascending; how well each direction is pinned.
+    pub constraint_eigenvalues: [f64; 6],
+    /// The least constrained direction: (rotation axis scaled by radius, translation), unit.
+    pub weakest_direction: [f64; 6],
+}
+
+fn serialize_affine<S: serde::Serializer>(
+    m: &DAffine3,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    crate::job::row_major(&glam::DMat4::from(*m)).serialize(s)
+}
+
+/// An ICP run in progress.
+pub struct Icp<'a> {
+    model: &'a Surface,
+    model_index: PointIndex,
+    scan: ScanView<'a>,
+    /// Scan points taking part (indices into the scan), for scan-to-CAD matching.
+    subset: Vec<u32>,
+    config: IcpConfig,
+    robot_from_cad: DAffine3,
+    max_distance_mm: f64,
+    model_spacing_mm: f64,
+    scan_spacing_mm: f64,
+    corners_in_cad: [DVec3; 8],
+    radius_mm: f64,
+    history: Vec<IterationReport>,
+    converged: bool,
+    eigen: ([f64; 6], [f64; 6]),
+}
+
+/// cos 45°: correspondences whose normals differ more are rejected.
+const NORMAL_AGREEMENT: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+impl<'a> Icp<'a> {
+    /// Prepares a run from `robot_from_cad` (the initial pose).
+    ///
+    /// Errors when the visible model or the scan is too small to register.
+    pub fn new(
+        model: &'a Surface,
+        scan: ScanView<'a>,
+        robot_from_cad: DAffine3,
+        config: &IcpConfig,
+    ) -> Result<Icp<'a>> {
+        if model.len() < 10 {
+            return Err(Error::Registration(format!(
+                "only {} points of the CAD model are visible: compute visibility from a view that shows the weld area",
+                model.len()
+            )));
+        }
+        if scan.points.len() < 10 {
+            return Err(Error::Registration(
+                "the scan has fewer than 10 points: scan the weld area again".into(),
+            ));
+        }
+        let model_index = PointIndex::new(&model.points);
+        let aabb = Aabb::from_points(model.points.iter().map(|p| p.as_dvec3()))
+            .ok_or_else(|| Error::Registration("no visible CAD points".into()))?;
+        let corners_in_cad = std::array::from_fn(|i| {
+            DVec3::new(
+                if i & 1 == 0 { aabb.min.x } else { aabb.max.x },
+                if i & 2 == 0 { aabb.min.y } else { aabb.max.y },
+                if i & 4 == 0 { aabb.min.z } else { aabb.max.z },
+            )
+        });
+        let subset = subsample(scan.points.len(), config.max_points, 0x1c9);
+        let model_spacing_mm = median_spacing(&model.points, &model_index);
+        let scan_spacing_mm = median_spacing(scan.points, scan.index);
+        Ok(Icp {
+            model,
+            model_index,
+            scan,
+            subset,
+            config: *config,
+            robot_from_cad,
+            max_distance_mm: config.max_correspondence_mm,
+            model_spacing_mm,
+            scan_spacing_mm,
+            corners_in_cad,
+            radius_mm: (aabb.diagonal() * 0.5).max(1.0),
+            history: Vec::new(),
+            converged: false,
+            eigen: ([0.0; 6], [0.0; 6]),
+        })
+    }
+
+    /// The current pose.
+    pub fn robot_from_cad(&self) -> DAffine3 {
+        self.robot_from_cad
+    }
+
+    /// Whether the run is over (converged or at the iteration limit).
+    pub fn is_done(&self) -> bool {
+        self.converged || self.history.len() >= self.config.max_iterations
+    }
+
+    /// Runs one iteration. Errors when too few correspondences are left (the scan and the
+    /// visible CAD do not overlap at this pose).
+    pub fn step(&mut self) -> Result<IterationReport> {
+        let pairs = self.correspondences();
+        let needed = 12;
+        if pairs.len() < needed {
+            return Err(Error::Registration(format!(
+                "only {} scan points lie within {:.1} mm of the visible CAD: place the CAD closer to the scan (initial pose) or compute visibility from the scanner's side",
+                pairs.len(),
+                self.max_distance_mm
+            )));
+        }
+        let rmse_mm = (pairs.iter().map(|p| p.residual * p.residual).sum::<f64>()
+            / pairs.len() as f64)
+            .sqrt();
+        let update = match self.config.method {
+            IcpMethod::PointToPlane => self.solve_point_to_plane(&pairs),
+            IcpMethod::PointToPoint => self.solve_point_to_point(&pairs),
+        }
+        .ok_or_else(|| {
+            Error::Registration(
+                "the correspondences do not determine a pose (the visible surfaces are too few or all parallel)".into(),
+            )
+        })?;
+        let motion_mm = self
+            .corners_in_cad
+            .iter()
+            .map(|c| {
+                let p = self.robot_from_cad.transform_point3(*c);
+                (update.transform_point3(p) - p).length()
+            })
+            .fold(0.0, f64::max);
+        self.robot_from_cad = update * self.robot_from_cad;
+        // Re-orthonormalise against drift.
+        let q = DQuat::from_mat3(&self.robot_from_cad.matrix3).normalize();
+        self.robot_from_cad.matrix3 = DMat3::from_quat(q);
+
+        let report = IterationReport {
+            iteration: self.history.len() + 1,
+            rmse_mm,
+            inliers: pairs.len(),
+            max_distance_mm: self.max_distance_mm,
+            motion_mm,
+        };
+        self.history.push(report);
+
+        // Shrink the rejection distance with the fit: 3 robust sigmas of the residuals.
+        let mut abs: Vec<f64> = pairs.iter().map(|p| p.residual.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        let median = abs[abs.len() / 2];
+        let next = (3.0 * 1.4826 * median)
+            .max(self.config.min_correspondence_mm)
+            .min(self.max_distance_mm);
+        let settled = next >= self.max_distance_mm * 0.99;
+        // A big step never shrinks the window below what the step itself moved.
+        self.max_distance_mm = next.max(motion_mm.min(self.max_distance_mm));
+        if motion_mm < self.config.tolerance_mm && settled {
+            self.converged = true;
+        }
+        Ok(report)
+    }
+
+    /// Finishes the run.
+    pub fn finish(self) -> Registration {
+        Registration {
+            robot_from_cad: self.robot_from_cad,
+            iterations: self.history.len(),
+            converged: self.converged,
+            history: self.history,
+            method: self.config.method,
+            matching: self.config.matching,
+            constraint_eigenvalues: self.eigen.0,
+            weakest_direction: self.eigen.1,
+        }
+    }
+
+    fn correspondences(&self) -> Vec<Pair> {
+        let t = self.robot_from_cad;
+        let r = t.matrix3;
+        let cad_from_robot = t.inverse();
+        let d_max = self.max_distance_mm;
+        let mut out = Vec::with_capacity(self.subset.len());
+        match self.config.matching {
+            Matching::ScanToCad => {
+                let slack = 2.0 * self.model_spacing_mm;
+                for &i in &self.subset {
+                    let s = self.scan.points[i as usize].as_dvec3();
+                    let s_cad = cad_from_robot.transform_point3(s);
+                    let Some((j, dist)) = self.model_index.nearest(s_cad.as_vec3()) else {
+                        continue;
+                    };
+                    if dist as f64 > d_max + slack {
+                        continue;
+                    }
+                    let m = self.model.points[j].as_dvec3();
+                    let n_cad = self.model.normals[j].as_dvec3();
+                    let residual = (s_cad - m).dot(n_cad);
+                    if residual.abs() > d_max {
+                        continue;
+                    }
+                    let n = r * n_cad;
+                    let ns = self.scan.normals[i as usize].as_dvec3();
+                    if ns != DVec3::ZERO && ns.dot(n).abs() < NORMAL_AGREEMENT {
+                        continue;
+                    }
+                    // Model point: the foot of the scan point on the sample's plane.
+                    out.push(Pair {
+                        model: s - n * residual,
+                        data: s,
+                        normal: n,
+                        residual,
+                    });
+                }
+            }
+            Matching::CadToScan => {
+                for (j, m) in self.model.points.iter().enumerate() {
+                    let p = t.transform_point3(m.as_dvec3());
+                    let Some((i, dist)) = self.scan.index.nearest(p.as_vec3()) else {
+                        continue;
+                    };
+                    if dist as f64 > d_max + self.scan_spacing_mm {
+                        continue;
+                    }
+                    let q = self.scan.points[i].as_dvec3();
+                    let n_model = r * self.model.normals[j].as_dvec3();
+                    let ns = self.scan.normals[i].as_dvec3();
+                    let normal = if ns != DVec3::ZERO {
+                        if ns.dot(n_model).abs() < NORMAL_AGREEMENT {
+                            continue;
+                        }
+                        ns
+                    } else {
+                        n_model
+                    };
+                    let residual = match self.config.method {
+                        IcpMethod::PointToPlane => (p - q).dot(normal),
+                        IcpMethod::PointToPoint => dist as f64,
+                    };
+                    if residual.abs() > d_max {
+                        continue;
+                    }
+                    out.push(Pair {
+                        model: p,
+                        data: q,
+                        normal,
+                        residual,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    fn solve_point_to_plane(&mut self, pairs: &[Pair]) -> Option<DAffine3> {
+        let centroid = pairs.iter().map(|p| p.model).sum::<DVec3>() / pairs.len() as f64;
+        let mut a = [[0.0; 6]; 6];
+        let mut b = [0.0; 6];
+        for p in pairs {
+            let arm = p.model - centroid;
+            let j = arm.cross(p.normal);
+            let row = [j.x, j.y, j.z, p.normal.x, p.normal.y, p.normal.z];
+            let r = (p.model - p.data).dot(p.normal);
+            for u in 0..6 {
+                for v in u..6 {
+                    a[u][v] += row[u] * row[v];
+                }
+                b[u] -= row[u] * r;
+            }
+        }
+        self.eigen = scaled_eigen(&a, self.radius_mm, pairs.len());
+        // A whisper of damping keeps an unconstrained direction from exploding; detection of such
+        // directions is done from `constraint_eigenvalues`.
+        let trace: f64 = (0..6).map(|i| a[i][i]).sum();
+        for (i, row) in a.iter_mut().enumerate() {
+            row[i] += 1e-9 * trace;
+        }
+        let x = solve_spd(&a, &b)?;
+        let omega = DVec3::new(x[0], x[1], x[2]);
+        let t = DVec3::new(x[3], x[4], x[5]);
+        let rot = DMat3::from_quat(DQuat::from_scaled_axis(omega));
+        Some(DAffine3::from_mat3_translation(
+            rot,
+            centroid - rot * centroid + t,
+        ))
+    }
+
+    fn solve_point_to_point(&mut self, pairs: &[Pair]) -> Option<DAffine3> {
+        let mut acc = RigidAccumulator::default();
+        for p in pairs {
+            acc.add(p.model, p.data, 1.0);
+        }
+        acc.solve()
+    }
+}
+
+/// One correspondence in the robot frame: move `model` onto `data`.
+#[derive(Debug, Clone, Copy)]
+struct Pair {
+    model: DVec3,
+    data: DVec3,
+    normal: DVec3,
+    residual: f64,
+}
+
+fn scaled_eigen(a: &[[f64; 6]; 6], radius: f64, n: usize) -> ([f64; 6], [f64; 6]) {
+    // Rotation unknowns are radians; scale them by the radius so eigenvalues compare in mm².
+    let mut s = *a;
+    let scale = [1.0 / radius, 1.0 / radius, 1.0 / radius, 1.0, 1.0, 1.0];
+    for (u, row) in s.iter_mut().enumerate() {
+        for (v, cell) in row.iter_mut().enumerate() {
+            *cell *= scale[u] * scale[v] / n.max(1) as f64;
+        }
+    }
+    let (values, vectors) = sym_eigen(&s);
+    (values, vectors[0])
+}
+
+/// `max` indices out of `0..len`, spread at random (all of them when `len <= max`), sorted.
+fn subsample(len: usize, max: usize, seed: u64) -> Vec<u32> {
+    if len <= max {
+        return (0..len as u32).collect();
+    }
+    let mut rng = Rng::new(seed);
+    let mut all: Vec<u32> = (0..len as u32).collect();
+    for i in 0..max {
+        let j = i + rng.below(len - i);
+        all.swap(i, j);
+    }
+    all.truncate(max);
+    all.sort_unstable();
+    all
+}
+
+/// Median distance from a point to its nearest other point (over up to 2000 points).
+fn median_spacing(points: &[Vec3], index: &PointIndex) -> f64 {
+    let step = (points.len() / 2000).max(1);
+    let mut d: Vec<f64> = points
+        .iter()
+        .step_by(step)
+        .filter_map(|p| index.k_nearest(*p, 2).get(1).map(|x| x.1 as f64))
+        .collect();
+    if d.is_empty() {
+        return 1.0;
+    }
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2]
+}
+
+/// Runs ICP to the end. `progress` sees every iteration and returns `false` to cancel.
+pub fn register(
+    model: &Surface,
+    scan: ScanView<'_>,
+    robot_from_cad: DAffine3,
+    config: &IcpConfig,
+    mut progress: impl FnMut(&IterationReport) -> bool,
+) -> Result<Registration> {
+    let mut icp = Icp::new(model, scan, robot_from_cad, config)?;
+    while !icp.is_done() {
+        let report = icp.step()?;
+        if !progress(&report) {
+            return Err(Error::Cancelled);
+        }
+    }
+    Ok(icp.finish())
+}

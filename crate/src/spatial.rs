@@ -1,1 +1,274 @@
-//! spatial (being written).
+//! Spatial indices: a k-d tree over points (nearest neighbours) and a BVH over triangles (rays).
+//!
+//! Entry points: [`PointIndex`] (kiddo's immutable k-d tree), [`MeshIndex`] (parry's TriMesh
+//! BVH, exact ray-triangle hits), [`estimate_normals`] (PCA over the k nearest points).
+
+use std::num::NonZeroUsize;
+
+use glam::{DVec3, Vec3};
+use kiddo::immutable::float::kdtree::ImmutableKdTree;
+use kiddo::SquaredEuclidean;
+use parry3d::query::{Ray, RayCast};
+use parry3d::shape::TriMesh;
+
+use crate::linalg::fit_plane;
+use crate::mesh::Mesh;
+
+/// Nearest-neighbour index over a fixed set of points.
+pub struct PointIndex {
+    tree: ImmutableKdTree<f32, u32, 3, 32>,
+    len: usize,
+}
+
+impl std::fmt::Debug for PointIndex {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "PointIndex({} points)", self.len)
+    }
+}
+
+impl PointIndex {
+    /// Builds the index over `points` (item i = points[i]).
+    pub fn new(points: &[Vec3]) -> PointIndex {
+        let raw: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
+        PointIndex {
+            tree: ImmutableKdTree::new_from_slice(&raw),
+            len: points.len(),
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when the index holds no points.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The nearest point: (index, distance in mm). `None` for an empty index.
+    pub fn nearest(&self, p: Vec3) -> Option<(usize, f32)> {
+        if self.len == 0 {
+            return None;
+        }
+        let n = self.tree.nearest_one::<SquaredEuclidean>(&p.to_array());
+        Some((n.item as usize, n.distance.sqrt()))
+    }
+
+    /// The `k` nearest points, nearest first: (index, distance in mm).
+    pub fn k_nearest(&self, p: Vec3, k: usize) -> Vec<(usize, f32)> {
+        let Some(k) = NonZeroUsize::new(k.min(self.len)) else {
+            return Vec::new();
+        };
+        self.tree
+            .nearest_n::<SquaredEuclidean>(&p.to_array(), k)
+            .into_iter()
+            .map(|n| (n.item as usize, n.distance.sqrt()))
+            .collect()
+    }
+
+    /// Every point within `radius_mm` of `p`, in index order.
+    pub fn within(&self, p: Vec3, radius_mm: f32) -> Vec<usize> {
+        if self.len == 0 {
+            return Vec::new();
+        }
+        let mut v: Vec<usize> = self
+            .tree
+            .within_unsorted::<SquaredEuclidean>(&p.to_array(), radius_mm * radius_mm)
+            .into_iter()
+            .map(|n| n.item as usize)
+            .collect();
+        v.sort_unstable();
+        v
+    }
+}
+
+/// A ray's hit on a mesh.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayHit {
+    /// Ray parameter (distance when the direction is a unit vector).
+    pub t: f64,
+    /// The hit point.
+    pub point: DVec3,
+    /// The hit triangle's index in the original mesh.
+    pub triangle: usize,
+    /// The triangle's unit normal, facing the ray's origin.
+    pub normal: DVec3,
+}
+
+/// Exact ray casting on a triangle mesh through parry's BVH.
+pub struct MeshIndex {
+    trimesh: Option<TriMesh>,
+    /// parry triangle id to original triangle index (zero-area triangles are left out).
+    original: Vec<u32>,
+}
+
+impl std::fmt::Debug for MeshIndex {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "MeshIndex({} triangles)", self.original.len())
+    }
+}
+
+impl MeshIndex {
+    /// Builds the BVH over the mesh's triangles of non-zero area.
+    pub fn new(mesh: &Mesh) -> MeshIndex {
+        let mut original = Vec::with_capacity(mesh.triangles.len());
+        let mut indices = Vec::with_capacity(mesh.triangles.len());
+        for (i, t) in mesh.triangles.iter().enumerate() {
+            if mesh.face_area(i) > 1e-12 {
+                original.push(i as u32);
+                indices.push(*t);
+            }
+        }
+        let trimesh = if indices.is_empty() {
+            None
+        } else {
+            TriMesh::new(mesh.positions.clone(), indices).ok()
+        };
+        if trimesh.is_none() {
+            original.clear();
+        }
+        MeshIndex { trimesh, original }
+    }
+
+    /// Number of indexed triangles.
+    pub fn len(&self) -> usize {
+        self.original.len()
+    }
+
+    /// True when no triangle is indexed.
+    pub fn is_empty(&self) -> bool {
+        self.original.is_empty()
+    }
+
+    /// The first hit of the ray `origin + t * direction`, t in [0, max_t]. Both faces of a
+    /// triangle count. `direction` does NOT need to be normalized; `t` is in its units.
+    pub fn cast_ray(&self, origin: DVec3, direction: DVec3, max_t: f64) -> Option<RayHit> {
+        let trimesh = self.trimesh.as_ref()?;
+        let ray = Ray::new(origin.as_vec3(), direction.as_vec3());
+        let hit = trimesh.cast_local_ray_and_get_normal(&ray, max_t as f32, false)?;
+        let part = hit.subshape as usize;
+        let triangle = *self.original.get(part)? as usize;
+        let tri = trimesh.triangle(hit.subshape);
+        let mut normal = (tri.b - tri.a)
+            .as_dvec3()
+            .cross((tri.c - tri.a).as_dvec3())
+            .try_normalize()?;
+        if normal.dot(direction) > 0.0 {
+            normal = -normal;
+        }
+        // Refine t in f64 against the triangle's plane (parry works in f32).
+        let a = tri.a.as_dvec3();
+        let denom = direction.dot(normal);
+        let t = if denom.abs() > 1e-300 {
+            (a - origin).dot(normal) / denom
+        } else {
+            hit.time_of_impact as f64
+        };
+        Some(RayHit {
+            t,
+            point: origin + direction * t,
+            triangle,
+            normal,
+        })
+    }
+}
+
+/// Unit normals of a point set by PCA over each point's `k` nearest neighbours, or, for a mesh,
+/// the area-weighted average of the adjacent faces (vertices without faces fall back to PCA).
+/// Signs: faces give their winding; PCA normals point towards `viewpoint` when given.
+pub fn estimate_normals(
+    mesh: &Mesh,
+    index: &PointIndex,
+    k: usize,
+    viewpoint: Option<DVec3>,
+) -> Vec<Vec3> {
+    let mut normals = vec![DVec3::ZERO; mesh.positions.len()];
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| mesh.positions[i as usize].as_dvec3());
+        let n = (b - a).cross(c - a);
+        for &i in t {
+            normals[i as usize] += n;
+        }
+    }
+    normals
+        .iter()
+        .enumerate()
+        .map(|(i, n)| {
+            if let Some(u) = n.try_normalize() {
+                return u.as_vec3();
+            }
+            let p = mesh.positions[i];
+            let neighbours = index.k_nearest(p, k);
+            let fit = fit_plane(
+                neighbours
+                    .iter()
+                    .map(|&(j, _)| (mesh.positions[j].as_dvec3(), 1.0)),
+            );
+            match fit {
+                Some((plane, _)) => {
+                    let mut n = plane.normal;
+                    if let Some(v) = viewpoint {
+                        if n.dot(v - p.as_dvec3()) < 0.0 {
+                            n = -n;
+                        }
+                    }
+                    n.as_vec3()
+                }
+                None => Vec3::ZERO,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square() -> Mesh {
+        Mesh {
+            positions: vec![
+                Vec3::new(0.0, 0.0, 0.0),
+                Vec3::new(10.0, 0.0, 0.0),
+                Vec3::new(10.0, 10.0, 0.0),
+                Vec3::new(0.0, 10.0, 0.0),
+            ],
+            triangles: vec![[0, 1, 2], [0, 2, 3]],
+            normals: None,
+        }
+    }
+
+    #[test]
+    fn ray_hits_square_exactly() {
+        let index = MeshIndex::new(&square());
+        let hit = index
+            .cast_ray(DVec3::new(2.5, 7.5, 20.0), DVec3::new(0.0, 0.0, -2.0), 1e9)
+            .expect("hit");
+        assert!((hit.t - 10.0).abs() < 1e-9);
+        assert!((hit.point - DVec3::new(2.5, 7.5, 0.0)).length() < 1e-9);
+        assert_eq!(hit.triangle, 1);
+        assert!((hit.normal - DVec3::Z).length() < 1e-12);
+        assert!(index
+            .cast_ray(DVec3::new(20.0, 7.5, 20.0), -DVec3::Z, 1e9)
+            .is_none());
+    }
+
+    #[test]
+    fn nearest_and_within() {
+        let pts: Vec<Vec3> = (0..100).map(|i| Vec3::new(i as f32, 0.0, 0.0)).collect();
+        let index = PointIndex::new(&pts);
+        let (i, d) = index.nearest(Vec3::new(41.2, 1.0, 0.0)).expect("nearest");
+        assert_eq!(i, 41);
+        assert!((d - (0.04f32 + 1.0).sqrt()).abs() < 1e-5);
+        assert_eq!(
+            index.within(Vec3::new(50.0, 0.0, 0.0), 2.5),
+            vec![48, 49, 50, 51, 52]
+        );
+        let k: Vec<usize> = index
+            .k_nearest(Vec3::new(10.1, 0.0, 0.0), 3)
+            .iter()
+            .map(|x| x.0)
+            .collect();
+        assert_eq!(k, vec![10, 11, 9]);
+    }
+}

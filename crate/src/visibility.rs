@@ -1,1 +1,417 @@
-//! visibility (being written).
+//! Visibility of the CAD from the current view (paper section 5, eq. 11).
+//!
+//! The depth buffer is the contract between the GPU and the core: `f32` per pixel, window depth
+//! in [0, 1] after the perspective divide (0 at the near plane, 1 at the far plane and where
+//! nothing was drawn), row 0 at the bottom, exactly what WebGL's `readPixels` gives. The browser
+//! renders it on the GPU; the CLI renders it with [`rasterize`], a small CPU z-buffer that
+//! follows the same conventions (pixel centres at +0.5, depth interpolated linearly in window
+//! space, near-plane clipping).
+//!
+//! Entry points: [`rasterize`], [`visible`], [`sample_surface`], [`visible_surface`].
+
+use glam::{DMat4, DVec3, DVec4, Vec3};
+
+use crate::mesh::Mesh;
+use crate::rng::Rng;
+
+/// A depth buffer as read back from WebGL (see the module docs for the conventions).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepthBuffer {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width * height` window depths, row 0 at the bottom.
+    pub depth: Vec<f32>,
+}
+
+impl DepthBuffer {
+    /// A cleared buffer (every pixel at the far plane).
+    pub fn cleared(width: u32, height: u32) -> DepthBuffer {
+        DepthBuffer {
+            width,
+            height,
+            depth: vec![1.0; width as usize * height as usize],
+        }
+    }
+
+    /// Fraction of pixels something was drawn on.
+    pub fn coverage(&self) -> f64 {
+        let drawn = self.depth.iter().filter(|&&d| d < 1.0).count();
+        drawn as f64 / self.depth.len().max(1) as f64
+    }
+}
+
+/// Renders `mesh` into a depth buffer through `clip_from_mesh` (view-projection times the
+/// mesh's placement), OpenGL conventions. Both faces of every triangle are drawn.
+pub fn rasterize(mesh: &Mesh, clip_from_mesh: &DMat4, width: u32, height: u32) -> DepthBuffer {
+    let mut buffer = DepthBuffer::cleared(width, height);
+    let clip: Vec<DVec4> = mesh
+        .positions
+        .iter()
+        .map(|p| *clip_from_mesh * p.as_dvec3().extend(1.0))
+        .collect();
+    let (w, h) = (width as f64, height as f64);
+    let mut polygon: Vec<DVec4> = Vec::with_capacity(4);
+    for t in &mesh.triangles {
+        let v = t.map(|i| clip[i as usize]);
+        clip_near(&v, &mut polygon);
+        if polygon.len() < 3 {
+            continue;
+        }
+        // To window coordinates: x, y in pixels, z in [0, 1].
+        let win: Vec<DVec3> = polygon
+            .iter()
+            .map(|c| {
+                let n = c.truncate() / c.w;
+                DVec3::new(
+                    (n.x + 1.0) * 0.5 * w,
+                    (n.y + 1.0) * 0.5 * h,
+                    (n.z + 1.0) * 0.5,
+                )
+            })
+            .collect();
+        for k in 1..win.len() - 1 {
+            fill_triangle(&mut buffer, win[0], win[k], win[k + 1]);
+        }
+    }
+    buffer
+}
+
+/// Sutherland-Hodgman against the near plane z >= -w (clip space).
+fn clip_near(v: &[DVec4; 3], out: &mut Vec<DVec4>) {
+    out.clear();
+    let inside = |c: &DVec4| c.z + c.w >= 0.0;
+    for i in 0..3 {
+        let (a, b) = (v[i], v[(i + 1) % 3]);
+        let (ia, ib) = (inside(&a), inside(&b));
+        if ia {
+            out.push(a);
+        }
+        if ia != ib {
+            let da = a.z + a.w;
+            let db = b.z + b.w;
+            let s = da / (da - db);
+            out.push(a + (b - a) * s);
+        }
+    }
+}
+
+fn fill_triangle(buffer: &mut DepthBuffer, a: DVec3, b: DVec3, c: DVec3) {
+    let area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    if area.abs() < 1e-12 || !area.is_finite() {
+        return;
+    }
+    let (w, h) = (buffer.width as i64, buffer.height as i64);
+    let x0 = (a.x.min(b.x).min(c.x).floor() as i64).max(0);
+    let x1 = (a.x.max(b.x).max(c.x).ceil() as i64).min(w - 1);
+    let y0 = (a.y.min(b.y).min(c.y).floor() as i64).max(0);
+    let y1 = (a.y.max(b.y).max(c.y).ceil() as i64).min(h - 1);
+    if x0 > x1 || y0 > y1 {
+        return;
+    }
+    let inv = 1.0 / area;
+    let edge =
+        |p: DVec3, q: DVec3, x: f64, y: f64| (q.x - p.x) * (y - p.y) - (q.y - p.y) * (x - p.x);
+    for y in y0..=y1 {
+        let py = y as f64 + 0.5;
+        for x in x0..=x1 {
+            let px = x as f64 + 0.5;
+            let w0 = edge(b, c, px, py) * inv;
+            let w1 = edge(c, a, px, py) * inv;
+            let w2 = edge(a, b, px, py) * inv;
+            if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+                continue;
+            }
+            let z = w0 * a.z + w1 * b.z + w2 * c.z;
+            if !(0.0..=1.0).contains(&z) {
+                continue;
+            }
+            let cell = &mut buffer.depth[(y * w + x) as usize];
+            if (z as f32) < *cell {
+                *cell = z as f32;
+            }
+        }
+    }
+}
+
+/// Which of `points` the depth buffer shows (eq. 11): a point is visible when it projects inside
+/// the image, in front of the camera and between the clipping planes, and lies at most
+/// `tolerance_mm` behind the surface recorded at its pixel.
+///
+/// `clip_from_points` maps the points' frame to clip space (view-projection times the points'
+/// placement). The comparison is made in mm along the viewing ray, by unprojecting the buffer's
+/// depth through the inverse matrix, so the tolerance means the same near and far.
+pub fn visible(
+    depth: &DepthBuffer,
+    clip_from_points: &DMat4,
+    points: &[Vec3],
+    tolerance_mm: f64,
+) -> Vec<bool> {
+    let points_from_clip = clip_from_points.inverse();
+    let (w, h) = (depth.width as f64, depth.height as f64);
+    let expected = depth.width as usize * depth.height as usize;
+    if depth.depth.len() != expected || !points_from_clip.is_finite() {
+        return vec![false; points.len()];
+    }
+    let unproject = |x: f64, y: f64, z: f64| {
+        let p = points_from_clip * DVec4::new(x, y, z, 1.0);
+        p.truncate() / p.w
+    };
+    points
+        .iter()
+        .map(|p| {
+            let c = *clip_from_points * p.as_dvec3().extend(1.0);
+            if c.w <= 0.0 {
+                return false;
+            }
+            let n = c.truncate() / c.w;
+            if n.x.abs() > 1.0 || n.y.abs() > 1.0 || n.z.abs() > 1.0 {
+                return false;
+            }
+            let px = ((n.x + 1.0) * 0.5 * w).floor().clamp(0.0, w - 1.0) as usize;
+            let py = ((n.y + 1.0) * 0.5 * h).floor().clamp(0.0, h - 1.0) as usize;
+            let d = depth.depth[py * depth.width as usize + px] as f64;
+            if d >= 1.0 {
+                return true;
+            }
+            // The surface point on this point's own viewing ray at the recorded depth.
+            let surface = unproject(n.x, n.y, 2.0 * d - 1.0);
+            let near = unproject(n.x, n.y, -1.0);
+            let far = unproject(n.x, n.y, 1.0);
+            let Some(ray) = (far - near).try_normalize() else {
+                return false;
+            };
+            (p.as_dvec3() - surface).dot(ray) <= tolerance_mm
+        })
+        .collect()
+}
+
+/// Points on a surface with their unit normals (and the triangle each came from).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Surface {
+    /// Sample positions, in the mesh's frame.
+    pub points: Vec<Vec3>,
+    /// Unit normals (the triangle's; facing the camera for visible samples).
+    pub normals: Vec<Vec3>,
+    /// Source triangle of each sample.
+    pub triangles: Vec<u32>,
+}
+
+impl Surface {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    fn push(&mut self, p: Vec3, n: Vec3, t: u32) {
+        self.points.push(p);
+        self.normals.push(n);
+        self.triangles.push(t);
+    }
+}
+
+/// `count` area-uniform random samples of the mesh's triangles (deterministic for a seed).
+pub fn sample_surface(mesh: &Mesh, count: usize, seed: u64) -> Surface {
+    let mut cdf = Vec::with_capacity(mesh.triangles.len());
+    let mut total = 0.0;
+    for i in 0..mesh.triangles.len() {
+        total += mesh.face_area(i);
+        cdf.push(total);
+    }
+    let mut out = Surface::default();
+    if total <= 0.0 {
+        return out;
+    }
+    let mut rng = Rng::new(seed);
+    for _ in 0..count {
+        let r = rng.uniform(0.0, total);
+        let i = cdf.partition_point(|&c| c <= r).min(cdf.len() - 1);
+        let [a, b, c] = mesh.triangle(i).map(|p| p.as_dvec3());
+        let (mut u, mut v) = (rng.uniform(0.0, 1.0), rng.uniform(0.0, 1.0));
+        if u + v > 1.0 {
+            u = 1.0 - u;
+            v = 1.0 - v;
+        }
+        let p = a + (b - a) * u + (c - a) * v;
+        let n = mesh.face_normal(i).unwrap_or(DVec3::Z);
+        out.push(p.as_vec3(), n.as_vec3(), i as u32);
+    }
+    out
+}
+
+/// The visible surface of `mesh` placed by `clip_from_mesh`: an area-uniform sample of the
+/// triangles, about `count` of them visible in `depth` (sampling repeats until `count` visible
+/// samples are found or the view shows too little of the mesh), normals turned towards the
+/// camera. When the mesh has fewer vertices than `count`, its visible vertices are added too.
+pub fn visible_surface(
+    mesh: &Mesh,
+    depth: &DepthBuffer,
+    clip_from_mesh: &DMat4,
+    count: usize,
+    tolerance_mm: f64,
+) -> Surface {
+    let mesh_from_clip = clip_from_mesh.inverse();
+    let view_ray = |p: Vec3| -> DVec3 {
+        let c = *clip_from_mesh * p.as_dvec3().extend(1.0);
+        let n = c.truncate() / c.w;
+        let a = mesh_from_clip * DVec4::new(n.x, n.y, -1.0, 1.0);
+        let b = mesh_from_clip * DVec4::new(n.x, n.y, 1.0, 1.0);
+        (b.truncate() / b.w - a.truncate() / a.w).normalize_or_zero()
+    };
+    let mut out = Surface::default();
+    let mut batch = count.max(1);
+    for round in 0..8u64 {
+        let candidates = sample_surface(mesh, batch, 0x5eed_0000 + round);
+        let vis = visible(depth, clip_from_mesh, &candidates.points, tolerance_mm);
+        for (k, keep) in vis.iter().enumerate() {
+            if *keep && out.len() < count {
+                let p = candidates.points[k];
+                let mut n = candidates.normals[k];
+                if n.as_dvec3().dot(view_ray(p)) > 0.0 {
+                    n = -n;
+                }
+                out.push(p, n, candidates.triangles[k]);
+            }
+        }
+        let seen = vis.iter().filter(|v| **v).count();
+        if out.len() >= count || seen * 1000 < batch {
+            break;
+        }
+        // Aim the next batch at what is still missing.
+        let missing = count - out.len();
+        batch = (missing as f64 * batch as f64 / seen as f64 * 1.1).ceil() as usize + 16;
+        batch = batch.min(count * 50);
+    }
+    if mesh.positions.len() < count {
+        let vis = visible(depth, clip_from_mesh, &mesh.positions, tolerance_mm);
+        let mut vertex_normal = vec![DVec3::ZERO; mesh.positions.len()];
+        let mut vertex_triangle = vec![0u32; mesh.positions.len()];
+        for (i, t) in mesh.triangles.iter().enumerate() {
+            for &v in t {
+                let a = mesh.face_area(i);
+                if a > vertex_normal[v as usize].length() {
+                    vertex_normal[v as usize] = mesh.face_normal(i).unwrap_or(DVec3::Z) * a;
+                    vertex_triangle[v as usize] = i as u32;
+                }
+            }
+        }
+        for (i, keep) in vis.iter().enumerate() {
+            if *keep {
+                let p = mesh.positions[i];
+                let mut n = vertex_normal[i].normalize_or_zero();
+                if n.dot(view_ray(p)) > 0.0 {
+                    n = -n;
+                }
+                out.push(p, n.as_vec3(), vertex_triangle[i]);
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::job::View;
+
+    /// Two unit-normal squares, one 50 mm behind the other and half covered by it.
+    fn two_squares() -> Mesh {
+        let sq = |z: f32, x0: f32| {
+            [
+                Vec3::new(x0, -50.0, z),
+                Vec3::new(x0 + 100.0, -50.0, z),
+                Vec3::new(x0 + 100.0, 50.0, z),
+                Vec3::new(x0, 50.0, z),
+            ]
+        };
+        let mut positions = sq(0.0, -50.0).to_vec();
+        positions.extend(sq(50.0, 0.0));
+        Mesh {
+            positions,
+            triangles: vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]],
+            normals: None,
+        }
+    }
+
+    fn camera() -> View {
+        View {
+            eye: [0.0, 0.0, 400.0],
+            target: [0.0, 0.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+            fov_y_deg: 45.0,
+            width: 320,
+            height: 240,
+            near: 10.0,
+            far: 1000.0,
+        }
+    }
+
+    #[test]
+    fn raster_depth_matches_the_projection() {
+        let view = camera();
+        let m = view.clip_from_robot();
+        let buf = rasterize(&two_squares(), &m, view.width, view.height);
+        // Pixel at the image centre sees the front square (z = 50, 350 mm from the eye).
+        let d = buf.depth[(120 * 320 + 160) as usize] as f64;
+        let c = m * DVec4::new(0.5, 0.5, 50.0, 1.0);
+        let expected = (c.z / c.w + 1.0) * 0.5;
+        assert!((d - expected).abs() < 1e-6, "{d} vs {expected}");
+        assert!(buf.coverage() > 0.05 && buf.coverage() < 0.9);
+    }
+
+    #[test]
+    fn hidden_half_of_the_back_square_is_removed() {
+        let view = camera();
+        let m = view.clip_from_robot();
+        let mesh = two_squares();
+        let buf = rasterize(&mesh, &m, view.width, view.height);
+        let pts = [
+            Vec3::new(-25.0, 0.0, 0.0), // back square, uncovered
+            Vec3::new(25.0, 0.0, 0.0),  // back square, behind the front one
+            Vec3::new(25.0, 0.0, 50.0), // front square
+            Vec3::new(0.0, 0.0, 900.0), // behind the camera
+        ];
+        assert_eq!(visible(&buf, &m, &pts, 1.0), vec![true, false, true, false]);
+        let s = visible_surface(&mesh, &buf, &m, 2000, 1.0);
+        // 2000 samples plus the 6 visible corners (2 of the back square, 4 of the front).
+        assert_eq!(s.len(), 2006);
+        // Visible area: 50 (back, uncovered) + 100 (front) of 200 -> none behind the front.
+        let hidden = s
+            .points
+            .iter()
+            .filter(|p| p.z < 1.0 && p.x > 0.5 && p.x < 49.5)
+            .count();
+        assert_eq!(hidden, 0);
+        assert!(
+            s.normals.iter().all(|n| n.z > 0.99),
+            "normals face the camera"
+        );
+    }
+
+    #[test]
+    fn near_plane_clipping_keeps_the_visible_part() {
+        let view = View {
+            near: 380.0,
+            ..camera()
+        };
+        // A triangle crossing the near plane: partly drawn, never garbage.
+        let mesh = Mesh {
+            positions: vec![
+                Vec3::new(-10.0, -10.0, 0.0),
+                Vec3::new(10.0, -10.0, 0.0),
+                Vec3::new(0.0, 10.0, 100.0),
+            ],
+            triangles: vec![[0, 1, 2]],
+            normals: None,
+        };
+        let buf = rasterize(&mesh, &view.clip_from_robot(), 320, 240);
+        assert!(buf.coverage() > 0.0);
+        assert!(buf.depth.iter().all(|d| (0.0..=1.0).contains(d)));
+    }
+}
