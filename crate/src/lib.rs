@@ -21,6 +21,8 @@
 //! Frames: `cad` is the CAD file's frame, `robot` the scan's (the scanner rides on the robot).
 //! Registration yields `robot_from_cad`. Lengths are millimetres everywhere inside.
 
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
 pub mod error;
 pub mod export;
 pub mod io;

@@ -1,4 +1,5 @@
 //! Small dense linear algebra in f64: what ICP and plane fitting need, and no more.
+#![allow(clippy::needless_range_loop)] // Index loops read like the maths here.
 //!
 //! Entry points: [`sym_eigen`] (Jacobi, any N up to 6), [`solve_spd`] (Cholesky),
 //! [`rigid_fit`] (closed-form least-squares rigid transform, Horn's quaternion method: the step

@@ -4,8 +4,9 @@
 //! like 1/sqrt(N) as points are added, so it cannot be held against a threshold in mm. weldpath
 //! uses the standard `RMSE = sqrt(sum d² / N)`.
 //!
-//! - Global RMSE: each visible, registered CAD sample to the scanned surface (the plane fitted to
-//!   its nearest scan points), over the samples inside the scan's coverage (a scan point within
+//! - Global RMSE: each visible, registered CAD sample to the scanned surface (the median offset,
+//!   along the sample's normal, of the scan points within 1 mm of its normal line that face the
+//!   same way), over the samples inside the scan's coverage (such scan points within
 //!   `coverage_mm`). The scan is partial, so the covered fraction, the overlap, is reported and
 //!   gated too.
 //! - Local RMSE: over the control points, the distance between the registered CAD point T·p2 and
@@ -16,7 +17,6 @@
 use glam::{DAffine3, DVec3};
 use serde::Serialize;
 
-use crate::linalg::fit_plane;
 use crate::registration::ScanView;
 use crate::visibility::Surface;
 
@@ -35,8 +35,11 @@ pub struct GlobalMetrics {
     pub max_mm: f64,
 }
 
-/// Neighbours fitted for the local surface at each sample.
-const SURFACE_NEIGHBOURS: usize = 8;
+/// Radius of the line of sight along a sample's normal in which scan points count, mm.
+const LATERAL_MM: f64 = 1.0;
+
+/// cos 30°: scan points whose normal is within 30° of the sample's are on the sample's surface.
+const SAME_SURFACE: f64 = 0.866;
 
 /// Distance from each visible sample (CAD frame, placed by `robot_from_cad`) to the scanned
 /// surface, `None` for samples outside the coverage.
@@ -49,19 +52,30 @@ pub fn surface_distances(
     model
         .points
         .iter()
-        .map(|m| {
+        .zip(&model.normals)
+        .map(|(m, n)| {
             let p = robot_from_cad.transform_point3(m.as_dvec3());
-            let (_, d) = scan.index.nearest(p.as_vec3())?;
-            if d as f64 > coverage_mm {
+            let normal = robot_from_cad.transform_vector3(n.as_dvec3());
+            // The scanned surface along the sample's normal: scan points close to the normal
+            // line through the sample, facing the same way (a face the scanner did not see has
+            // only other faces' points nearby: not covered). The median offset is robust to
+            // outliers.
+            let near = scan.index.within(p.as_vec3(), coverage_mm as f32);
+            let mut offsets: Vec<f64> = near
+                .iter()
+                .filter_map(|&i| {
+                    let q = scan.points[i].as_dvec3() - p;
+                    let along = q.dot(normal);
+                    let lateral = (q - normal * along).length_squared();
+                    let agrees = scan.normals[i].as_dvec3().dot(normal).abs() >= SAME_SURFACE;
+                    (lateral <= LATERAL_MM * LATERAL_MM && agrees).then_some(along)
+                })
+                .collect();
+            if offsets.len() < 3 {
                 return None;
             }
-            let near = scan.index.k_nearest(p.as_vec3(), SURFACE_NEIGHBOURS);
-            let fit = fit_plane(near.iter().map(|&(i, _)| (scan.points[i].as_dvec3(), 1.0)));
-            Some(match fit {
-                // A flat neighbourhood: distance to its plane; else to the nearest point.
-                Some((plane, ev)) if ev[0] < 0.1 * ev[1] => plane.distance(p).abs(),
-                _ => d as f64,
-            })
+            offsets.sort_by(f64::total_cmp);
+            Some(offsets[offsets.len() / 2].abs())
         })
         .collect()
 }

@@ -298,21 +298,25 @@ pub fn evaluate(
     let local_rmse_mm = metrics::local_rmse(&pairs);
     let th = config.thresholds;
     let mut checks = Vec::new();
-    if !(global.rmse_mm <= th.global_mm) {
+    // Written so that a NaN figure fails its check.
+    let global_ok = global.rmse_mm <= th.global_mm;
+    if !global_ok {
         checks.push(format!(
             "global RMSE {:.3} mm is above the threshold {:.3} mm: the part differs from its CAD model or is misplaced beyond reach; re-place the part, re-scan, or check the CAD",
             global.rmse_mm, th.global_mm
         ));
     }
     if let Some(l) = local_rmse_mm {
-        if !(l <= th.local_mm) {
+        let local_ok = l <= th.local_mm;
+        if !local_ok {
             checks.push(format!(
                 "local RMSE {:.3} mm at the weld points is above the threshold {:.3} mm: the weld area differs from the CAD model",
                 l, th.local_mm
             ));
         }
     }
-    if !(global.overlap >= th.min_overlap) {
+    let overlap_ok = global.overlap >= th.min_overlap;
+    if !overlap_ok {
         checks.push(format!(
             "overlap {:.3} is below the minimum {:.3}: the scan covers too little of the visible CAD; scan the weld area or compute visibility from the scanner's side",
             global.overlap, th.min_overlap

@@ -1,9 +1,837 @@
-//! ply reader (stub: being written).
+//! PLY (Stanford polygon file), `ascii 1.0`, `binary_little_endian 1.0` and
+//! `binary_big_endian 1.0`.
+//!
+//! Read: the `vertex` element's `x y z` (any scalar type) and, when all three are there,
+//! `nx ny nz`; the `face` element's `vertex_indices` (or `vertex_index`) list, polygons
+//! fan-triangulated. Every other property and element, list elements included (the Stanford scans'
+//! `range_grid`), is skipped in all three encodings. Elements may come in any order. `comment` and
+//! `obj_info` header lines are ignored.
+//!
+//! Counts in the header are never trusted for allocation: reservations are capped by the bytes
+//! left, and a binary element of fixed size is checked against them before it is read.
 
-use crate::error::{Error, Result};
+use glam::Vec3;
+
+use crate::error::{Error, Location, Result};
 use crate::mesh::Mesh;
 
-/// Reads a ply file.
-pub fn read(_bytes: &[u8], file: &str) -> Result<Mesh> {
-    Err(Error::parse("ply file", file, None, "not implemented yet"))
+const WHAT: &str = "PLY file";
+
+/// Reads an ASCII or binary PLY file.
+pub fn read(bytes: &[u8], file: &str) -> Result<Mesh> {
+    let header = parse_header(bytes, file)?;
+    let data = bytes.get(header.data_start..).unwrap_or(&[]);
+    match header.encoding {
+        Encoding::Ascii => {
+            let mut source = Ascii {
+                data,
+                pos: 0,
+                line: header.data_line,
+            };
+            read_body(&header, &mut source, file)
+        }
+        Encoding::BinaryLe | Encoding::BinaryBe => {
+            let mut source = Binary {
+                data,
+                pos: 0,
+                file_offset: header.data_start,
+                big_endian: header.encoding == Encoding::BinaryBe,
+            };
+            read_body(&header, &mut source, file)
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Header
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Encoding {
+    Ascii,
+    BinaryLe,
+    BinaryBe,
+}
+
+/// A PLY scalar type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn from_name(name: &str) -> Option<Scalar> {
+        Some(match name {
+            "char" | "int8" => Scalar::I8,
+            "uchar" | "uint8" => Scalar::U8,
+            "short" | "int16" => Scalar::I16,
+            "ushort" | "uint16" => Scalar::U16,
+            "int" | "int32" => Scalar::I32,
+            "uint" | "uint32" => Scalar::U32,
+            "float" | "float32" => Scalar::F32,
+            "double" | "float64" => Scalar::F64,
+            _ => return None,
+        })
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Scalar::I8 | Scalar::U8 => 1,
+            Scalar::I16 | Scalar::U16 => 2,
+            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
+            Scalar::F64 => 8,
+        }
+    }
+
+    fn is_float(self) -> bool {
+        matches!(self, Scalar::F32 | Scalar::F64)
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Kind {
+    Scalar(Scalar),
+    List { count: Scalar, item: Scalar },
+}
+
+#[derive(Debug, Clone)]
+struct Property {
+    name: String,
+    kind: Kind,
+}
+
+#[derive(Debug, Clone)]
+struct Element {
+    name: String,
+    count: u64,
+    properties: Vec<Property>,
+    /// Header line of the `element` keyword.
+    line: usize,
+}
+
+impl Element {
+    /// Bytes of one instance in binary when it has no list, `None` otherwise.
+    fn fixed_size(&self) -> Option<usize> {
+        self.properties
+            .iter()
+            .try_fold(0usize, |sum, p| match p.kind {
+                Kind::Scalar(s) => Some(sum + s.size()),
+                Kind::List { .. } => None,
+            })
+    }
+
+    fn property(&self, name: &str) -> Option<usize> {
+        self.properties.iter().position(|p| p.name == name)
+    }
+}
+
+#[derive(Debug)]
+struct Header {
+    encoding: Encoding,
+    elements: Vec<Element>,
+    /// Byte offset of the first data byte.
+    data_start: usize,
+    /// 1-based line of the first data byte (for ASCII messages).
+    data_line: usize,
+}
+
+fn parse_header(bytes: &[u8], file: &str) -> Result<Header> {
+    let err =
+        |line: usize, fault: String| Error::parse(WHAT, file, Some(Location::Line(line)), fault);
+    // A UTF-8 byte-order mark some editors add; offsets below are corrected by `skipped`.
+    let (bytes, skipped) = match bytes.strip_prefix(b"\xEF\xBB\xBF".as_slice()) {
+        Some(rest) => (rest, 3),
+        None => (bytes, 0),
+    };
+    let mut pos = 0usize;
+    let mut line_no = 0usize;
+    let mut encoding: Option<Encoding> = None;
+    let mut elements: Vec<Element> = Vec::new();
+    loop {
+        if pos >= bytes.len() {
+            return Err(err(
+                line_no.max(1),
+                "the header has no 'end_header' line: the file is not a complete PLY file".into(),
+            ));
+        }
+        let rest = &bytes[pos..];
+        let (raw, next) = match rest.iter().position(|&b| b == b'\n') {
+            Some(n) => (&rest[..n], pos + n + 1),
+            None => (rest, bytes.len()),
+        };
+        pos = next;
+        line_no += 1;
+        let text = match std::str::from_utf8(raw) {
+            Ok(t) => t.trim(),
+            Err(_) if line_no == 1 => {
+                return Err(err(
+                    1,
+                    "not a PLY file: the first line must be 'ply'".into(),
+                ))
+            }
+            Err(_) => {
+                return Err(err(
+                    line_no,
+                    "the header line is not text (is the 'end_header' line missing?)".into(),
+                ))
+            }
+        };
+        if line_no == 1 {
+            if text != "ply" {
+                return Err(err(
+                    1,
+                    "not a PLY file: the first line must be 'ply'".into(),
+                ));
+            }
+            continue;
+        }
+        let words: Vec<&str> = text.split_ascii_whitespace().collect();
+        match words.first().copied() {
+            None | Some("comment") | Some("obj_info") => {}
+            Some("format") => {
+                encoding = Some(match words.get(1).copied() {
+                    Some("ascii") => Encoding::Ascii,
+                    Some("binary_little_endian") => Encoding::BinaryLe,
+                    Some("binary_big_endian") => Encoding::BinaryBe,
+                    other => {
+                        return Err(err(
+                            line_no,
+                            format!(
+                                "unknown format '{}': use ascii, binary_little_endian or binary_big_endian",
+                                other.unwrap_or("")
+                            ),
+                        ))
+                    }
+                });
+            }
+            Some("element") => {
+                let (Some(name), Some(count)) = (words.get(1), words.get(2)) else {
+                    return Err(err(
+                        line_no,
+                        "an element line needs a name and a count ('element vertex 100')".into(),
+                    ));
+                };
+                let count = count.parse::<u64>().map_err(|_| {
+                    err(
+                        line_no,
+                        format!("the count of element '{name}' is not a number: '{count}'"),
+                    )
+                })?;
+                elements.push(Element {
+                    name: name.to_string(),
+                    count,
+                    properties: Vec::new(),
+                    line: line_no,
+                });
+            }
+            Some("property") => {
+                let Some(element) = elements.last_mut() else {
+                    return Err(err(line_no, "a property before any element".into()));
+                };
+                let scalar = |name: &str| {
+                    Scalar::from_name(name)
+                        .ok_or_else(|| err(line_no, format!("unknown property type '{name}'")))
+                };
+                let property = match words.get(1).copied() {
+                    Some("list") => {
+                        let (Some(c), Some(i), Some(name)) =
+                            (words.get(2), words.get(3), words.get(4))
+                        else {
+                            return Err(err(
+                                line_no,
+                                "a list property needs a count type, an item type and a name"
+                                    .into(),
+                            ));
+                        };
+                        let count = scalar(c)?;
+                        if count.is_float() {
+                            return Err(err(
+                                line_no,
+                                format!("the count type of list '{name}' is '{c}', it must be an integer type"),
+                            ));
+                        }
+                        Property {
+                            name: name.to_string(),
+                            kind: Kind::List {
+                                count,
+                                item: scalar(i)?,
+                            },
+                        }
+                    }
+                    Some(t) => {
+                        let Some(name) = words.get(2) else {
+                            return Err(err(line_no, "a property needs a type and a name".into()));
+                        };
+                        Property {
+                            name: name.to_string(),
+                            kind: Kind::Scalar(scalar(t)?),
+                        }
+                    }
+                    None => return Err(err(line_no, "a property needs a type and a name".into())),
+                };
+                element.properties.push(property);
+            }
+            Some("end_header") => break,
+            Some(other) => {
+                return Err(err(
+                    line_no,
+                    format!("unexpected header line starting with '{other}'"),
+                ))
+            }
+        }
+    }
+    let Some(encoding) = encoding else {
+        return Err(err(
+            line_no,
+            "the header has no 'format' line (format ascii 1.0 / binary_little_endian 1.0)".into(),
+        ));
+    };
+    Ok(Header {
+        encoding,
+        elements,
+        data_start: pos + skipped,
+        data_line: line_no + 1,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Data sources
+
+/// A fault while reading one value, with where it happened.
+struct Fault {
+    at: Location,
+    what: String,
+}
+
+trait Source {
+    /// Where the next value starts.
+    fn location(&self) -> Location;
+    /// Bytes not read yet.
+    fn remaining(&self) -> usize;
+    /// Whether the source is binary (fixed-size elements can be checked and skipped in bulk).
+    fn binary(&self) -> bool;
+    /// Skips `bytes` bytes (binary only); the caller has checked they are there.
+    fn skip_bytes(&mut self, bytes: usize);
+    /// One value as f64.
+    fn real(&mut self, ty: Scalar) -> std::result::Result<f64, Fault>;
+    /// One value that must be an integer (list counts, vertex indices).
+    fn integer(&mut self, ty: Scalar) -> std::result::Result<i64, Fault>;
+    /// Skips `n` values of type `ty`.
+    fn skip_values(&mut self, ty: Scalar, n: u64) -> std::result::Result<(), Fault>;
+}
+
+struct Binary<'a> {
+    data: &'a [u8],
+    pos: usize,
+    file_offset: usize,
+    big_endian: bool,
+}
+
+impl Binary<'_> {
+    fn take<const N: usize>(&mut self) -> std::result::Result<[u8; N], Fault> {
+        let bytes = self
+            .data
+            .get(self.pos..)
+            .and_then(|rest| rest.get(..N))
+            .and_then(|b| <[u8; N]>::try_from(b).ok())
+            .ok_or_else(|| Fault {
+                at: self.location(),
+                what: "the file ends here: it is truncated".into(),
+            })?;
+        self.pos += N;
+        Ok(if self.big_endian {
+            let mut b = bytes;
+            b.reverse();
+            b
+        } else {
+            bytes
+        })
+    }
+}
+
+impl Source for Binary<'_> {
+    fn location(&self) -> Location {
+        Location::Byte(self.file_offset + self.pos)
+    }
+
+    fn remaining(&self) -> usize {
+        self.data.len().saturating_sub(self.pos)
+    }
+
+    fn binary(&self) -> bool {
+        true
+    }
+
+    fn skip_bytes(&mut self, bytes: usize) {
+        self.pos = self.pos.saturating_add(bytes).min(self.data.len());
+    }
+
+    fn real(&mut self, ty: Scalar) -> std::result::Result<f64, Fault> {
+        // Bytes are in little-endian order after `take`.
+        Ok(match ty {
+            Scalar::I8 => i8::from_le_bytes(self.take::<1>()?) as f64,
+            Scalar::U8 => u8::from_le_bytes(self.take::<1>()?) as f64,
+            Scalar::I16 => i16::from_le_bytes(self.take::<2>()?) as f64,
+            Scalar::U16 => u16::from_le_bytes(self.take::<2>()?) as f64,
+            Scalar::I32 => i32::from_le_bytes(self.take::<4>()?) as f64,
+            Scalar::U32 => u32::from_le_bytes(self.take::<4>()?) as f64,
+            Scalar::F32 => f32::from_le_bytes(self.take::<4>()?) as f64,
+            Scalar::F64 => f64::from_le_bytes(self.take::<8>()?),
+        })
+    }
+
+    fn integer(&mut self, ty: Scalar) -> std::result::Result<i64, Fault> {
+        let at = self.location();
+        Ok(match ty {
+            Scalar::I8 => i8::from_le_bytes(self.take::<1>()?) as i64,
+            Scalar::U8 => u8::from_le_bytes(self.take::<1>()?) as i64,
+            Scalar::I16 => i16::from_le_bytes(self.take::<2>()?) as i64,
+            Scalar::U16 => u16::from_le_bytes(self.take::<2>()?) as i64,
+            Scalar::I32 => i32::from_le_bytes(self.take::<4>()?) as i64,
+            Scalar::U32 => u32::from_le_bytes(self.take::<4>()?) as i64,
+            Scalar::F32 | Scalar::F64 => {
+                let v = self.real(ty)?;
+                integral(v).ok_or_else(|| Fault {
+                    at,
+                    what: format!("{v} is not a whole number"),
+                })?
+            }
+        })
+    }
+
+    fn skip_values(&mut self, ty: Scalar, n: u64) -> std::result::Result<(), Fault> {
+        let need = n.saturating_mul(ty.size() as u64);
+        if need > self.remaining() as u64 {
+            return Err(Fault {
+                at: self.location(),
+                what: format!(
+                    "a list of {n} values needs {need} bytes but only {} are left: the file is truncated",
+                    self.remaining()
+                ),
+            });
+        }
+        self.pos += need as usize;
+        Ok(())
+    }
+}
+
+/// `v` as i64 when it is a finite whole number in range.
+fn integral(v: f64) -> Option<i64> {
+    (v.is_finite() && v.fract() == 0.0 && v.abs() < 9.0e18).then_some(v as i64)
+}
+
+struct Ascii<'a> {
+    data: &'a [u8],
+    pos: usize,
+    line: usize,
+}
+
+impl<'a> Ascii<'a> {
+    /// The next whitespace-separated word and the line it is on.
+    fn word(&mut self) -> std::result::Result<(&'a [u8], usize), Fault> {
+        let data = self.data;
+        while let Some(&b) = data.get(self.pos) {
+            if b == b'\n' {
+                self.line += 1;
+            } else if !b.is_ascii_whitespace() {
+                break;
+            }
+            self.pos += 1;
+        }
+        let start = self.pos;
+        while data.get(self.pos).is_some_and(|b| !b.is_ascii_whitespace()) {
+            self.pos += 1;
+        }
+        if start == self.pos {
+            return Err(Fault {
+                at: Location::Line(self.line),
+                what: "the file ends here: it is truncated".into(),
+            });
+        }
+        Ok((&data[start..self.pos], self.line))
+    }
+}
+
+fn show(word: &[u8]) -> String {
+    String::from_utf8_lossy(word).chars().take(40).collect()
+}
+
+impl Source for Ascii<'_> {
+    fn location(&self) -> Location {
+        // The next word may be on a later line; report the line after any line break we sit on.
+        let mut line = self.line;
+        let mut pos = self.pos;
+        while let Some(&b) = self.data.get(pos) {
+            if b == b'\n' {
+                line += 1;
+            } else if !b.is_ascii_whitespace() {
+                break;
+            }
+            pos += 1;
+        }
+        Location::Line(line)
+    }
+
+    fn remaining(&self) -> usize {
+        self.data.len().saturating_sub(self.pos)
+    }
+
+    fn binary(&self) -> bool {
+        false
+    }
+
+    fn skip_bytes(&mut self, _bytes: usize) {}
+
+    fn real(&mut self, _ty: Scalar) -> std::result::Result<f64, Fault> {
+        let (word, line) = self.word()?;
+        std::str::from_utf8(word)
+            .ok()
+            .and_then(|s| s.parse::<f64>().ok())
+            .ok_or_else(|| Fault {
+                at: Location::Line(line),
+                what: format!("'{}' is not a number", show(word)),
+            })
+    }
+
+    fn integer(&mut self, _ty: Scalar) -> std::result::Result<i64, Fault> {
+        let (word, line) = self.word()?;
+        let text = std::str::from_utf8(word).ok();
+        text.and_then(|s| s.parse::<i64>().ok())
+            .or_else(|| text.and_then(|s| s.parse::<f64>().ok()).and_then(integral))
+            .ok_or_else(|| Fault {
+                at: Location::Line(line),
+                what: format!("'{}' is not a whole number", show(word)),
+            })
+    }
+
+    fn skip_values(&mut self, _ty: Scalar, n: u64) -> std::result::Result<(), Fault> {
+        for _ in 0..n {
+            self.word()?;
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Body
+
+/// What an element is read for.
+enum Role {
+    /// `x y z` slots, and `nx ny nz` when all three exist.
+    Vertex {
+        xyz: [usize; 3],
+        normal: Option<[usize; 3]>,
+    },
+    /// The index list's property slot.
+    Face {
+        list: usize,
+    },
+    Skip,
+}
+
+fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mesh> {
+    let vertex_element = header.elements.iter().position(|e| e.name == "vertex");
+    let face_element = header.elements.iter().position(|e| e.name == "face");
+    // Indices are checked while reading against the vertex count the header declares; when the
+    // file is complete that is the real count.
+    let vertex_count = vertex_element
+        .and_then(|i| header.elements.get(i))
+        .map(|e| e.count)
+        .unwrap_or(0);
+
+    let mut positions: Vec<Vec3> = Vec::new();
+    let mut normals: Option<Vec<Vec3>> = None;
+    let mut triangles: Vec<[u32; 3]> = Vec::new();
+    let mut polygon: Vec<u32> = Vec::new();
+
+    for (index, element) in header.elements.iter().enumerate() {
+        if element.properties.is_empty() || element.count == 0 {
+            // Nothing to read: an element without properties takes no bytes.
+            continue;
+        }
+        let role = if Some(index) == vertex_element {
+            let slot = |name: &str| {
+                element.property(name).filter(|&i| {
+                    matches!(
+                        element.properties.get(i).map(|p| p.kind),
+                        Some(Kind::Scalar(_))
+                    )
+                })
+            };
+            let (Some(x), Some(y), Some(z)) = (slot("x"), slot("y"), slot("z")) else {
+                return Err(Error::parse(
+                    WHAT,
+                    file,
+                    Some(Location::Line(element.line)),
+                    "the vertex element has no scalar properties x, y and z",
+                ));
+            };
+            let normal = match (slot("nx"), slot("ny"), slot("nz")) {
+                (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+                _ => None,
+            };
+            Role::Vertex {
+                xyz: [x, y, z],
+                normal,
+            }
+        } else if Some(index) == face_element {
+            let is_list = |p: &Property| matches!(p.kind, Kind::List { .. });
+            let list = element
+                .properties
+                .iter()
+                .position(|p| {
+                    is_list(p) && (p.name == "vertex_indices" || p.name == "vertex_index")
+                })
+                .or_else(|| element.properties.iter().position(is_list));
+            match list {
+                Some(list) => Role::Face { list },
+                None => Role::Skip,
+            }
+        } else {
+            Role::Skip
+        };
+
+        let name = &element.name;
+        let count = element.count;
+        // A binary element of fixed size can be checked against the bytes left before reading.
+        if source.binary() {
+            if let Some(size) = element.fixed_size() {
+                let need = count.saturating_mul(size as u64);
+                if need > source.remaining() as u64 {
+                    return Err(Error::parse(
+                        WHAT,
+                        file,
+                        Some(source.location()),
+                        format!(
+                            "the file is truncated: the header says {count} '{name}' elements (needs {need} bytes) but only {} bytes are left",
+                            source.remaining()
+                        ),
+                    ));
+                }
+                if matches!(role, Role::Skip) {
+                    source.skip_bytes(need as usize);
+                    continue;
+                }
+            }
+        }
+        // Smallest bytes one instance can take: a byte per binary value, two per ASCII word.
+        let min_bytes = element.properties.len().max(1) * if source.binary() { 1 } else { 2 };
+        let cap = (count.min((source.remaining() / min_bytes + 1) as u64)) as usize;
+
+        match role {
+            Role::Vertex { xyz, normal } => {
+                positions.reserve(cap);
+                if normal.is_some() {
+                    normals = Some(Vec::with_capacity(cap));
+                }
+                let mut values = vec![0.0f64; element.properties.len()];
+                for i in 0..count {
+                    for (slot, property) in element.properties.iter().enumerate() {
+                        let result = match property.kind {
+                            Kind::Scalar(ty) => source.real(ty).map(|v| values[slot] = v),
+                            Kind::List { count: cty, item } => source
+                                .integer(cty)
+                                .and_then(|n| list_len(n, source))
+                                .and_then(|n| source.skip_values(item, n)),
+                        };
+                        result.map_err(|f| fault(file, f, name, i, count, &property.name))?;
+                    }
+                    let v = |k: usize| values.get(k).copied().unwrap_or(f64::NAN) as f32;
+                    positions.push(Vec3::new(v(xyz[0]), v(xyz[1]), v(xyz[2])));
+                    if let (Some([a, b, c]), Some(ns)) = (normal, normals.as_mut()) {
+                        let n = Vec3::new(v(a), v(b), v(c));
+                        ns.push(n.try_normalize().unwrap_or(n));
+                    }
+                }
+            }
+            Role::Face { list } => {
+                triangles.reserve(cap);
+                for i in 0..count {
+                    let start = source.location();
+                    for (slot, property) in element.properties.iter().enumerate() {
+                        let result = match property.kind {
+                            Kind::Scalar(ty) => source.real(ty).map(|_| ()),
+                            Kind::List { count: cty, item } if slot == list => {
+                                read_polygon(source, cty, item, &mut polygon)
+                            }
+                            Kind::List { count: cty, item } => source
+                                .integer(cty)
+                                .and_then(|n| list_len(n, source))
+                                .and_then(|n| source.skip_values(item, n)),
+                        };
+                        result.map_err(|f| fault(file, f, name, i, count, &property.name))?;
+                    }
+                    if let Some(&bad) = polygon.iter().find(|&&v| v as u64 >= vertex_count) {
+                        return Err(Error::parse(
+                            WHAT,
+                            file,
+                            Some(start),
+                            format!(
+                                "face {i} refers to vertex {bad} but the file has {vertex_count} vertices"
+                            ),
+                        ));
+                    }
+                    if let Some((&first, rest)) = polygon.split_first() {
+                        for pair in rest.windows(2) {
+                            triangles.push([first, pair[0], pair[1]]);
+                        }
+                    }
+                }
+            }
+            Role::Skip => {
+                for i in 0..count {
+                    for property in &element.properties {
+                        let result = match property.kind {
+                            Kind::Scalar(ty) => source.skip_values(ty, 1),
+                            Kind::List { count: cty, item } => source
+                                .integer(cty)
+                                .and_then(|n| list_len(n, source))
+                                .and_then(|n| source.skip_values(item, n)),
+                        };
+                        result.map_err(|f| fault(file, f, name, i, count, &property.name))?;
+                    }
+                }
+            }
+        }
+    }
+    Ok(Mesh {
+        positions,
+        triangles,
+        normals,
+    })
+}
+
+/// A list count as u64: not negative.
+fn list_len(n: i64, source: &dyn Source) -> std::result::Result<u64, Fault> {
+    u64::try_from(n).map_err(|_| Fault {
+        at: source.location(),
+        what: format!("a list has a negative length ({n})"),
+    })
+}
+
+/// Reads one index list into `polygon`; negative indices are an error.
+fn read_polygon(
+    source: &mut dyn Source,
+    count_type: Scalar,
+    item: Scalar,
+    polygon: &mut Vec<u32>,
+) -> std::result::Result<(), Fault> {
+    polygon.clear();
+    let n = list_len(source.integer(count_type)?, source)?;
+    if source.binary() && n.saturating_mul(item.size() as u64) > source.remaining() as u64 {
+        return Err(Fault {
+            at: source.location(),
+            what: format!("the list has {n} indices but the file ends first: it is truncated"),
+        });
+    }
+    for _ in 0..n {
+        let at = source.location();
+        let v = source.integer(item)?;
+        let v = u32::try_from(v).map_err(|_| Fault {
+            at,
+            what: format!("vertex index {v} is out of range"),
+        })?;
+        polygon.push(v);
+    }
+    Ok(())
+}
+
+fn fault(file: &str, f: Fault, element: &str, i: u64, count: u64, property: &str) -> Error {
+    Error::parse(
+        WHAT,
+        file,
+        Some(f.at),
+        format!(
+            "{} (element '{element}' {i} of {count}, property '{property}')",
+            f.what
+        ),
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// Writing
+
+/// Writes `mesh` as `binary_little_endian` PLY: float `x y z`, float `nx ny nz` when the mesh has
+/// normals, and a `face` element (uchar count, int indices) when it has triangles.
+pub fn write_binary(mesh: &Mesh) -> Vec<u8> {
+    let normals = mesh
+        .normals
+        .as_ref()
+        .filter(|n| n.len() == mesh.positions.len());
+    let mut header =
+        String::from("ply\nformat binary_little_endian 1.0\ncomment written by weldpath\n");
+    header.push_str(&format!("element vertex {}\n", mesh.positions.len()));
+    header.push_str("property float x\nproperty float y\nproperty float z\n");
+    if normals.is_some() {
+        header.push_str("property float nx\nproperty float ny\nproperty float nz\n");
+    }
+    if !mesh.triangles.is_empty() {
+        header.push_str(&format!("element face {}\n", mesh.triangles.len()));
+        header.push_str("property list uchar int vertex_indices\n");
+    }
+    header.push_str("end_header\n");
+    let per_vertex = if normals.is_some() { 24 } else { 12 };
+    let mut out = Vec::with_capacity(
+        header.len() + per_vertex * mesh.positions.len() + 13 * mesh.triangles.len(),
+    );
+    out.extend_from_slice(header.as_bytes());
+    for (i, p) in mesh.positions.iter().enumerate() {
+        for x in p.to_array() {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        if let Some(n) = normals.and_then(|ns| ns.get(i)) {
+            for x in n.to_array() {
+                out.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+    }
+    for t in &mesh.triangles {
+        out.push(3);
+        for &v in t {
+            out.extend_from_slice(&(v as i32).to_le_bytes());
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ascii_quad_and_skipped_list_element() {
+        let text = b"ply\nformat ascii 1.0\ncomment hi\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement range_grid 2\nproperty list uchar int vertex_indices\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0\n1 3\n4 0 1 2 3\n";
+        let m = read(text, "q.ply").expect("read");
+        assert_eq!(m.positions.len(), 4);
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    }
+
+    #[test]
+    fn bad_index_names_the_face_and_line() {
+        let text = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n1 1 0\n3 0 1 2\n3 0 1 7\n";
+        let e = read(text, "b.ply").expect_err("bad index").to_string();
+        assert!(
+            e.contains("face 1") && e.contains("vertex 7") && e.contains("line 14"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn garbage_is_an_error() {
+        for bytes in [
+            &b""[..],
+            b"ply",
+            b"ply\n",
+            b"ply\nformat ascii 1.0\n",
+            b"\xff\xfe",
+        ] {
+            assert!(read(bytes, "g.ply").is_err());
+        }
+    }
 }

@@ -1,9 +1,323 @@
-//! stl reader (stub: being written).
+//! STL, binary and ASCII.
+//!
+//! The encoding is decided by the binary size formula `84 + 50 × count` first: SolidWorks and
+//! others write binary files whose 80-byte header starts with `solid`, so the first word proves
+//! nothing. A file that does not fit the formula, starts with `solid`, contains `facet` or
+//! `endsolid` and no NUL byte is read as ASCII; anything else is binary (and reported truncated
+//! when it is shorter than its triangle count says).
+//!
+//! STL stores a triangle soup (every corner repeated per facet), so [`read`] welds corners closer
+//! than 1e-5 of the bounding-box diagonal and drops the triangles that collapse.
 
-use crate::error::{Error, Result};
+use glam::Vec3;
+
+use crate::error::{Error, Location, Result};
 use crate::mesh::Mesh;
 
-/// Reads a stl file.
-pub fn read(_bytes: &[u8], file: &str) -> Result<Mesh> {
-    Err(Error::parse("stl file", file, None, "not implemented yet"))
+const WHAT: &str = "STL file";
+/// Bytes before the first binary facet: 80-byte header and the u32 count.
+const HEADER_BYTES: usize = 84;
+/// Bytes of one binary facet: normal, three corners (12 f32) and the u16 attribute.
+const FACET_BYTES: usize = 50;
+/// Welding tolerance as a fraction of the bounding-box diagonal.
+const WELD_FRACTION: f64 = 1e-5;
+
+/// Reads a binary or ASCII STL file and welds its corners into shared vertices.
+pub fn read(bytes: &[u8], file: &str) -> Result<Mesh> {
+    // ASCII STL never holds a NUL byte; binary facets nearly always do (0.0, attribute bytes).
+    let ascii = !binary_size_matches(bytes) && looks_ascii(bytes) && !bytes.contains(&0);
+    let soup = if !ascii {
+        read_binary(bytes, file)?
+    } else {
+        read_ascii(bytes, file)?
+    };
+    Ok(weld(soup))
+}
+
+/// Whether the file length is exactly what a binary STL with the header's count needs.
+fn binary_size_matches(bytes: &[u8]) -> bool {
+    match claimed_count(bytes) {
+        Some(count) => needed_bytes(count) == Some(bytes.len() as u64),
+        None => false,
+    }
+}
+
+fn claimed_count(bytes: &[u8]) -> Option<u32> {
+    let raw: [u8; 4] = bytes.get(80..84)?.try_into().ok()?;
+    Some(u32::from_le_bytes(raw))
+}
+
+fn needed_bytes(count: u32) -> Option<u64> {
+    (count as u64)
+        .checked_mul(FACET_BYTES as u64)?
+        .checked_add(HEADER_BYTES as u64)
+}
+
+/// Starts with `solid` (after blanks) and has ASCII STL keywords.
+fn looks_ascii(bytes: &[u8]) -> bool {
+    let start = bytes
+        .iter()
+        .position(|b| !b.is_ascii_whitespace())
+        .unwrap_or(bytes.len());
+    let rest = &bytes[start..];
+    rest.len() >= 5
+        && rest[..5].eq_ignore_ascii_case(b"solid")
+        && (contains(rest, b"facet") || contains(rest, b"endsolid"))
+}
+
+fn contains(haystack: &[u8], needle: &[u8]) -> bool {
+    haystack.windows(needle.len()).any(|w| w == needle)
+}
+
+fn read_binary(bytes: &[u8], file: &str) -> Result<Mesh> {
+    let Some(count) = claimed_count(bytes) else {
+        return Err(Error::parse(
+            WHAT,
+            file,
+            Some(Location::Byte(bytes.len())),
+            format!(
+                "the file has {} bytes, fewer than the 84-byte header of a binary STL, and is not ASCII STL either (it does not start with 'solid' followed by facets)",
+                bytes.len()
+            ),
+        ));
+    };
+    let needed = needed_bytes(count).unwrap_or(u64::MAX);
+    if (bytes.len() as u64) < needed {
+        return Err(Error::parse(
+            WHAT,
+            file,
+            Some(Location::Byte(bytes.len())),
+            format!(
+                "the file is truncated: the header says {count} triangles (needs {needed} bytes) but it has {} bytes; export it again",
+                bytes.len()
+            ),
+        ));
+    }
+    // `count` is now bounded by the file length.
+    let count = count as usize;
+    let mut positions = Vec::with_capacity(count * 3);
+    let mut triangles = Vec::with_capacity(count);
+    let body = &bytes[HEADER_BYTES..];
+    for (i, facet) in body.chunks_exact(FACET_BYTES).take(count).enumerate() {
+        // Skip the 12-byte facet normal; it is recomputed from the corners when needed.
+        for corner in 0..3 {
+            let at = 12 + corner * 12;
+            positions.push(Vec3::new(
+                f32_le(facet, at),
+                f32_le(facet, at + 4),
+                f32_le(facet, at + 8),
+            ));
+        }
+        let base = (i * 3) as u32;
+        triangles.push([base, base + 1, base + 2]);
+    }
+    Ok(Mesh {
+        positions,
+        triangles,
+        normals: None,
+    })
+}
+
+/// The little-endian f32 at `at` in `chunk` (NaN when out of range, which cannot happen for a
+/// full 50-byte facet).
+fn f32_le(chunk: &[u8], at: usize) -> f32 {
+    chunk
+        .get(at..at + 4)
+        .and_then(|b| <[u8; 4]>::try_from(b).ok())
+        .map(f32::from_le_bytes)
+        .unwrap_or(f32::NAN)
+}
+
+fn read_ascii(bytes: &[u8], file: &str) -> Result<Mesh> {
+    let mut positions: Vec<Vec3> = Vec::new();
+    let mut triangles: Vec<[u32; 3]> = Vec::new();
+    // Corners of the facet being read, and the line its `facet` keyword was on.
+    let mut corners: Vec<Vec3> = Vec::new();
+    let mut facet_line: Option<usize> = None;
+    let error =
+        |line: usize, fault: String| Error::parse(WHAT, file, Some(Location::Line(line)), fault);
+
+    for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let line_no = index + 1;
+        let mut words = raw
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|w| !w.is_empty());
+        let Some(keyword) = words.next() else {
+            continue;
+        };
+        match keyword.to_ascii_lowercase().as_slice() {
+            b"solid" | b"endsolid" => {
+                if facet_line.is_some() {
+                    return Err(error(
+                        line_no,
+                        "a facet is not closed with 'endfacet' before this line".into(),
+                    ));
+                }
+            }
+            b"facet" => {
+                if let Some(open) = facet_line {
+                    return Err(error(
+                        line_no,
+                        format!("a new facet starts before the facet of line {open} is closed with 'endfacet'"),
+                    ));
+                }
+                facet_line = Some(line_no);
+                corners.clear();
+            }
+            b"outer" | b"loop" | b"endloop" => {}
+            b"vertex" => {
+                if facet_line.is_none() {
+                    return Err(error(line_no, "a vertex outside a facet".into()));
+                }
+                let mut xyz = [0.0f32; 3];
+                for (axis, value) in xyz.iter_mut().enumerate() {
+                    let word = words.next().ok_or_else(|| {
+                        error(
+                            line_no,
+                            format!("the vertex has {axis} coordinates, 3 are needed"),
+                        )
+                    })?;
+                    *value = parse_f32(word).ok_or_else(|| {
+                        error(
+                            line_no,
+                            format!(
+                                "'{}' is not a number (vertex coordinate {})",
+                                String::from_utf8_lossy(word),
+                                axis + 1
+                            ),
+                        )
+                    })?;
+                }
+                corners.push(Vec3::from_array(xyz));
+            }
+            b"endfacet" => {
+                let Some(open) = facet_line.take() else {
+                    return Err(error(line_no, "'endfacet' without 'facet'".into()));
+                };
+                if corners.len() < 3 {
+                    return Err(error(
+                        open,
+                        format!("the facet has {} vertices, 3 are needed", corners.len()),
+                    ));
+                }
+                // Exactly three in a valid file; a polygon is fanned.
+                let base = positions.len() as u32;
+                positions.extend_from_slice(&corners);
+                for k in 1..corners.len() as u32 - 1 {
+                    triangles.push([base, base + k, base + k + 1]);
+                }
+            }
+            other => {
+                return Err(error(
+                    line_no,
+                    format!(
+                        "unexpected word '{}' in an ASCII STL file",
+                        String::from_utf8_lossy(other)
+                            .chars()
+                            .take(40)
+                            .collect::<String>()
+                    ),
+                ));
+            }
+        }
+    }
+    if let Some(open) = facet_line {
+        return Err(error(
+            open,
+            "the file ends inside this facet (no 'endfacet'): it is truncated".into(),
+        ));
+    }
+    Ok(Mesh {
+        positions,
+        triangles,
+        normals: None,
+    })
+}
+
+fn parse_f32(word: &[u8]) -> Option<f32> {
+    std::str::from_utf8(word).ok()?.parse::<f32>().ok()
+}
+
+/// Welds the soup; leaves it alone when a coordinate is not finite, so that validation reports
+/// that vertex instead of the weld hiding it.
+fn weld(soup: Mesh) -> Mesh {
+    if soup.positions.iter().any(|p| !p.is_finite()) {
+        return soup;
+    }
+    let diagonal = soup.aabb().map(|b| b.diagonal()).unwrap_or(0.0);
+    soup.weld(diagonal * WELD_FRACTION)
+}
+
+/// Writes `mesh` as binary STL. `header` fills the 80-byte header (cut or padded with zeros);
+/// facet normals are computed from the corners (zero for a degenerate triangle).
+pub fn write_binary(mesh: &Mesh, header: &str) -> Vec<u8> {
+    let count = mesh.triangles.len().min(u32::MAX as usize);
+    let mut out = Vec::with_capacity(HEADER_BYTES + FACET_BYTES * count);
+    let mut head = [0u8; 80];
+    let text = header.as_bytes();
+    let n = text.len().min(80);
+    head[..n].copy_from_slice(&text[..n]);
+    out.extend_from_slice(&head);
+    out.extend_from_slice(&(count as u32).to_le_bytes());
+    let corner = |i: u32| {
+        mesh.positions
+            .get(i as usize)
+            .copied()
+            .unwrap_or(Vec3::ZERO)
+    };
+    for t in mesh.triangles.iter().take(count) {
+        let [a, b, c] = t.map(corner);
+        let normal = (b.as_dvec3() - a.as_dvec3())
+            .cross(c.as_dvec3() - a.as_dvec3())
+            .normalize_or_zero()
+            .as_vec3();
+        for v in [normal, a, b, c] {
+            for x in v.to_array() {
+                out.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        out.extend_from_slice(&0u16.to_le_bytes());
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tetra() -> Mesh {
+        Mesh {
+            positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z],
+            triangles: vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]],
+            normals: None,
+        }
+    }
+
+    #[test]
+    fn binary_round_trip_welds() {
+        let bytes = write_binary(&tetra(), "solid but binary");
+        assert_eq!(bytes.len(), 84 + 4 * 50);
+        let m = read(&bytes, "t.stl").expect("read");
+        assert_eq!(m.triangles.len(), 4);
+        assert_eq!(m.positions.len(), 4);
+    }
+
+    #[test]
+    fn empty_and_tiny_inputs_are_errors_not_panics() {
+        assert!(read(b"", "e.stl").is_err());
+        assert!(read(b"solid", "e.stl").is_err());
+        let m = read(b"solid x\nendsolid x\n", "e.stl").expect("empty ascii");
+        assert!(m.triangles.is_empty());
+        let mut bytes = vec![0u8; 84];
+        bytes[80..84].copy_from_slice(&u32::MAX.to_le_bytes());
+        let e = read(&bytes, "big.stl").expect_err("truncated").to_string();
+        assert!(e.contains("truncated") && e.contains("4294967295"), "{e}");
+    }
+
+    #[test]
+    fn ascii_errors_name_the_line() {
+        let text = b"solid a\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 x 0\n";
+        let e = read(text, "a.stl").expect_err("bad").to_string();
+        assert!(e.contains("line 5") && e.contains("'x'"), "{e}");
+    }
 }

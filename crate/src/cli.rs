@@ -1,0 +1,402 @@
+//! Argument parsing and file handling for the `weldpath` binary.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand};
+use glam::DAffine3;
+use serde_json::json;
+
+use weldpath::error::Error;
+use weldpath::export::{self, Sources};
+use weldpath::io::Units;
+use weldpath::job::{self, Clicks, Config, Job, View};
+use weldpath::plan::{self, Cad, Outcome, Scan};
+
+/// Exit code: GO, XML written.
+const EXIT_GO: i32 = 0;
+/// Exit code: internal error.
+const EXIT_INTERNAL: i32 = 1;
+/// Exit code: bad input or usage.
+const EXIT_INPUT: i32 = 2;
+/// Exit code: NO-GO.
+const EXIT_NO_GO: i32 = 3;
+
+#[derive(Parser)]
+#[command(
+    name = "weldpath",
+    version,
+    about = "Robot weld paths checked against a 3D scan of the real part (Rodrigues et al. 2013)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Tag, register, check and translate: write the verified path as XML (and RAPID).
+    Plan(Box<PlanArgs>),
+    /// Write the demo job (CAD, simulated scan, clicks, view, expected result) into a folder.
+    Sample {
+        /// Folder to write into (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Seed of the simulated misplacement and scan noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+}
+
+#[derive(Args)]
+struct PlanArgs {
+    /// CAD model (STL, OBJ, PLY, GLB/glTF). Without it: online mode, clicks on the scan.
+    #[arg(long)]
+    cad: Option<PathBuf>,
+    /// Scan (PLY, XYZ/CSV/TXT, STL, OBJ) in robot coordinates; repeat for several patches.
+    #[arg(long, required = true)]
+    scan: Vec<PathBuf>,
+    /// Clicks: {"clicks": [{"origin": [x,y,z], "direction": [x,y,z]}, ...]}.
+    #[arg(long)]
+    clicks: Option<PathBuf>,
+    /// Camera view in robot coordinates (for visibility).
+    #[arg(long)]
+    view: Option<PathBuf>,
+    /// Output XML path.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write an ABB RAPID module here.
+    #[arg(long)]
+    rapid: Option<PathBuf>,
+    /// robot_from_cad before registration: 16 numbers, row-major.
+    #[arg(long)]
+    initial_pose: Option<PathBuf>,
+    /// Settings (thresholds, approach, icp, samples, units...); every key optional.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Job file standing in for --clicks, --view, --initial-pose and --config.
+    #[arg(long)]
+    job: Option<PathBuf>,
+    /// Write a JSON report (metrics, iterations, points, timings) here.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Units of the CAD file: mm, m or in.
+    #[arg(long, value_parser = parse_units)]
+    cad_units: Option<Units>,
+    /// Units of the scan file(s): mm, m or in.
+    #[arg(long, value_parser = parse_units)]
+    scan_units: Option<Units>,
+    /// Print each ICP iteration.
+    #[arg(long)]
+    verbose: bool,
+}
+
+fn parse_units(s: &str) -> Result<Units, String> {
+    Units::parse(s).ok_or_else(|| format!("'{s}' is not a unit: use mm, m or in"))
+}
+
+/// An error of the command, with its exit code.
+struct Failure {
+    code: i32,
+    message: String,
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        Failure {
+            code: EXIT_INPUT,
+            message: e.to_string(),
+        }
+    }
+}
+
+fn input(message: String) -> Failure {
+    Failure {
+        code: EXIT_INPUT,
+        message,
+    }
+}
+
+fn display(path: &Path) -> String {
+    path.display().to_string()
+}
+
+fn read_bytes(path: &Path) -> Result<Vec<u8>, Failure> {
+    std::fs::read(path).map_err(|e| input(format!("cannot read the file: {e} — {}", display(path))))
+}
+
+fn read_text(path: &Path) -> Result<String, Failure> {
+    let bytes = read_bytes(path)?;
+    String::from_utf8(bytes)
+        .map_err(|_| input(format!("the file is not UTF-8 text — {}", display(path))))
+}
+
+fn write_file(path: &Path, contents: &[u8]) -> Result<(), Failure> {
+    std::fs::write(path, contents).map_err(|e| Failure {
+        code: EXIT_INPUT,
+        message: format!("cannot write the file: {e} — {}", display(path)),
+    })
+}
+
+/// Runs the command line; returns the process exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_INPUT } else { EXIT_GO };
+            let _ = e.print();
+            return code;
+        }
+    };
+    let result = std::panic::catch_unwind(|| match cli.command {
+        Command::Plan(args) => run_plan(&args),
+        Command::Sample { out, seed } => run_sample(&out, seed),
+    });
+    match result {
+        Ok(Ok(code)) => code,
+        Ok(Err(f)) => {
+            eprintln!("weldpath: {}", f.message);
+            f.code
+        }
+        Err(_) => {
+            eprintln!("weldpath: internal error (a bug in weldpath; please report it with the input files)");
+            EXIT_INTERNAL
+        }
+    }
+}
+
+/// The job's parts after merging --job with the separate flags.
+struct Inputs {
+    clicks: Vec<job::Click>,
+    clicks_file: String,
+    view: Option<(View, String)>,
+    initial: DAffine3,
+    config: Config,
+}
+
+fn gather(args: &PlanArgs) -> Result<Inputs, Failure> {
+    let (base, job_file) = match &args.job {
+        Some(p) => (Job::from_json(&read_text(p)?, &display(p))?, display(p)),
+        None => (Job::default(), String::new()),
+    };
+    let (clicks, clicks_file) = match &args.clicks {
+        Some(p) => (
+            Clicks::from_json(&read_text(p)?, &display(p))?.clicks,
+            display(p),
+        ),
+        None if args.job.is_some() => (base.clicks.clone(), job_file.clone()),
+        None => {
+            return Err(input(
+                "no clicks given: pass --clicks clicks.json (or --job job.json)".into(),
+            ))
+        }
+    };
+    let view = match &args.view {
+        Some(p) => Some((View::from_json(&read_text(p)?, &display(p))?, display(p))),
+        None => base.view.map(|v| (v, job_file.clone())),
+    };
+    let initial = match &args.initial_pose {
+        Some(p) => job::parse_pose(&read_text(p)?, &display(p))?,
+        None => base.initial_pose(&job_file)?,
+    };
+    let initial = DAffine3::from_mat4(initial);
+    let mut config = match &args.config {
+        Some(p) => Config::from_json(&read_text(p)?, &display(p))?,
+        None => base.config,
+    };
+    if let Some(u) = args.cad_units {
+        config.units.cad = u;
+    }
+    if let Some(u) = args.scan_units {
+        config.units.scan = u;
+    }
+    Ok(Inputs {
+        clicks,
+        clicks_file,
+        view,
+        initial,
+        config,
+    })
+}
+
+fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
+    let started = Instant::now();
+    let inputs = gather(args)?;
+    let config = &inputs.config;
+
+    let t = Instant::now();
+    let mut patches = Vec::new();
+    for p in &args.scan {
+        patches.push((
+            read_bytes(p)?,
+            export::base_name(&display(p)).to_string(),
+            display(p),
+        ));
+    }
+    let scan = if patches.len() == 1 {
+        let (bytes, name, shown) = &patches[0];
+        let mut s = Scan::from_bytes(bytes, shown, config.units.scan)?;
+        s.name = name.clone();
+        s
+    } else {
+        let refs: Vec<(&[u8], &str)> = patches
+            .iter()
+            .map(|(b, _, shown)| (b.as_slice(), shown.as_str()))
+            .collect();
+        Scan::from_patches(&refs, config.units.scan)?
+    };
+    let load_scan_s = t.elapsed().as_secs_f64();
+
+    let sources_scan = (
+        export::base_name(&scan.name).to_string(),
+        scan.sha256.clone(),
+    );
+    let (outcome, cad_source, timings) = match &args.cad {
+        None => {
+            let t = Instant::now();
+            let outcome = plan::plan_online(&scan, &inputs.clicks, &inputs.clicks_file, config)?;
+            (
+                outcome,
+                None,
+                json!({"load_scan_s": load_scan_s, "online_s": t.elapsed().as_secs_f64()}),
+            )
+        }
+        Some(cad_path) => {
+            let t = Instant::now();
+            let bytes = read_bytes(cad_path)?;
+            let mut cad = Cad::from_bytes(&bytes, &display(cad_path), config.units.cad)?;
+            cad.name = export::base_name(&display(cad_path)).to_string();
+            let load_cad_s = t.elapsed().as_secs_f64();
+            let (view, view_file) = inputs.view.clone().ok_or_else(|| {
+                input("no view given: pass --view view.json (the camera the CAD is seen from, in robot coordinates)".into())
+            })?;
+            let t = Instant::now();
+            let control = plan::tag_cad(&cad, &inputs.clicks, config, &inputs.clicks_file)?;
+            let tag_s = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let depth = plan::render_cad(&cad, &view, &inputs.initial);
+            let visible = plan::visible_cad(
+                &cad,
+                &depth,
+                &view.clip_from_robot(),
+                &inputs.initial,
+                config,
+            );
+            let visibility_s = t.elapsed().as_secs_f64();
+            if visible.len() < 10 {
+                return Err(input(format!(
+                    "the CAD model placed at the initial pose is not in the view's picture ({} visible samples): check the view and the initial pose — {view_file}",
+                    visible.len()
+                )));
+            }
+            let t = Instant::now();
+            let verbose = args.verbose;
+            let reg = weldpath::registration::register(
+                &visible,
+                scan.view(),
+                inputs.initial,
+                &config.icp,
+                |r| {
+                    if verbose {
+                        eprintln!(
+                            "icp {:3}: rmse {:.4} mm, {} pairs, window {:.3} mm, moved {:.5} mm",
+                            r.iteration, r.rmse_mm, r.inliers, r.max_distance_mm, r.motion_mm
+                        );
+                    }
+                    true
+                },
+            )
+            .map_err(|e| Failure {
+                code: EXIT_NO_GO,
+                message: e.to_string(),
+            })?;
+            let register_s = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let outcome = plan::evaluate(&scan, &control, &visible, reg, config);
+            let evaluate_s = t.elapsed().as_secs_f64();
+            (
+                outcome,
+                Some((cad.name.clone(), cad.sha256.clone())),
+                json!({
+                    "load_cad_s": load_cad_s, "load_scan_s": load_scan_s, "tag_s": tag_s,
+                    "visibility_s": visibility_s, "register_s": register_s,
+                    "evaluate_s": evaluate_s, "visible_samples": visible.len(),
+                    "scan_points": scan.mesh.positions.len(),
+                }),
+            )
+        }
+    };
+    let sources = Sources {
+        cad: cad_source,
+        scan: sources_scan,
+    };
+    if let Some(path) = &args.report {
+        let report = json!({
+            "verdict": if outcome.go { "go" } else { "no-go" },
+            "failed": outcome.failed,
+            "outcome": outcome,
+            "timings": timings,
+            "total_s": started.elapsed().as_secs_f64(),
+        });
+        let text = serde_json::to_string_pretty(&report).unwrap_or_default();
+        write_file(path, text.as_bytes())?;
+    }
+    print_summary(&outcome);
+    if !outcome.go {
+        eprintln!("NO-GO: nothing written.");
+        for f in &outcome.failed {
+            eprintln!("  - {f}");
+        }
+        return Ok(EXIT_NO_GO);
+    }
+    write_file(&args.out, export::xml::write(&outcome, &sources).as_bytes())?;
+    if let Some(rapid) = &args.rapid {
+        write_file(
+            rapid,
+            export::rapid::write(&outcome, &sources, &config.rapid).as_bytes(),
+        )?;
+    }
+    println!("GO: wrote {}", display(&args.out));
+    Ok(EXIT_GO)
+}
+
+fn print_summary(o: &Outcome) {
+    if let (Some(reg), Some(g)) = (&o.registration, &o.global) {
+        println!(
+            "registration: {} in {} iterations ({}), global RMSE {:.4} mm over {:.1} % overlap",
+            reg.method.name(),
+            reg.iterations,
+            if reg.converged {
+                "converged"
+            } else {
+                "not converged"
+            },
+            g.rmse_mm,
+            g.overlap * 100.0
+        );
+    }
+    if let Some(l) = o.local_rmse_mm {
+        println!("local RMSE {l:.4} mm over {} points", o.points.len());
+    }
+    for (i, p) in o.points.iter().enumerate() {
+        let w = p.weld.position;
+        match p.deviation_mm {
+            Some(d) => println!(
+                "  point {i}: weld ({:.3}, {:.3}, {:.3}) mm, moved {d:.3} mm from the CAD",
+                w.x, w.y, w.z
+            ),
+            None => println!("  point {i}: weld ({:.3}, {:.3}, {:.3}) mm", w.x, w.y, w.z),
+        }
+    }
+}
+
+fn run_sample(out: &Path, seed: u64) -> Result<i32, Failure> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| input(format!("cannot create the folder: {e} — {}", display(out))))?;
+    let job = weldpath::sample::sample_job(seed);
+    for (name, bytes) in weldpath::sample::files(&job) {
+        write_file(&out.join(&name), &bytes)?;
+    }
+    println!("wrote the sample job to {}", display(out));
+    Ok(EXIT_GO)
+}
