@@ -211,16 +211,20 @@ impl<'a> Icp<'a> {
         };
         self.history.push(report);
 
-        // Shrink the rejection distance with the fit: 3 robust sigmas of the residuals.
+        // Shrink the rejection distance with the fit: towards 3 robust sigmas of the residuals,
+        // but at most halving per iteration and never below 100 times the last motion, so a
+        // direction that converges slowly (held by a minority of points, such as a rib's face
+        // pinning the slide along a weld) keeps its correspondences until it has converged.
         let mut abs: Vec<f64> = pairs.iter().map(|p| p.residual.abs()).collect();
         abs.sort_by(f64::total_cmp);
         let median = abs[abs.len() / 2];
         let next = (3.0 * 1.4826 * median)
+            .max(0.5 * self.max_distance_mm)
+            .max(100.0 * motion_mm)
             .max(self.config.min_correspondence_mm)
             .min(self.max_distance_mm);
         let settled = next >= self.max_distance_mm * 0.99;
-        // A big step never shrinks the window below what the step itself moved.
-        self.max_distance_mm = next.max(motion_mm.min(self.max_distance_mm));
+        self.max_distance_mm = next;
         if motion_mm < self.config.tolerance_mm && settled {
             self.converged = true;
         }

@@ -66,10 +66,17 @@ pub fn write(outcome: &Outcome, sources: &Sources) -> String {
                 .write_empty()?;
             if let (Some(reg), Some(global)) = (&outcome.registration, &outcome.global) {
                 let m = row_major(&glam::DMat4::from(reg.robot_from_cad));
+                // Rotation entries with 6 decimals, translations in mm with 4, and the last
+                // row exactly "0 0 0 1" as in the schema.
                 let transform: Vec<String> = m
                     .iter()
                     .enumerate()
-                    .map(|(i, v)| if i % 4 == 3 { mm(*v) } else { unit(*v) })
+                    .map(|(i, v)| match i {
+                        12..=14 => "0".to_string(),
+                        15 => "1".to_string(),
+                        _ if i % 4 == 3 => mm(*v),
+                        _ => unit(*v),
+                    })
                     .collect();
                 let attrs: Vec<(&str, String)> = vec![
                     ("method", reg.method.name().to_string()),

@@ -1,0 +1,422 @@
+//! The `weldpath` command line as a user (or an outside test) drives it: exit codes, messages,
+//! the XML and RAPID files, on generated jobs.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use glam::DVec3;
+use quick_xml::events::Event;
+use weldpath::io;
+use weldpath::mesh::Mesh;
+use weldpath::sample::{self, ScanNoise, TJointParams};
+
+fn weldpath(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_weldpath"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run weldpath")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn sample_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("weldpath-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = weldpath(&["sample", "--out", dir.to_str().unwrap()], Path::new("."));
+    assert!(out.status.success(), "{}", stderr(&out));
+    dir
+}
+
+/// (element name, attributes) of every element in the document, in order.
+fn elements(xml: &str) -> Vec<(String, Vec<(String, String)>)> {
+    let mut reader = quick_xml::Reader::from_str(xml);
+    let mut out = Vec::new();
+    loop {
+        match reader.read_event().expect("well-formed XML") {
+            Event::Start(e) | Event::Empty(e) => {
+                let name = String::from_utf8(e.name().as_ref().to_vec()).unwrap();
+                let attrs = e
+                    .attributes()
+                    .map(|a| {
+                        let a = a.unwrap();
+                        (
+                            String::from_utf8(a.key.as_ref().to_vec()).unwrap(),
+                            a.unescape_value().unwrap().into_owned(),
+                        )
+                    })
+                    .collect();
+                out.push((name, attrs));
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    out
+}
+
+fn attr<'a>(attrs: &'a [(String, String)], key: &str) -> &'a str {
+    attrs
+        .iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
+        .unwrap_or_else(|| panic!("attribute {key} missing"))
+}
+
+fn point(attrs: &[(String, String)]) -> DVec3 {
+    let f = |k| attr(attrs, k).parse::<f64>().unwrap();
+    DVec3::new(f("x"), f("y"), f("z"))
+}
+
+fn expected_points(dir: &Path) -> Vec<DVec3> {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("expected.json")).unwrap()).unwrap();
+    v["weld_points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let a: Vec<f64> = p
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            DVec3::new(a[0], a[1], a[2])
+        })
+        .collect()
+}
+
+#[test]
+fn sample_job_is_go_and_the_xml_follows_the_schema() {
+    let dir = sample_dir("go");
+    for scan in ["scan.ply", "scan-meshed.ply"] {
+        let out = weldpath(
+            &[
+                "plan",
+                "--cad",
+                "tjoint.stl",
+                "--scan",
+                scan,
+                "--clicks",
+                "clicks.json",
+                "--view",
+                "view.json",
+                "--out",
+                "path.xml",
+                "--rapid",
+                "path.mod",
+                "--report",
+                "report.json",
+            ],
+            &dir,
+        );
+        assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+        let xml = std::fs::read_to_string(dir.join("path.xml")).unwrap();
+        assert!(xml.starts_with(
+            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<weldpath version=\"1\" units=\"mm\">"
+        ));
+        let el = elements(&xml);
+        let names: Vec<&str> = el.iter().map(|e| e.0.as_str()).collect();
+        assert_eq!(
+            &names[..5],
+            ["weldpath", "source", "registration", "transform", "path"]
+        );
+        let source = &el[1].1;
+        assert_eq!(attr(source, "cad"), "tjoint.stl");
+        assert_eq!(attr(source, "scan"), scan);
+        assert_eq!(attr(source, "cadSha256").len(), 64);
+        let reg = &el[2].1;
+        assert_eq!(attr(reg, "verdict"), "go");
+        assert_eq!(attr(reg, "method"), "point_to_plane");
+        assert_eq!(attr(reg, "converged"), "true");
+        assert!(attr(reg, "globalRmse").parse::<f64>().unwrap() < 0.1);
+        let transform = xml
+            .split("<transform>")
+            .nth(1)
+            .unwrap()
+            .split("</transform>")
+            .next()
+            .unwrap();
+        assert_eq!(transform.split(' ').count(), 16);
+        assert!(transform.ends_with(" 0 0 0 1"), "{transform}");
+        let welds: Vec<DVec3> = el
+            .iter()
+            .filter(|e| e.0 == "weld")
+            .map(|e| point(&e.1))
+            .collect();
+        let expected = expected_points(&dir);
+        assert_eq!(welds.len(), expected.len());
+        for (w, e) in welds.iter().zip(&expected) {
+            assert!(
+                (*w - *e).length() < 0.1,
+                "{scan}: weld {w:?} vs truth {e:?}"
+            );
+        }
+        for e in el.iter().filter(|e| e.0 == "weld") {
+            let q: Vec<f64> = ["q1", "q2", "q3", "q4"]
+                .iter()
+                .map(|k| attr(&e.1, k).parse().unwrap())
+                .collect();
+            assert!(q[0] >= 0.0);
+            assert!((q.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-5);
+            attr(&e.1, "deviation");
+        }
+        assert_eq!(el.iter().filter(|e| e.0 == "cad").count(), expected.len());
+        let rapid = std::fs::read_to_string(dir.join("path.mod")).unwrap();
+        assert!(rapid.starts_with("MODULE WeldPath_tjoint\n"));
+        assert!(rapid.contains("CONST robtarget pWeld0 := [["));
+        assert!(rapid.contains("        MoveJ pApproach0, v100, fine, tool0\\WObj:=wobj0;\n"));
+        assert!(rapid.contains(&format!("MoveL pRetreat{}, ", expected.len() - 1)));
+        assert!(rapid.trim_end().ends_with("ENDMODULE"));
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(report["verdict"], "go");
+    }
+}
+
+#[test]
+fn output_is_deterministic_and_job_file_equals_separate_flags() {
+    let dir = sample_dir("det");
+    let run = |args: &[&str], out: &str| {
+        let mut a = vec![
+            "plan",
+            "--cad",
+            "tjoint.stl",
+            "--scan",
+            "scan.ply",
+            "--out",
+            out,
+        ];
+        a.extend_from_slice(args);
+        let o = weldpath(&a, &dir);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        std::fs::read(dir.join(out)).unwrap()
+    };
+    let a = run(&["--job", "job.json"], "a.xml");
+    let b = run(&["--job", "job.json"], "b.xml");
+    let c = run(&["--clicks", "clicks.json", "--view", "view.json"], "c.xml");
+    assert_eq!(a, b, "same inputs, same bytes");
+    assert_eq!(a, c, "--job stands in for the separate files");
+}
+
+#[test]
+fn leaning_web_is_no_go_and_writes_nothing() {
+    let dir = sample_dir("lean");
+    let real = sample::t_joint(&TJointParams {
+        web_lean_deg: 6.0,
+        ..TJointParams::default()
+    });
+    let t = sample::misplacement(4.0, 6.0, 77);
+    let scan = sample::simulate_scan(
+        &real.transformed(&t),
+        &sample::sample_scanner(),
+        &ScanNoise::default(),
+        9,
+        false,
+    );
+    std::fs::write(
+        dir.join("lean.ply"),
+        io::ply::write_binary(&Mesh::from_points(scan.positions)),
+    )
+    .unwrap();
+    let out = weldpath(
+        &[
+            "plan",
+            "--cad",
+            "tjoint.stl",
+            "--scan",
+            "lean.ply",
+            "--job",
+            "job.json",
+            "--out",
+            "lean.xml",
+            "--rapid",
+            "lean.mod",
+        ],
+        &dir,
+    );
+    assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
+    assert!(stderr(&out).contains("global RMSE"), "{}", stderr(&out));
+    assert!(!dir.join("lean.xml").exists() && !dir.join("lean.mod").exists());
+}
+
+#[test]
+fn bad_inputs_exit_2_naming_the_file() {
+    let dir = sample_dir("bad");
+    let stl = std::fs::read(dir.join("tjoint.stl")).unwrap();
+    std::fs::write(dir.join("truncated.stl"), &stl[..stl.len() - 70]).unwrap();
+    std::fs::write(
+        dir.join("broken.json"),
+        "{\"clicks\": [\n{\"origin\": [0, 0, 0], \"direction\": [0, 0]}\n]}",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("miss.json"),
+        r#"{"clicks": [{"origin": [0, 0, 500], "direction": [0, 0, -1]}, {"origin": [5000, 0, 500], "direction": [0, 0, -1]}]}"#,
+    )
+    .unwrap();
+    std::fs::write(dir.join("tiny.ply"), b"ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 3\n").unwrap();
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &[
+                "--cad",
+                "truncated.stl",
+                "--scan",
+                "scan.ply",
+                "--job",
+                "job.json",
+            ],
+            "truncated.stl",
+        ),
+        (
+            &[
+                "--cad",
+                "tjoint.stl",
+                "--scan",
+                "scan.ply",
+                "--clicks",
+                "broken.json",
+                "--view",
+                "view.json",
+            ],
+            "broken.json",
+        ),
+        (
+            &[
+                "--cad",
+                "tjoint.stl",
+                "--scan",
+                "scan.ply",
+                "--clicks",
+                "miss.json",
+                "--view",
+                "view.json",
+            ],
+            "miss.json",
+        ),
+        (
+            &[
+                "--cad",
+                "tjoint.stl",
+                "--scan",
+                "tiny.ply",
+                "--job",
+                "job.json",
+            ],
+            "tiny.ply",
+        ),
+        (
+            &[
+                "--cad",
+                "tjoint.stl",
+                "--scan",
+                "missing.ply",
+                "--job",
+                "job.json",
+            ],
+            "missing.ply",
+        ),
+    ];
+    for (args, file) in cases {
+        let mut a = vec!["plan"];
+        a.extend_from_slice(args);
+        a.extend_from_slice(&["--out", "bad.xml"]);
+        let out = weldpath(&a, &dir);
+        let msg = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {msg}");
+        assert!(
+            msg.contains(file),
+            "{args:?}: message must name {file}: {msg}"
+        );
+        assert!(!dir.join("bad.xml").exists());
+    }
+    let out = weldpath(
+        &[
+            "plan",
+            "--cad",
+            "tjoint.stl",
+            "--scan",
+            "scan.ply",
+            "--clicks",
+            "miss.json",
+            "--view",
+            "view.json",
+            "--out",
+            "bad.xml",
+        ],
+        &dir,
+    );
+    assert!(stderr(&out).contains("click 1"), "{}", stderr(&out));
+    let out = weldpath(
+        &[
+            "plan",
+            "--cad",
+            "truncated.stl",
+            "--scan",
+            "scan.ply",
+            "--job",
+            "job.json",
+            "--out",
+            "bad.xml",
+        ],
+        &dir,
+    );
+    assert!(stderr(&out).contains("truncated"), "{}", stderr(&out));
+    let out = weldpath(&["plan", "--bogus"], &dir);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn online_mode_writes_a_path_without_registration() {
+    let dir = sample_dir("online");
+    let expected = expected_points(&dir);
+    let view: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("view.json")).unwrap()).unwrap();
+    let eye: Vec<f64> = view["eye"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let eye = DVec3::new(eye[0], eye[1], eye[2]);
+    let clicks: Vec<serde_json::Value> = expected
+        .iter()
+        .map(|p| serde_json::json!({"origin": eye.to_array(), "direction": (*p - eye).normalize().to_array()}))
+        .collect();
+    std::fs::write(
+        dir.join("online.json"),
+        serde_json::json!({"clicks": clicks}).to_string(),
+    )
+    .unwrap();
+    let out = weldpath(
+        &[
+            "plan",
+            "--scan",
+            "scan.ply",
+            "--clicks",
+            "online.json",
+            "--out",
+            "online.xml",
+        ],
+        &dir,
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let xml = std::fs::read_to_string(dir.join("online.xml")).unwrap();
+    let el = elements(&xml);
+    assert!(el.iter().all(|e| e.0 != "registration" && e.0 != "cad"));
+    let source = &el[1].1;
+    assert!(source.iter().all(|(k, _)| !k.starts_with("cad")));
+    let welds: Vec<DVec3> = el
+        .iter()
+        .filter(|e| e.0 == "weld")
+        .map(|e| point(&e.1))
+        .collect();
+    for (w, e) in welds.iter().zip(&expected) {
+        assert!((*w - *e).length() < 0.1, "online weld {w:?} vs {e:?}");
+    }
+}

@@ -1,0 +1,212 @@
+//! The whole offline and online chain on generated cases with known truth: a T-joint misplaced
+//! by 2-6 degrees and 3-10 mm, scanned partially with 0.05 mm noise and 0.5 % outliers, as a
+//! point cloud and as a mesh; a deformed part that must be refused; online mode.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use glam::{DAffine3, DVec3};
+use weldpath::job::{Click, Config, IcpMethod, Matching};
+use weldpath::mesh::Mesh;
+use weldpath::plan::{self, Cad, Outcome, Scan};
+use weldpath::sample::{self, ScanNoise, TJointParams};
+
+struct Case {
+    outcome: Outcome,
+    truth: Vec<DVec3>,
+    robot_from_cad_true: DAffine3,
+}
+
+/// Scans the T-joint (optionally deformed) placed by `robot_from_cad_true`, then plans the
+/// sample job's clicks and view against it.
+fn run_case(
+    robot_from_cad_true: DAffine3,
+    meshed: bool,
+    lean_deg: f64,
+    seed: u64,
+    config: &Config,
+) -> Case {
+    let job = sample::sample_job(1).job;
+    let cad_mesh = sample::t_joint(&TJointParams::default());
+    let real = sample::t_joint(&TJointParams {
+        web_lean_deg: lean_deg,
+        ..TJointParams::default()
+    });
+    let part = real.transformed(&robot_from_cad_true);
+    let scan_mesh = sample::simulate_scan(
+        &part,
+        &sample::sample_scanner(),
+        &ScanNoise::default(),
+        seed,
+        meshed,
+    );
+    let scan_mesh = if meshed {
+        scan_mesh
+    } else {
+        Mesh::from_points(scan_mesh.positions)
+    };
+    let cad = Cad::from_mesh(cad_mesh, "tjoint.stl", String::new()).unwrap();
+    let control = plan::tag_cad(&cad, &job.clicks, config, "clicks.json").unwrap();
+    let truth = control
+        .iter()
+        .map(|c| robot_from_cad_true.transform_point3(c.p2))
+        .collect();
+    let scan = Scan::from_mesh(scan_mesh, "scan.ply", String::new());
+    let view = job.view.unwrap();
+    let outcome = plan::plan(
+        &cad,
+        &scan,
+        &job.clicks,
+        "clicks.json",
+        &view,
+        None,
+        &DAffine3::IDENTITY,
+        config,
+        |_| true,
+    )
+    .unwrap();
+    Case {
+        outcome,
+        truth,
+        robot_from_cad_true,
+    }
+}
+
+fn weld_errors(case: &Case) -> Vec<f64> {
+    case.outcome
+        .points
+        .iter()
+        .zip(&case.truth)
+        .map(|(p, t)| (p.weld.position - *t).length())
+        .collect()
+}
+
+fn pose_error(case: &Case) -> (f64, f64) {
+    let reg = case.outcome.registration.as_ref().unwrap().robot_from_cad;
+    let d = reg * case.robot_from_cad_true.inverse();
+    let angle = glam::DQuat::from_mat3(&d.matrix3)
+        .to_axis_angle()
+        .1
+        .to_degrees();
+    (angle, d.translation.length())
+}
+
+/// Misplacements spanning the range: 2-6 degrees, 3-10 mm, random axes.
+fn misplacements() -> Vec<(f64, f64, u64)> {
+    vec![
+        (2.0, 3.0, 11),
+        (3.5, 10.0, 12),
+        (6.0, 6.0, 13),
+        (6.0, 10.0, 14),
+        (4.5, 8.0, 15),
+    ]
+}
+
+#[test]
+fn misplaced_part_weld_points_within_0_1_mm_point_cloud() {
+    for (deg, mm, seed) in misplacements() {
+        let t = sample::misplacement(deg, mm, seed);
+        let case = run_case(t, false, 0.0, seed, &Config::default());
+        let errors = weld_errors(&case);
+        let (angle, offset) = pose_error(&case);
+        let worst = errors.iter().copied().fold(0.0, f64::max);
+        eprintln!("cloud {deg} deg {mm} mm seed {seed}: worst weld error {worst:.4} mm, pose error {angle:.4} deg {offset:.4} mm, global {:.4}", case.outcome.global.unwrap().rmse_mm);
+        assert!(
+            case.outcome.go,
+            "{deg} deg {mm} mm: {:?}",
+            case.outcome.failed
+        );
+        assert!(worst < 0.1, "{deg} deg {mm} mm: weld errors {errors:?}");
+    }
+}
+
+#[test]
+fn misplaced_part_weld_points_within_0_1_mm_meshed_scan() {
+    for (deg, mm, seed) in misplacements() {
+        let t = sample::misplacement(deg, mm, seed + 100);
+        let case = run_case(t, true, 0.0, seed, &Config::default());
+        let errors = weld_errors(&case);
+        let worst = errors.iter().copied().fold(0.0, f64::max);
+        eprintln!("meshed {deg} deg {mm} mm: worst weld error {worst:.4} mm");
+        assert!(
+            case.outcome.go,
+            "{deg} deg {mm} mm: {:?}",
+            case.outcome.failed
+        );
+        assert!(worst < 0.1, "{deg} deg {mm} mm: weld errors {errors:?}");
+    }
+}
+
+#[test]
+fn every_method_and_direction_recovers_the_pose() {
+    let t = sample::misplacement(4.0, 6.0, 21);
+    for method in [IcpMethod::PointToPlane, IcpMethod::PointToPoint] {
+        for matching in [Matching::ScanToCad, Matching::CadToScan] {
+            let mut config = Config::default();
+            config.icp.method = method;
+            config.icp.matching = matching;
+            // Point-to-point slides slowly along directions few points pin down.
+            config.icp.max_iterations = 500;
+            let case = run_case(t, false, 0.0, 5, &config);
+            let (angle, offset) = pose_error(&case);
+            let worst = weld_errors(&case).iter().copied().fold(0.0, f64::max);
+            let reg = case.outcome.registration.as_ref().unwrap();
+            eprintln!(
+                "{} {:?}: {} iterations, pose error {angle:.4} deg {offset:.4} mm, weld {worst:.4} mm",
+                method.name(),
+                matching,
+                reg.iterations
+            );
+            assert!(
+                angle < 0.05 && offset < 0.2,
+                "{method:?} {matching:?}: {angle} deg {offset} mm"
+            );
+            assert!(worst < 0.1, "{method:?} {matching:?}: {worst} mm");
+        }
+    }
+}
+
+#[test]
+fn leaning_web_is_refused() {
+    for (lean, seed) in [(6.0, 31), (-6.0, 32), (3.0, 33)] {
+        let t = sample::misplacement(3.0, 5.0, seed);
+        let case = run_case(t, false, lean, seed, &Config::default());
+        eprintln!(
+            "lean {lean} deg: global {:.3} mm, local {:?}, overlap {:.3}: {:?}",
+            case.outcome.global.unwrap().rmse_mm,
+            case.outcome.local_rmse_mm,
+            case.outcome.global.unwrap().overlap,
+            case.outcome.failed
+        );
+        assert!(!case.outcome.go, "a web leaning {lean} deg must be refused");
+    }
+}
+
+#[test]
+fn online_mode_picks_on_the_scan() {
+    let sj = sample::sample_job(3);
+    let scan = Scan::from_mesh(sj.scan.clone(), "scan.ply", String::new());
+    // Rays in robot coordinates aimed at the true weld points from the scanner's side.
+    let eye = DVec3::from_array(sj.job.view.unwrap().eye);
+    let clicks: Vec<Click> = sj
+        .expected_weld_points
+        .iter()
+        .map(|p| Click {
+            origin: eye.to_array(),
+            direction: (*p - eye).normalize().to_array(),
+        })
+        .collect();
+    let outcome = plan::plan_online(&scan, &clicks, "clicks.json", &Config::default()).unwrap();
+    assert!(outcome.go && outcome.registration.is_none());
+    for (p, truth) in outcome.points.iter().zip(&sj.expected_weld_points) {
+        let e = (p.weld.position - *truth).length();
+        assert!(e < 0.1, "online weld point {e} mm off");
+        assert!(p.cad.is_none());
+    }
+    let missed = [Click {
+        origin: [1000.0, 1000.0, 1000.0],
+        direction: [1.0, 0.0, 0.0],
+    }];
+    let e = plan::plan_online(&scan, &missed, "clicks.json", &Config::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("click 0") && e.contains("clicks.json"), "{e}");
+}
