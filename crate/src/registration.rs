@@ -212,15 +212,25 @@ impl<'a> Icp<'a> {
         self.history.push(report);
 
         // Shrink the rejection distance with the fit: towards 3 robust sigmas of the residuals,
-        // but at most halving per iteration and never below 100 times the last motion, so a
+        // but at most halving per iteration and, while the motion keeps shrinking, never below 100
+        // times the last motion, so a
         // direction that converges slowly (held by a minority of points, such as a rib's face
         // pinning the slide along a weld) keeps its correspondences until it has converged.
         let mut abs: Vec<f64> = pairs.iter().map(|p| p.residual.abs()).collect();
         abs.sort_by(f64::total_cmp);
         let median = abs[abs.len() / 2];
+        // Only a run that is still converging (its motion shrinking) holds the window open; one
+        // that oscillates between two sets of correspondences has it halved.
+        let converging = self
+            .history
+            .iter()
+            .rev()
+            .nth(1)
+            .is_some_and(|previous| motion_mm < 0.99 * previous.motion_mm);
+        let hold = if converging { 100.0 * motion_mm } else { 0.0 };
         let next = (3.0 * 1.4826 * median)
             .max(0.5 * self.max_distance_mm)
-            .max(100.0 * motion_mm)
+            .max(hold)
             .max(self.config.min_correspondence_mm)
             .min(self.max_distance_mm);
         let settled = next >= self.max_distance_mm * 0.99;
