@@ -368,6 +368,29 @@ impl Default for TranslationConfig {
     }
 }
 
+/// Trust checks on a registration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ChecksConfig {
+    /// Perturbed starts registered again to test that the result is repeatable (default 4;
+    /// 0 turns the check off).
+    pub starts: usize,
+    /// Rotation of each perturbed start, degrees (default 3).
+    pub start_deg: f64,
+    /// Translation of each perturbed start, mm (default 3).
+    pub start_mm: f64,
+}
+
+impl Default for ChecksConfig {
+    fn default() -> Self {
+        ChecksConfig {
+            starts: 4,
+            start_deg: 3.0,
+            start_mm: 3.0,
+        }
+    }
+}
+
 /// File units.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -422,6 +445,8 @@ pub struct Config {
     pub visibility: VisibilityConfig,
     /// Translation settings.
     pub translation: TranslationConfig,
+    /// Trust checks (repeatability from perturbed starts).
+    pub checks: ChecksConfig,
     /// File units.
     pub units: UnitsConfig,
     /// RAPID settings.
@@ -438,6 +463,7 @@ impl Default for Config {
             coverage_mm: 5.0,
             visibility: VisibilityConfig::default(),
             translation: TranslationConfig::default(),
+            checks: ChecksConfig::default(),
             units: UnitsConfig::default(),
             rapid: RapidConfig::default(),
         }
@@ -454,7 +480,9 @@ impl Config {
 
     /// Checks that every number is in its range.
     pub fn check(&self, file: &str) -> Result<()> {
-        let checks: [(&str, f64, f64, f64); 10] = [
+        let checks: [(&str, f64, f64, f64); 12] = [
+            ("checks.start_deg", self.checks.start_deg, 0.0, 45.0),
+            ("checks.start_mm", self.checks.start_mm, 0.0, 1000.0),
             ("thresholds.global_mm", self.thresholds.global_mm, 0.0, 1e6),
             ("thresholds.local_mm", self.thresholds.local_mm, 0.0, 1e6),
             (
@@ -504,6 +532,7 @@ impl Config {
             ("samples", self.samples, 100, 5_000_000),
             ("icp.max_iterations", self.icp.max_iterations, 1, 10_000),
             ("icp.max_points", self.icp.max_points, 100, 10_000_000),
+            ("checks.starts", self.checks.starts, 0, 32),
         ];
         for (name, value, lo, hi) in counts {
             if value < lo || value > hi {

@@ -236,6 +236,89 @@ pub struct Outcome {
     pub local_rmse_mm: Option<f64>,
     /// The thresholds applied.
     pub thresholds: crate::job::Thresholds,
+    /// The direction the scan does not pin down, when it leaves one free (offline mode).
+    pub free_direction: Option<String>,
+    /// Largest distance at the weld points between this registration and those from perturbed
+    /// starts, mm (offline mode, when `checks.starts` > 0; infinite when a start failed).
+    pub spread_mm: Option<f64>,
+}
+
+/// Stiffness of the weakest direction relative to the strongest below which the scan is taken
+/// not to constrain that direction (measured: 0.045 for the sample T-joint with its rib, 1e-16
+/// for the same part without the rib, whose slide along the weld nothing stops).
+const FREE_DIRECTION_RATIO: f64 = 1e-3;
+
+/// The direction the registration's normal equations leave free, in words, or `None`.
+pub fn free_direction(registration: &Registration) -> Option<String> {
+    let ev = registration.constraint_eigenvalues;
+    let strongest = ev[5];
+    let usable = strongest > 0.0; // false for NaN too
+    if !usable {
+        return Some("every direction (no usable correspondences)".into());
+    }
+    if ev[0] >= FREE_DIRECTION_RATIO * strongest {
+        return None;
+    }
+    let v = registration.weakest_direction;
+    let rotation = DVec3::new(v[0], v[1], v[2]);
+    let translation = DVec3::new(v[3], v[4], v[5]);
+    let fmt = |d: DVec3| {
+        let d = d.normalize_or_zero();
+        format!("({:.2}, {:.2}, {:.2})", d.x, d.y, d.z)
+    };
+    Some(if translation.length() >= rotation.length() {
+        format!("a slide along {} (robot frame)", fmt(translation))
+    } else {
+        format!("a turn about the axis {} (robot frame)", fmt(rotation))
+    })
+}
+
+/// Registers again from `starts` poses a few degrees and millimetres around the registration's
+/// initial pose and returns the largest distance, at the weld points `p2s` (CAD frame), between
+/// those solutions and `registration`'s (infinite when a start fails).
+pub fn start_spread(
+    visible: &Surface,
+    scan: &Scan,
+    registration: &Registration,
+    p2s: &[DVec3],
+    config: &Config,
+) -> f64 {
+    let center = Aabb::from_points(visible.points.iter().map(|p| p.as_dvec3()))
+        .map(|b| b.center())
+        .unwrap_or(DVec3::ZERO);
+    let mut spread = 0.0_f64;
+    for k in 0..config.checks.starts {
+        let axis = [
+            DVec3::X,
+            DVec3::Y,
+            DVec3::Z,
+            DVec3::new(1.0, 1.0, 1.0).normalize(),
+        ][k % 4];
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let turn = glam::DQuat::from_axis_angle(axis, sign * config.checks.start_deg.to_radians());
+        let shift = [
+            DVec3::Y,
+            DVec3::Z,
+            DVec3::X,
+            DVec3::new(-1.0, 1.0, 0.0).normalize(),
+        ][k % 4]
+            * config.checks.start_mm;
+        // Turn about the visible part's centre, then shift: all in the CAD frame.
+        let perturb = DAffine3::from_translation(center + shift)
+            * DAffine3::from_quat(turn)
+            * DAffine3::from_translation(-center);
+        let start = registration.initial * perturb;
+        let other = registration::register(visible, scan.view(), start, &config.icp, |_| true);
+        let Ok(other) = other else {
+            return f64::INFINITY;
+        };
+        for p in p2s {
+            let d = registration.robot_from_cad.transform_point3(*p)
+                - other.robot_from_cad.transform_point3(*p);
+            spread = spread.max(d.length());
+        }
+    }
+    spread
 }
 
 /// Metrics, translation and verdict after a registration (paper section 6).
@@ -322,6 +405,25 @@ pub fn evaluate(
             global.overlap, th.min_overlap
         ));
     }
+    let free = free_direction(&registration);
+    if let Some(f) = &free {
+        checks.push(format!(
+            "the scan does not pin the part down: it leaves {f} free, so ICP cannot find the pose; scan a face that stops that motion (a plate's end, a rib, a hole) or compute visibility from a view that sees one"
+        ));
+    }
+    let spread_mm = (config.checks.starts > 0 && free.is_none()).then(|| {
+        let p2s: Vec<DVec3> = control.iter().map(|c| c.p2).collect();
+        start_spread(visible, scan, &registration, &p2s, config)
+    });
+    if let Some(s) = spread_mm {
+        let repeatable = s <= th.local_mm;
+        if !repeatable {
+            checks.push(format!(
+                "the registration is not repeatable: starting {} deg and {} mm away ends up to {:.3} mm apart at the weld points (more than the local threshold {:.3} mm); pre-orient the CAD closer to the part or scan more of it",
+                config.checks.start_deg, config.checks.start_mm, s, th.local_mm
+            ));
+        }
+    }
     checks.extend(failed);
     Outcome {
         go: checks.is_empty(),
@@ -331,6 +433,8 @@ pub fn evaluate(
         global: Some(global),
         local_rmse_mm,
         thresholds: th,
+        free_direction: free,
+        spread_mm,
     }
 }
 
@@ -433,5 +537,65 @@ pub fn plan_online(
         global: None,
         local_rmse_mm: None,
         thresholds: config.thresholds,
+        free_direction: None,
+        spread_mm: None,
     })
+}
+
+/// Signed distance of every scan point to the CAD model placed at `robot_from_cad`, mm, for a
+/// colour-scaled view of the fit: the exact distance to the nearest point of the CAD's
+/// triangles, positive when the scan point lies in front of the surface (on the side the
+/// nearest sample of `visible` faces, i.e. towards the camera), negative behind it, unsigned
+/// when `visible` is empty; `NaN` where the distance exceeds `max_mm`. One value per scan point,
+/// in the scan's order.
+pub fn scan_deviations(
+    cad: &Cad,
+    scan: &Scan,
+    visible: &Surface,
+    robot_from_cad: &DAffine3,
+    max_mm: f64,
+) -> Vec<f32> {
+    use parry3d::query::PointQuery;
+    use parry3d::shape::TriMesh;
+    let triangles: Vec<[u32; 3]> = cad
+        .mesh
+        .triangles
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| cad.mesh.face_area(*i) > 1e-12)
+        .map(|(_, t)| *t)
+        .collect();
+    let Ok(trimesh) = TriMesh::new(cad.mesh.positions.clone(), triangles) else {
+        return vec![f32::NAN; scan.mesh.positions.len()];
+    };
+    let samples = (!visible.is_empty()).then(|| PointIndex::new(&visible.points));
+    let cad_from_robot = robot_from_cad.inverse();
+    scan.mesh
+        .positions
+        .iter()
+        .map(|p| {
+            let q = cad_from_robot.transform_point3(p.as_dvec3());
+            let foot = trimesh
+                .project_local_point(q.as_vec3(), false)
+                .point
+                .as_dvec3();
+            let offset = q - foot;
+            let distance = offset.length();
+            if distance.is_nan() || distance > max_mm {
+                return f32::NAN;
+            }
+            let sign = samples
+                .as_ref()
+                .and_then(|index| index.nearest(foot.as_vec3()))
+                .map(|(j, _)| {
+                    if offset.dot(visible.normals[j].as_dvec3()) < 0.0 {
+                        -1.0
+                    } else {
+                        1.0
+                    }
+                })
+                .unwrap_or(1.0);
+            (sign * distance) as f32
+        })
+        .collect()
 }

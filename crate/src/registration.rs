@@ -57,6 +57,9 @@ pub struct Registration {
     /// The registered pose: CAD frame to robot frame.
     #[serde(serialize_with = "serialize_affine")]
     pub robot_from_cad: DAffine3,
+    /// The pose it started from.
+    #[serde(serialize_with = "serialize_affine")]
+    pub initial: DAffine3,
     /// Iterations run.
     pub iterations: usize,
     /// Whether the update fell below the tolerance before the iteration limit.
@@ -90,6 +93,7 @@ pub struct Icp<'a> {
     subset: Vec<u32>,
     config: IcpConfig,
     robot_from_cad: DAffine3,
+    initial: DAffine3,
     max_distance_mm: f64,
     model_spacing_mm: f64,
     scan_spacing_mm: f64,
@@ -144,6 +148,7 @@ impl<'a> Icp<'a> {
             subset,
             config: *config,
             robot_from_cad,
+            initial: robot_from_cad,
             max_distance_mm: config.max_correspondence_mm,
             model_spacing_mm,
             scan_spacing_mm,
@@ -245,6 +250,7 @@ impl<'a> Icp<'a> {
     pub fn finish(self) -> Registration {
         Registration {
             robot_from_cad: self.robot_from_cad,
+            initial: self.initial,
             iterations: self.history.len(),
             converged: self.converged,
             history: self.history,

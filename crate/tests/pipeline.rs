@@ -210,3 +210,61 @@ fn online_mode_picks_on_the_scan() {
         .to_string();
     assert!(e.contains("click 0") && e.contains("clicks.json"), "{e}");
 }
+
+/// Issue 6: a scan that leaves a direction free is refused, naming the direction.
+#[test]
+fn scan_that_leaves_the_slide_free_is_refused() {
+    // The same T-joint without its rib: nothing in the scanned middle stops a slide along x.
+    let params = TJointParams {
+        rib_leg: 0.0,
+        rib_thickness: 0.0,
+        ..TJointParams::default()
+    };
+    let cad = Cad::from_mesh(sample::t_joint(&params), "plain.stl", String::new()).unwrap();
+    let t = sample::misplacement(4.0, 6.0, 41);
+    let scan = sample::simulate_scan(
+        &cad.mesh.transformed(&t),
+        &sample::sample_scanner(),
+        &ScanNoise::default(),
+        41,
+        false,
+    );
+    let scan = Scan::from_mesh(Mesh::from_points(scan.positions), "scan.ply", String::new());
+    let job = sample::sample_job(1).job;
+    let outcome = plan::plan(
+        &cad,
+        &scan,
+        &job.clicks,
+        "clicks.json",
+        &job.view.unwrap(),
+        None,
+        &DAffine3::IDENTITY,
+        &Config::default(),
+        |_| true,
+    )
+    .unwrap();
+    assert!(!outcome.go);
+    let free = outcome.free_direction.clone().expect("a free direction");
+    assert!(
+        free.contains("slide along (1.00, 0.0")
+            || free.contains("slide along (-1.00, 0.0")
+            || free.contains("slide along (-1.00, -0.0")
+            || free.contains("slide along (1.00, -0.0"),
+        "{free}"
+    );
+    assert!(
+        outcome.failed.iter().any(|f| f.contains("does not pin")),
+        "{:?}",
+        outcome.failed
+    );
+}
+
+/// Issue 6: GO cases are repeatable from perturbed starts.
+#[test]
+fn go_cases_are_repeatable_from_perturbed_starts() {
+    let t = sample::misplacement(5.0, 8.0, 51);
+    let case = run_case(t, false, 0.0, 51, &Config::default());
+    let spread = case.outcome.spread_mm.expect("spread measured");
+    eprintln!("spread from 4 perturbed starts: {spread:.5} mm");
+    assert!(case.outcome.go && spread < 0.01, "{spread}");
+}
