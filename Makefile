@@ -9,7 +9,7 @@ WASM_RAW := target/$(WASM_TARGET)/release/weldpath.wasm
 PKG := target/pkg
 CARGO ?= cargo
 
-.PHONY: all serve dist wasm test test-native test-wasm test-e2e deps deps-rust deps-npm deps-browser lint bench clean cli sample
+.PHONY: all serve dist wasm test test-native test-wasm test-e2e deps deps-rust deps-npm deps-browser lint bench clean cli sample fuzz fuzz-smoke deps-fuzz
 
 all: dist
 
@@ -24,7 +24,11 @@ deps-rust:
 
 deps-npm: node_modules/.package-lock.json
 
+# npm ci from the lock: three (served from dist/vendor), playwright-core (drives the system's
+# Chromium; it downloads no browser) and binaryen (wasm-opt; Debian's one is broken).
 node_modules/.package-lock.json: package.json package-lock.json
+	@command -v npm >/dev/null || { echo "installing Debian's nodejs and npm"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm; }
 	npm ci --no-audit --no-fund
 	@touch $@
 
@@ -39,18 +43,30 @@ cli:
 
 # The release wasm: `cargo rustc --crate-type cdylib` so that LTO applies (it is ignored for a
 # crate that is both cdylib and rlib), then wasm-bindgen, then wasm-opt from npm binaryen.
-wasm: deps
-	RUSTFLAGS="-C target-feature=+simd128" $(CARGO) rustc -p weldpath --lib --release --target $(WASM_TARGET) --crate-type cdylib
-	rm -rf $(PKG) && wasm-bindgen --target web --no-typescript --out-dir $(PKG) $(WASM_RAW)
-	npx --no-install wasm-opt -O3 --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext --enable-mutable-globals $(PKG)/weldpath_bg.wasm -o $(PKG)/weldpath_bg.wasm
+# Rebuilt only when the crate changes.
+WASM_SOURCES := $(shell find crate/src -name '*.rs') crate/Cargo.toml Cargo.toml Cargo.lock
 
-dist: wasm cli
-	rm -rf dist && mkdir -p dist/vendor/three dist/sample
+wasm: $(PKG)/weldpath_bg.wasm
+
+$(PKG)/weldpath_bg.wasm: $(WASM_SOURCES) | deps
+	RUSTFLAGS="-C target-feature=+simd128" $(CARGO) rustc -p weldpath --lib --release --target $(WASM_TARGET) --crate-type cdylib
+	rm -rf $(PKG).tmp && wasm-bindgen --target web --no-typescript --out-dir $(PKG).tmp $(WASM_RAW)
+	npx --no-install wasm-opt -O3 --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext --enable-mutable-globals $(PKG).tmp/weldpath_bg.wasm -o $(PKG).tmp/weldpath_bg.wasm
+	rm -rf $(PKG) && mv $(PKG).tmp $(PKG)
+
+# The site: index.html + css + manifest + icons, the ES modules, the wasm package, three.js
+# (build/ whole, as three.module.js imports three.core.js; only the controls used from jsm/)
+# and the sample job written by the CLI.
+THREE_ADDONS := controls/OrbitControls.js controls/TransformControls.js
+
+dist: wasm cli deps-npm
+	rm -rf dist && mkdir -p dist/vendor/three/jsm/controls dist/sample
 	cp -r static/. dist/
 	cp -r web dist/web
 	cp -r $(PKG) dist/pkg
 	cp -r node_modules/three/build dist/vendor/three/build
-	cp -r node_modules/three/examples/jsm dist/vendor/three/jsm
+	for f in $(THREE_ADDONS); do cp node_modules/three/examples/jsm/$$f dist/vendor/three/jsm/$$f; done
+	cp node_modules/three/LICENSE dist/vendor/three/LICENSE
 	./target/release/weldpath sample --out dist/sample
 	@echo "dist/ is ready: $$(du -sh dist | cut -f1)"
 
@@ -69,12 +85,15 @@ test-native:
 	$(CARGO) clippy --all-targets -- -D warnings
 	$(CARGO) test --workspace
 
-test-wasm: deps deps-browser
+# The Session boundary in headless Chromium (the runner is set in .cargo/config.toml).
+test-wasm: deps-rust deps-browser
 	$(CARGO) clippy -p weldpath --lib --target $(WASM_TARGET) -- -D warnings
-	$(CARGO) test -p weldpath --target $(WASM_TARGET) --lib --tests
+	$(CARGO) test -p weldpath --target $(WASM_TARGET) --test web
 
+# End-to-end journeys in headless Chromium against dist/ (they run the CLI for comparison).
 test-e2e: dist deps-browser
-	node --test tests/
+	mkdir -p test-output
+	node --test --test-concurrency=1 tests/
 
 lint:
 	$(CARGO) fmt --all -- --check
