@@ -5,7 +5,8 @@
 //! uses the standard `RMSE = sqrt(sum d² / N)`.
 //!
 //! - Global RMSE: each visible, registered CAD sample to the scanned surface (the median offset,
-//!   along the sample's normal, of the scan points within 1 mm of its normal line that face the
+//!   along the sample's normal, of the scan points within 1 mm (or two scan spacings) of its
+//!   normal line that face the
 //!   same way), over the samples inside the scan's coverage (such scan points within
 //!   `coverage_mm`). The scan is partial, so the covered fraction, the overlap, is reported and
 //!   gated too.
@@ -35,7 +36,8 @@ pub struct GlobalMetrics {
     pub max_mm: f64,
 }
 
-/// Radius of the line of sight along a sample's normal in which scan points count, mm.
+/// Radius of the line of sight along a sample's normal in which scan points count, mm (at
+/// least two scan spacings, so a sparse scan still has points in it).
 const LATERAL_MM: f64 = 1.0;
 
 /// cos 30°: scan points whose normal is within 30° of the sample's are on the sample's surface.
@@ -61,6 +63,7 @@ pub fn surface_distances(
             // only other faces' points nearby: not covered). The median offset is robust to
             // outliers.
             let near = scan.index.within(p.as_vec3(), coverage_mm as f32);
+            let lateral_mm = LATERAL_MM.max(2.0 * scan.spacing_mm);
             let mut offsets: Vec<f64> = near
                 .iter()
                 .filter_map(|&i| {
@@ -68,7 +71,7 @@ pub fn surface_distances(
                     let along = q.dot(normal);
                     let lateral = (q - normal * along).length_squared();
                     let agrees = scan.normals[i].as_dvec3().dot(normal).abs() >= SAME_SURFACE;
-                    (lateral <= LATERAL_MM * LATERAL_MM && agrees).then_some(along)
+                    (lateral <= lateral_mm * lateral_mm && agrees).then_some(along)
                 })
                 .collect();
             if offsets.len() < 3 {

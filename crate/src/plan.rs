@@ -82,6 +82,8 @@ pub struct Scan {
     pub index: PointIndex,
     /// Ray index, for a meshed scan.
     pub mesh_index: Option<MeshIndex>,
+    /// Typical distance between neighbouring points, mm.
+    pub spacing_mm: f64,
 }
 
 /// Neighbours for PCA normals of a scan.
@@ -122,6 +124,7 @@ impl Scan {
         let mesh_index = (!mesh.triangles.is_empty())
             .then(|| MeshIndex::new(&mesh))
             .filter(|m| !m.is_empty());
+        let spacing_mm = crate::spatial::median_spacing(&mesh.positions, &index);
         Scan {
             name: name.into(),
             sha256,
@@ -129,6 +132,7 @@ impl Scan {
             normals,
             index,
             mesh_index,
+            spacing_mm,
         }
     }
 
@@ -138,6 +142,7 @@ impl Scan {
             points: &self.mesh.positions,
             normals: &self.normals,
             index: &self.index,
+            spacing_mm: self.spacing_mm,
         }
     }
 }
@@ -347,7 +352,7 @@ pub fn evaluate(
             p1,
             u,
             Some(r * c.surface_normal),
-            config.translation.radius_mm,
+            config.translation.radius_mm.max(3.0 * scan.spacing_mm),
         );
         let (weld, failure) = match moved {
             Ok(m) => {
@@ -500,7 +505,7 @@ pub fn plan_online(
             click.origin(),
             dir,
             None,
-            config.translation.radius_mm,
+            config.translation.radius_mm.max(3.0 * scan.spacing_mm),
         )
         .map_err(|_| missed())?;
         let p1 = tagging::approach_point(&aabb, click.origin(), dir, hit.point, &config.approach)

@@ -22,7 +22,7 @@ use crate::job::{IcpConfig, IcpMethod, Matching};
 use crate::linalg::{solve_spd, sym_eigen, RigidAccumulator};
 use crate::mesh::Aabb;
 use crate::rng::Rng;
-use crate::spatial::PointIndex;
+use crate::spatial::{median_spacing, PointIndex};
 use crate::visibility::Surface;
 
 /// The scan as registration sees it: points and unit normals in the robot frame, with an index.
@@ -34,6 +34,8 @@ pub struct ScanView<'a> {
     pub normals: &'a [Vec3],
     /// Nearest-neighbour index over `points`.
     pub index: &'a PointIndex,
+    /// Typical distance between neighbouring scan points, mm ([`median_spacing`]).
+    pub spacing_mm: f64,
 }
 
 /// What one iteration did.
@@ -140,7 +142,7 @@ impl<'a> Icp<'a> {
         });
         let subset = subsample(scan.points.len(), config.max_points, 0x1c9);
         let model_spacing_mm = median_spacing(&model.points, &model_index);
-        let scan_spacing_mm = median_spacing(scan.points, scan.index);
+        let scan_spacing_mm = scan.spacing_mm;
         Ok(Icp {
             model,
             model_index,
@@ -416,21 +418,6 @@ fn subsample(len: usize, max: usize, seed: u64) -> Vec<u32> {
     all.truncate(max);
     all.sort_unstable();
     all
-}
-
-/// Median distance from a point to its nearest other point (over up to 2000 points).
-fn median_spacing(points: &[Vec3], index: &PointIndex) -> f64 {
-    let step = (points.len() / 2000).max(1);
-    let mut d: Vec<f64> = points
-        .iter()
-        .step_by(step)
-        .filter_map(|p| index.k_nearest(*p, 2).get(1).map(|x| x.1 as f64))
-        .collect();
-    if d.is_empty() {
-        return 1.0;
-    }
-    d.sort_by(f64::total_cmp);
-    d[d.len() / 2]
 }
 
 /// Runs ICP to the end. `progress` sees every iteration and returns `false` to cancel.

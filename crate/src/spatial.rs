@@ -83,6 +83,22 @@ impl PointIndex {
     }
 }
 
+/// Median distance from a point to its nearest other point, mm (over up to 2000 points spread
+/// through the set); 1 when there are fewer than two points.
+pub fn median_spacing(points: &[Vec3], index: &PointIndex) -> f64 {
+    let step = (points.len() / 2000).max(1);
+    let mut d: Vec<f64> = points
+        .iter()
+        .step_by(step)
+        .filter_map(|p| index.k_nearest(*p, 2).get(1).map(|x| x.1 as f64))
+        .collect();
+    if d.is_empty() {
+        return 1.0;
+    }
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2]
+}
+
 /// A ray's hit on a mesh.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RayHit {

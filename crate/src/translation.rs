@@ -173,8 +173,9 @@ fn first_crossing(
     let bounds = crate::mesh::Aabb::from_points(scan.points.iter().map(|p| p.as_dvec3()))?
         .expanded(radius_mm);
     let t0 = bounds.ray_entry(origin, direction)?;
-    // Walk in steps of a fraction of the radius, looking for a tube of points around the ray.
-    let tube = (radius_mm * 0.4).max(0.2);
+    // Walk along the ray looking for a tube of points around it, two scan spacings wide (so
+    // it holds about a dozen points of a surface it crosses).
+    let tube = (2.0 * scan.spacing_mm).clamp(0.2, radius_mm);
     let step = tube * 0.5;
     let end = t0 + bounds.diagonal() + radius_mm;
     let mut t = t0;
@@ -253,6 +254,7 @@ mod tests {
             points: &points,
             normals: &normals,
             index: &index,
+            spacing_mm: 0.5,
         };
         let origin = DVec3::new(1.0, 2.0, 100.0);
         let dir = DVec3::new(0.1, 0.0, -1.0).normalize();

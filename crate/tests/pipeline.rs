@@ -268,3 +268,63 @@ fn go_cases_are_repeatable_from_perturbed_starts() {
     eprintln!("spread from 4 perturbed starts: {spread:.5} mm");
     assert!(case.outcome.go && spread < 0.01, "{spread}");
 }
+
+/// Coarser and finer scanners than the sample's: 0.25, 1 and 1.5 mm point spacing.
+#[test]
+fn scan_spacing_from_fine_to_coarse() {
+    let job = sample::sample_job(1).job;
+    let cad = Cad::from_mesh(
+        sample::t_joint(&TJointParams::default()),
+        "t.stl",
+        String::new(),
+    )
+    .unwrap();
+    let control = plan::tag_cad(&cad, &job.clicks, &Config::default(), "c.json").unwrap();
+    for (scale, seed) in [(0.5, 61u64), (2.0, 62), (3.0, 63)] {
+        let base = sample::sample_scanner();
+        let scanner = sample::Scanner {
+            width: (base.width as f64 / scale) as u32,
+            height: (base.height as f64 / scale) as u32,
+            ..base
+        };
+        let t = sample::misplacement(5.0, 7.0, seed);
+        let s = sample::simulate_scan(
+            &cad.mesh.transformed(&t),
+            &scanner,
+            &ScanNoise::default(),
+            seed,
+            false,
+        );
+        let scan = Scan::from_mesh(Mesh::from_points(s.positions), "s.ply", String::new());
+        let outcome = plan::plan(
+            &cad,
+            &scan,
+            &job.clicks,
+            "c.json",
+            &job.view.unwrap(),
+            None,
+            &DAffine3::IDENTITY,
+            &Config::default(),
+            |_| true,
+        )
+        .unwrap();
+        let worst = outcome
+            .points
+            .iter()
+            .zip(&control)
+            .map(|(p, c)| (p.weld.position - t.transform_point3(c.p2)).length())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "spacing {:.2} mm: {} points, worst weld {worst:.4} mm, overlap {:.3}",
+            scan.spacing_mm,
+            scan.mesh.positions.len(),
+            outcome.global.unwrap().overlap
+        );
+        assert!(
+            outcome.go,
+            "spacing {:.2}: {:?}",
+            scan.spacing_mm, outcome.failed
+        );
+        assert!(worst < 0.1, "spacing {:.2}: {worst}", scan.spacing_mm);
+    }
+}
