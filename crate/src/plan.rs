@@ -69,25 +69,36 @@ impl Cad {
 }
 
 /// A loaded scan (one or several patches in robot coordinates) with its indices and normals.
+///
+/// `mesh` keeps every point as loaded. Registration, metrics and translation work on `points`:
+/// the same points when there are at most [`WORKING_POINTS`], else the centroids of an even
+/// voxel grid sized to give about that many (a dense scan has far more points than the fit
+/// needs, and averaging within a voxel lowers the noise).
 pub struct Scan {
     /// File name(s), joined by " + ".
     pub name: String,
     /// SHA-256 of the file's bytes (of all patches' bytes in load order).
     pub sha256: String,
-    /// Points (and triangles, for a meshed scan), mm, robot frame.
+    /// Points (and triangles, for a meshed scan) as loaded, mm, robot frame.
     pub mesh: Mesh,
-    /// Unit normals per point (from the file, the triangles, or PCA over 16 neighbours).
+    /// The working points, mm, robot frame.
+    pub points: Vec<Vec3>,
+    /// Unit normals of the working points (from the file, the triangles, or PCA over 16
+    /// neighbours; zero where unknown).
     pub normals: Vec<Vec3>,
-    /// Nearest-neighbour index.
+    /// Nearest-neighbour index over the working points.
     pub index: PointIndex,
-    /// Ray index, for a meshed scan.
+    /// Ray index over the loaded triangles, for a meshed scan.
     pub mesh_index: Option<MeshIndex>,
-    /// Typical distance between neighbouring points, mm.
+    /// Typical distance between neighbouring working points, mm.
     pub spacing_mm: f64,
 }
 
 /// Neighbours for PCA normals of a scan.
 const NORMAL_NEIGHBOURS: usize = 16;
+
+/// Most points the fit works on; denser scans are thinned by a voxel grid.
+pub const WORKING_POINTS: usize = 250_000;
 
 impl Scan {
     /// Reads one scan file.
@@ -116,19 +127,47 @@ impl Scan {
 
     /// Wraps points already in mm (robot frame).
     pub fn from_mesh(mesh: Mesh, name: &str, sha256: String) -> Scan {
-        let index = PointIndex::new(&mesh.positions);
-        let normals = match &mesh.normals {
-            Some(n) => n.iter().map(|v| v.normalize_or_zero()).collect(),
-            None => estimate_normals(&mesh, &index, NORMAL_NEIGHBOURS, None),
+        // Normals the file or the triangles give (zero where they give none).
+        let given: Option<Vec<DVec3>> = match &mesh.normals {
+            Some(n) => Some(n.iter().map(|v| v.as_dvec3()).collect()),
+            None if !mesh.triangles.is_empty() => Some(face_normals(&mesh)),
+            None => None,
         };
+        let (points, given) = if mesh.positions.len() > WORKING_POINTS {
+            voxel_centroids(&mesh.positions, given.as_deref(), WORKING_POINTS)
+        } else {
+            (mesh.positions.clone(), given)
+        };
+        let index = PointIndex::new(&points);
+        let cloud = Mesh::from_points(points);
+        let pca = || estimate_normals(&cloud, &index, NORMAL_NEIGHBOURS, None);
+        let normals = match given {
+            Some(g) => {
+                let mut normals: Vec<Vec3> =
+                    g.iter().map(|n| n.normalize_or_zero().as_vec3()).collect();
+                // Points no face or file normal covers (a meshed scan's outliers) get PCA.
+                if normals.iter().any(|n| *n == Vec3::ZERO) {
+                    let fallback = pca();
+                    for (n, f) in normals.iter_mut().zip(fallback) {
+                        if *n == Vec3::ZERO {
+                            *n = f;
+                        }
+                    }
+                }
+                normals
+            }
+            None => pca(),
+        };
+        let points = cloud.positions;
         let mesh_index = (!mesh.triangles.is_empty())
             .then(|| MeshIndex::new(&mesh))
             .filter(|m| !m.is_empty());
-        let spacing_mm = crate::spatial::median_spacing(&mesh.positions, &index);
+        let spacing_mm = crate::spatial::median_spacing(&points, &index);
         Scan {
             name: name.into(),
             sha256,
             mesh,
+            points,
             normals,
             index,
             mesh_index,
@@ -139,12 +178,88 @@ impl Scan {
     /// The view registration, metrics and translation take.
     pub fn view(&self) -> ScanView<'_> {
         ScanView {
-            points: &self.mesh.positions,
+            points: &self.points,
             normals: &self.normals,
             index: &self.index,
             spacing_mm: self.spacing_mm,
         }
     }
+}
+
+/// Area-weighted vertex normals from the triangles (zero for vertices without faces).
+fn face_normals(mesh: &Mesh) -> Vec<DVec3> {
+    let mut normals = vec![DVec3::ZERO; mesh.positions.len()];
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| mesh.positions[i as usize].as_dvec3());
+        let n = (b - a).cross(c - a);
+        for &i in t {
+            normals[i as usize] += n;
+        }
+    }
+    normals
+}
+
+/// Centroids (and summed normals) of the points in each cell of a cubic grid whose cell is
+/// sized so that at most about `cap` cells are occupied; cells in a fixed order.
+fn voxel_centroids(
+    points: &[Vec3],
+    normals: Option<&[DVec3]>,
+    cap: usize,
+) -> (Vec<Vec3>, Option<Vec<DVec3>>) {
+    let Some(bounds) = Aabb::from_points(points.iter().map(|p| p.as_dvec3())) else {
+        return (Vec::new(), normals.map(|_| Vec::new()));
+    };
+    // A surface-like cloud: occupied cells grow like 1 / cell²; start from the box and refine.
+    let mut cell = (bounds.diagonal() / (cap as f64).sqrt()).max(1e-6);
+    let mut keyed: Vec<(u64, u32)> = Vec::with_capacity(points.len());
+    for _attempt in 0..6 {
+        keyed.clear();
+        let inv = 1.0 / cell;
+        for (i, p) in points.iter().enumerate() {
+            let q = ((p.as_dvec3() - bounds.min) * inv).floor();
+            let key = (q.x as u64) | ((q.y as u64) << 21) | ((q.z as u64) << 42);
+            keyed.push((key, i as u32));
+        }
+        keyed.sort_unstable();
+        let occupied = 1 + keyed.windows(2).filter(|w| w[0].0 != w[1].0).count();
+        if occupied <= cap {
+            break;
+        }
+        cell *= (occupied as f64 / cap as f64).sqrt() * 1.02;
+    }
+    let mut out = Vec::new();
+    let mut out_normals = normals.map(|_| Vec::new());
+    let mut start = 0;
+    while start < keyed.len() {
+        let mut end = start + 1;
+        while end < keyed.len() && keyed[end].0 == keyed[start].0 {
+            end += 1;
+        }
+        let members = &keyed[start..end];
+        let sum: DVec3 = members
+            .iter()
+            .map(|&(_, i)| points[i as usize].as_dvec3())
+            .sum();
+        out.push((sum / members.len() as f64).as_vec3());
+        if let (Some(ns), Some(on)) = (normals, out_normals.as_mut()) {
+            // Sign-align to the first member before summing (file normals may point either way).
+            let first = ns[members[0].1 as usize];
+            let n: DVec3 = members
+                .iter()
+                .map(|&(_, i)| {
+                    let n = ns[i as usize];
+                    if n.dot(first) < 0.0 {
+                        -n
+                    } else {
+                        n
+                    }
+                })
+                .sum();
+            on.push(n);
+        }
+        start = end;
+    }
+    (out, out_normals)
 }
 
 /// Tags clicks (CAD coordinates) on the CAD model.
@@ -486,9 +601,11 @@ pub fn plan_online(
             fault: "there are no clicks: tap at least one weld point".into(),
         });
     }
-    let aabb = scan.mesh.aabb().ok_or_else(|| Error::Empty {
-        file: scan.name.clone(),
-        fault: "the scan has no points".into(),
+    let aabb = Aabb::from_points(scan.points.iter().map(|p| p.as_dvec3())).ok_or_else(|| {
+        Error::Empty {
+            file: scan.name.clone(),
+            fault: "the scan has no points".into(),
+        }
     })?;
     let mut p1s = Vec::new();
     let mut p2s = Vec::new();
