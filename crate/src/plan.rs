@@ -146,7 +146,7 @@ impl Scan {
                 let mut normals: Vec<Vec3> =
                     g.iter().map(|n| n.normalize_or_zero().as_vec3()).collect();
                 // Points no face or file normal covers (a meshed scan's outliers) get PCA.
-                if normals.iter().any(|n| *n == Vec3::ZERO) {
+                if normals.contains(&Vec3::ZERO) {
                     let fallback = pca();
                     for (n, f) in normals.iter_mut().zip(fallback) {
                         if *n == Vec3::ZERO {
