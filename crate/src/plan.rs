@@ -428,7 +428,13 @@ pub fn start_spread(
             * DAffine3::from_quat(turn)
             * DAffine3::from_translation(-center);
         let start = registration.initial * perturb;
-        let other = registration::register(visible, scan.view(), start, &config.icp, |_| true);
+        // A quarter of the points is plenty to see a start land elsewhere (the noise of the
+        // smaller fit is far below the local threshold).
+        let icp = crate::job::IcpConfig {
+            max_points: (config.icp.max_points / 4).max(2000),
+            ..config.icp
+        };
+        let other = registration::register(visible, scan.view(), start, &icp, |_| true);
         let Ok(other) = other else {
             return f64::INFINITY;
         };
