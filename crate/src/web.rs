@@ -1,1 +1,864 @@
-//! The wasm-bindgen boundary (being written).
+//! The browser boundary: one [`Session`] handle that the web worker drives, one method per
+//! pipeline step.
+//!
+//! The page keeps three.js, picking and the depth readback; everything geometric happens here.
+//! Files come in as bytes (they never leave the device), rays, depth buffers and matrices as
+//! typed arrays, and results go out as plain objects and typed arrays. Errors are JS `Error`s
+//! whose message is the core's (what is wrong, what to do, the file name last).
+//!
+//! Conventions of every method:
+//! - matrices are 16 numbers, column-major (three.js `Matrix4.elements` order): `clipFromRobot`
+//!   is the camera's `projectionMatrix * matrixWorldInverse`, `robotFromCad` the CAD's placement;
+//! - depth buffers are `width * height` window depths in [0, 1], row 0 at the bottom (WebGL
+//!   `readPixels` order);
+//! - clicks are `{origin: [x, y, z], direction: [x, y, z]}`: in CAD coordinates when a CAD model
+//!   is loaded, in robot (scan) coordinates in online mode;
+//! - lengths are mm.
+//!
+//! Entry points: [`Session::load_cad`], [`Session::add_scan`], [`Session::set_config`],
+//! [`Session::tag`], [`Session::compute_visibility`], [`Session::visibility_agreement`],
+//! [`Session::register`], [`Session::plan_online`], [`Session::export_xml`],
+//! [`Session::export_rapid`], [`Session::make_job`].
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use glam::{DAffine3, DMat4, DVec3};
+use js_sys::{Float32Array, Object, Promise, Reflect, Uint32Array};
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use wasm_bindgen::prelude::*;
+use wasm_bindgen_futures::{future_to_promise, JsFuture};
+
+use crate::error::Error;
+use crate::export::{self, Sources};
+use crate::io::{self, Units};
+use crate::job::{Click, Config, Job, Thresholds, View};
+use crate::mesh::Mesh;
+use crate::plan::{self, Cad, Outcome, Scan};
+use crate::registration::{Icp, Registration};
+use crate::tagging::ControlPoint;
+use crate::visibility::{self, DepthBuffer, Surface};
+
+/// How the tapped points are named in error messages.
+const TAPS: &str = "the tapped points";
+
+thread_local! {
+    static LAST_PANIC: RefCell<Option<String>> = const { RefCell::new(None) };
+}
+
+/// Sends panics to the console and keeps the message for [`last_panic`]: a panic aborts the
+/// wasm call with a bare `RuntimeError: unreachable`, so the worker asks for the message.
+fn install_panic_hook() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        std::panic::set_hook(Box::new(|info| {
+            let message = format!(
+                "internal error in weldpath (a bug; please report it with the input files): {info}"
+            );
+            web_sys::console::error_1(&JsValue::from_str(&message));
+            LAST_PANIC.with(|p| *p.borrow_mut() = Some(message));
+        }));
+    });
+}
+
+/// The message of the last panic, if any (the worker calls this after a `RuntimeError`).
+#[wasm_bindgen(js_name = lastPanic)]
+pub fn last_panic() -> Option<String> {
+    LAST_PANIC.with(|p| p.borrow().clone())
+}
+
+/// The crate's version.
+#[wasm_bindgen]
+pub fn version() -> String {
+    env!("CARGO_PKG_VERSION").to_string()
+}
+
+/// A JS `Error` with the message of `e`.
+fn js_error(e: impl std::fmt::Display) -> JsValue {
+    js_sys::Error::new(&e.to_string()).into()
+}
+
+fn to_js<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, JsValue> {
+    value
+        .serialize(&serde_wasm_bindgen::Serializer::json_compatible())
+        .map_err(js_error)
+}
+
+fn set(target: &Object, key: &str, value: &JsValue) -> Result<(), JsValue> {
+    Reflect::set(target, &JsValue::from_str(key), value).map(|_| ())
+}
+
+fn units(text: &str) -> Result<Units, JsValue> {
+    Units::parse(text).ok_or_else(|| js_error(format!("'{text}' is not a unit: use mm, m or in")))
+}
+
+/// A 4x4 matrix from 16 column-major numbers.
+fn mat4(m: &[f64], what: &str) -> Result<DMat4, JsValue> {
+    if m.len() != 16 || !m.iter().all(|v| v.is_finite()) {
+        return Err(js_error(format!(
+            "{what} needs 16 finite numbers (a 4x4 matrix, column-major), found {}",
+            m.len()
+        )));
+    }
+    Ok(DMat4::from_cols_slice(m))
+}
+
+/// A rigid placement from 16 column-major numbers, checked like a job's pose.
+fn pose(m: &[f64], what: &str) -> Result<DAffine3, JsValue> {
+    let m = mat4(m, what)?;
+    let checked = crate::job::pose_from_row_major(&crate::job::row_major(&m), what)?;
+    Ok(DAffine3::from_mat4(checked))
+}
+
+fn cols(m: &DAffine3) -> Vec<f64> {
+    DMat4::from(*m).to_cols_array().to_vec()
+}
+
+fn flat(points: &[glam::Vec3]) -> Float32Array {
+    let v: Vec<f32> = points.iter().flat_map(|p| p.to_array()).collect();
+    Float32Array::from(v.as_slice())
+}
+
+fn flat_triangles(triangles: &[[u32; 3]]) -> Uint32Array {
+    let v: Vec<u32> = triangles.iter().flatten().copied().collect();
+    Uint32Array::from(v.as_slice())
+}
+
+impl From<Error> for JsValue {
+    fn from(e: Error) -> JsValue {
+        js_error(e)
+    }
+}
+
+/// Scan patches merged as [`Scan::from_patches`] merges them, one file at a time.
+#[derive(Default)]
+struct Patches {
+    mesh: Mesh,
+    hasher: Sha256,
+    names: Vec<String>,
+}
+
+/// The visible CAD surface and the view it was computed from.
+struct Visible {
+    surface: Surface,
+    robot_from_cad: DAffine3,
+}
+
+/// A finished plan, kept for re-evaluation and export.
+struct Planned {
+    outcome: Outcome,
+    /// Offline mode: what [`plan::evaluate`] needs again when the thresholds change.
+    offline: Option<(Registration, Vec<ControlPoint>, Rc<Visible>)>,
+    /// The inputs' generation the plan was made with.
+    generation: u64,
+}
+
+#[derive(Default)]
+struct State {
+    config: Config,
+    cad: Option<Rc<Cad>>,
+    patches: Patches,
+    scan: Option<Rc<Scan>>,
+    visible: Option<Rc<Visible>>,
+    planned: Option<Planned>,
+    /// Bumped whenever an input file changes: a plan made before is stale.
+    generation: u64,
+}
+
+impl State {
+    fn cad(&self) -> Result<Rc<Cad>, JsValue> {
+        self.cad
+            .clone()
+            .ok_or_else(|| js_error("no CAD model is loaded: open a CAD model first"))
+    }
+
+    fn scan(&self) -> Result<Rc<Scan>, JsValue> {
+        self.scan
+            .clone()
+            .ok_or_else(|| js_error("no scan is loaded: open a scan first"))
+    }
+
+    fn invalidate(&mut self) {
+        self.generation += 1;
+        self.visible = None;
+        self.planned = None;
+    }
+
+    fn planned(&self) -> Result<&Planned, JsValue> {
+        match &self.planned {
+            Some(p) if p.generation == self.generation => Ok(p),
+            _ => Err(js_error(
+                "there is no verdict yet: register the CAD to the scan first",
+            )),
+        }
+    }
+
+    fn sources(&self, outcome: &Outcome) -> Result<Sources, JsValue> {
+        let scan = self.scan()?;
+        let cad = if outcome.registration.is_some() {
+            let cad = self.cad()?;
+            Some((export::base_name(&cad.name).to_string(), cad.sha256.clone()))
+        } else {
+            None
+        };
+        Ok(Sources {
+            cad,
+            scan: (
+                export::base_name(&scan.name).to_string(),
+                scan.sha256.clone(),
+            ),
+        })
+    }
+}
+
+/// One tagged point for display: p1, p2 and the tool axes (eq. 4).
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct TaggedPoint {
+    p1: [f64; 3],
+    p2: [f64; 3],
+    x_axis: [f64; 3],
+    y_axis: [f64; 3],
+    z_axis: [f64; 3],
+}
+
+impl TaggedPoint {
+    fn new(p1: DVec3, p2: DVec3, frame: &glam::DMat3) -> TaggedPoint {
+        TaggedPoint {
+            p1: p1.to_array(),
+            p2: p2.to_array(),
+            x_axis: frame.x_axis.to_array(),
+            y_axis: frame.y_axis.to_array(),
+            z_axis: frame.z_axis.to_array(),
+        }
+    }
+}
+
+/// Tagged points and the frame they are in.
+#[derive(Serialize)]
+struct Tagged {
+    /// "cad" (offline) or "robot" (online).
+    frame: &'static str,
+    points: Vec<TaggedPoint>,
+}
+
+/// A path point of the verdict.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct VerdictPoint {
+    approach: [f64; 3],
+    weld: [f64; 3],
+    quaternion: [f64; 4],
+    deviation_mm: Option<f64>,
+    failure: Option<String>,
+}
+
+/// The verdict and its figures.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Verdict {
+    go: bool,
+    /// "GO" or "NO-GO".
+    verdict: &'static str,
+    /// "offline" or "online".
+    mode: &'static str,
+    failed: Vec<String>,
+    global_rmse_mm: Option<f64>,
+    local_rmse_mm: Option<f64>,
+    overlap: Option<f64>,
+    covered: Option<usize>,
+    visible: Option<usize>,
+    thresholds: Thresholds,
+    iterations: Option<usize>,
+    converged: Option<bool>,
+    /// Registered robot_from_cad, column-major.
+    robot_from_cad: Option<Vec<f64>>,
+    points: Vec<VerdictPoint>,
+}
+
+fn verdict(outcome: &Outcome) -> Verdict {
+    Verdict {
+        go: outcome.go,
+        verdict: if outcome.go { "GO" } else { "NO-GO" },
+        mode: if outcome.registration.is_some() {
+            "offline"
+        } else {
+            "online"
+        },
+        failed: outcome.failed.clone(),
+        global_rmse_mm: outcome.global.map(|g| g.rmse_mm),
+        local_rmse_mm: outcome.local_rmse_mm,
+        overlap: outcome.global.map(|g| g.overlap),
+        covered: outcome.global.map(|g| g.covered),
+        visible: outcome.global.map(|g| g.visible),
+        thresholds: outcome.thresholds,
+        iterations: outcome.registration.as_ref().map(|r| r.iterations),
+        converged: outcome.registration.as_ref().map(|r| r.converged),
+        robot_from_cad: outcome
+            .registration
+            .as_ref()
+            .map(|r| cols(&r.robot_from_cad)),
+        points: outcome
+            .points
+            .iter()
+            .map(|p| VerdictPoint {
+                approach: p.approach.position.to_array(),
+                weld: p.weld.position.to_array(),
+                quaternion: p.weld.quaternion,
+                deviation_mm: p.deviation_mm,
+                failure: p.failure.map(|f| f.to_string()),
+            })
+            .collect(),
+    }
+}
+
+/// One ICP iteration as the page sees it.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Progress {
+    iteration: usize,
+    max_iterations: usize,
+    rmse_mm: f64,
+    inliers: usize,
+    max_distance_mm: f64,
+    motion_mm: f64,
+    /// The pose after this iteration, column-major.
+    robot_from_cad: Vec<f64>,
+}
+
+/// The weldpath session: the loaded files with their indices, the settings, the visible CAD
+/// surface and the last verdict. One per worker.
+#[wasm_bindgen]
+pub struct Session {
+    state: Rc<RefCell<State>>,
+}
+
+impl Default for Session {
+    fn default() -> Self {
+        Session::new()
+    }
+}
+
+#[wasm_bindgen]
+impl Session {
+    /// A session with default settings and no files.
+    #[wasm_bindgen(constructor)]
+    pub fn new() -> Session {
+        install_panic_hook();
+        Session {
+            state: Rc::new(RefCell::new(State::default())),
+        }
+    }
+
+    /// The default settings, as a job's `config` object.
+    #[wasm_bindgen(js_name = defaultConfig)]
+    pub fn default_config() -> Result<JsValue, JsValue> {
+        to_js(&Config::default())
+    }
+
+    /// The current settings, as a job's `config` object.
+    pub fn config(&self) -> Result<JsValue, JsValue> {
+        to_js(&self.state.borrow().config)
+    }
+
+    /// Replaces the settings (a job's `config` object; missing keys take defaults). Returns the
+    /// settings in full. Errors name the bad key. Changing units does not reload files: load
+    /// them again.
+    #[wasm_bindgen(js_name = setConfig)]
+    pub fn set_config(&self, config: JsValue) -> Result<JsValue, JsValue> {
+        let config: Config = serde_wasm_bindgen::from_value(config)
+            .map_err(|e| js_error(format!("the settings are unusable: {e} — settings")))?;
+        config.check("settings")?;
+        let out = to_js(&config)?;
+        self.state.borrow_mut().config = config;
+        Ok(out)
+    }
+
+    /// Parses a job file's text (`name` is its file name, for messages) and checks every part.
+    /// Returns `{weldpath_job, clicks, view?, initial_pose?, config}`; the settings become the
+    /// session's.
+    #[wasm_bindgen(js_name = parseJob)]
+    pub fn parse_job(&self, text: &str, name: &str) -> Result<JsValue, JsValue> {
+        let job = Job::from_json(text, name)?;
+        let out = to_js(&job)?;
+        self.state.borrow_mut().config = job.config;
+        Ok(out)
+    }
+
+    /// The job file the CLI takes with `--job`, from `{clicks, view?, initial_pose?, config?}`
+    /// (`initial_pose` row-major, as in the file). Checked like a job file that is read.
+    #[wasm_bindgen(js_name = makeJob)]
+    pub fn make_job(&self, job: JsValue) -> Result<String, JsValue> {
+        let job: Job = serde_wasm_bindgen::from_value(job)
+            .map_err(|e| js_error(format!("the job is unusable: {e} — job")))?;
+        let mut text = job.to_json();
+        Job::from_json(&text, "job")?;
+        text.push('\n');
+        Ok(text)
+    }
+
+    /// Loads a CAD model (STL, OBJ, PLY, GLB/glTF) from its bytes. `name` is the file name (it
+    /// picks the format and names the model in the XML), `units` is "mm", "m" or "in". Returns
+    /// `{name, sha256, vertices, triangles, aabbMin, aabbMax, positions: Float32Array,
+    /// indices: Uint32Array}` (mm, CAD frame) for display.
+    #[wasm_bindgen(js_name = loadCad)]
+    pub fn load_cad(&self, bytes: &[u8], name: &str, units_text: &str) -> Result<JsValue, JsValue> {
+        let cad = Cad::from_bytes(bytes, name, units(units_text)?)?;
+        let out = Object::new();
+        set(&out, "name", &JsValue::from_str(&cad.name))?;
+        set(&out, "sha256", &JsValue::from_str(&cad.sha256))?;
+        set(&out, "vertices", &JsValue::from(cad.mesh.positions.len()))?;
+        set(&out, "triangles", &JsValue::from(cad.mesh.triangles.len()))?;
+        set(&out, "aabbMin", &to_js(&cad.aabb.min.to_array())?)?;
+        set(&out, "aabbMax", &to_js(&cad.aabb.max.to_array())?)?;
+        set(&out, "positions", &flat(&cad.mesh.positions))?;
+        set(&out, "indices", &flat_triangles(&cad.mesh.triangles))?;
+        let mut s = self.state.borrow_mut();
+        s.invalidate();
+        s.cad = Some(Rc::new(cad));
+        Ok(out.into())
+    }
+
+    /// Unloads the CAD model (taps then go to the scan: online mode).
+    #[wasm_bindgen(js_name = clearCad)]
+    pub fn clear_cad(&self) {
+        let mut s = self.state.borrow_mut();
+        s.invalidate();
+        s.cad = None;
+    }
+
+    /// Adds a scan patch (PLY, XYZ/CSV/TXT, STL, OBJ; robot frame) from its bytes; patches are
+    /// merged in load order exactly as the CLI merges repeated `--scan` files. Returns the
+    /// merged scan: `{name, sha256, points, patches, aabbMin, aabbMax, positions:
+    /// Float32Array}`.
+    #[wasm_bindgen(js_name = addScan)]
+    pub fn add_scan(&self, bytes: &[u8], name: &str, units_text: &str) -> Result<JsValue, JsValue> {
+        let patch = io::read_scan(bytes, name, units(units_text)?)?;
+        let mut s = self.state.borrow_mut();
+        s.invalidate();
+        s.patches.mesh.merge(&patch);
+        s.patches.hasher.update(bytes);
+        s.patches.names.push(name.to_string());
+        let sha = s
+            .patches
+            .hasher
+            .clone()
+            .finalize()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        let scan = Scan::from_mesh(s.patches.mesh.clone(), &s.patches.names.join(" + "), sha);
+        let out = Object::new();
+        set(&out, "name", &JsValue::from_str(&scan.name))?;
+        set(&out, "sha256", &JsValue::from_str(&scan.sha256))?;
+        set(&out, "points", &JsValue::from(scan.mesh.positions.len()))?;
+        set(&out, "patches", &JsValue::from(s.patches.names.len()))?;
+        if let Some(b) = scan.mesh.aabb() {
+            set(&out, "aabbMin", &to_js(&b.min.to_array())?)?;
+            set(&out, "aabbMax", &to_js(&b.max.to_array())?)?;
+        }
+        set(&out, "positions", &flat(&scan.mesh.positions))?;
+        s.scan = Some(Rc::new(scan));
+        Ok(out.into())
+    }
+
+    /// Unloads every scan patch.
+    #[wasm_bindgen(js_name = clearScan)]
+    pub fn clear_scan(&self) {
+        let mut s = self.state.borrow_mut();
+        s.invalidate();
+        s.patches = Patches::default();
+        s.scan = None;
+    }
+
+    /// Tags clicks (an array of `{origin, direction}`) for display: on the CAD model when one
+    /// is loaded (`frame: "cad"`), else on the scan (online mode, `frame: "robot"`). Returns
+    /// `{frame, points: [{p1, p2, xAxis, yAxis, zAxis}]}`. Errors when a click misses, naming
+    /// its index.
+    pub fn tag(&self, clicks: JsValue) -> Result<JsValue, JsValue> {
+        let clicks = parse_clicks(clicks)?;
+        let s = self.state.borrow();
+        if let Some(cad) = &s.cad {
+            let control = plan::tag_cad(cad, &clicks, &s.config, TAPS)?;
+            let points = control
+                .iter()
+                .map(|c| TaggedPoint::new(c.p1, c.p2, &c.frame))
+                .collect();
+            return to_js(&Tagged {
+                frame: "cad",
+                points,
+            });
+        }
+        let scan = s.scan()?;
+        let outcome = plan::plan_online(&scan, &clicks, TAPS, &s.config)?;
+        let points = outcome
+            .points
+            .iter()
+            .map(|p| {
+                let frame = glam::DMat3::from_quat(glam::DQuat::from_xyzw(
+                    p.weld.quaternion[1],
+                    p.weld.quaternion[2],
+                    p.weld.quaternion[3],
+                    p.weld.quaternion[0],
+                ));
+                TaggedPoint::new(p.approach.position, p.weld.position, &frame)
+            })
+            .collect();
+        to_js(&Tagged {
+            frame: "robot",
+            points,
+        })
+    }
+
+    /// The visible CAD surface from a GPU depth buffer (see the module docs for the
+    /// conventions) of the CAD placed at `robot_from_cad`, seen through `clip_from_robot` from
+    /// `view` (a job's view object; the buffer is `view.width` x `view.height`).
+    ///
+    /// The GPU's visible samples are returned for display (`points`, CAD frame) and checked
+    /// against the core's CPU rasterizer for the same view (`agreement`, the fraction of CAD
+    /// samples both call alike). Registration then uses the core's visible surface for `view`:
+    /// exactly what `weldpath plan` computes from a job with this view, so the exported files
+    /// are reproducible from the saved job byte for byte (GPU and CPU rasterizers differ on a
+    /// few silhouette pixels, which moves the fit by about 1e-4 mm). Returns `{samples,
+    /// gpuSamples, agreement, coverage, points: Float32Array}`.
+    #[wasm_bindgen(js_name = computeVisibility)]
+    pub fn compute_visibility(
+        &self,
+        depth: Vec<f32>,
+        width: u32,
+        height: u32,
+        clip_from_robot: &[f64],
+        robot_from_cad: &[f64],
+        view: JsValue,
+    ) -> Result<JsValue, JsValue> {
+        let view = parse_view(view)?;
+        if (width, height) != (view.width, view.height) {
+            return Err(js_error(format!(
+                "the depth buffer is {width} x {height} pixels but the view is {} x {}: render it at the view's size",
+                view.width, view.height
+            )));
+        }
+        let gpu = depth_buffer(depth, width, height)?;
+        let clip = mat4(clip_from_robot, "clipFromRobot")?;
+        let placed = pose(robot_from_cad, "robotFromCad")?;
+        let mut s = self.state.borrow_mut();
+        let cad = s.cad()?;
+        let shown = plan::visible_cad(&cad, &gpu, &clip, &placed, &s.config);
+        let cpu = plan::render_cad(&cad, &view, &placed);
+        let reference = plan::visible_cad(&cad, &cpu, &view.clip_from_robot(), &placed, &s.config);
+        let agreement = agreement(&cad, &gpu, &cpu, &view, &placed, &s.config);
+        let out = Object::new();
+        set(&out, "samples", &JsValue::from(reference.len()))?;
+        set(&out, "gpuSamples", &JsValue::from(shown.len()))?;
+        set(&out, "agreement", &JsValue::from(agreement))?;
+        set(&out, "coverage", &JsValue::from(gpu.coverage()))?;
+        set(&out, "points", &flat(&shown.points))?;
+        s.planned = None;
+        s.visible = Some(Rc::new(Visible {
+            surface: reference,
+            robot_from_cad: placed,
+        }));
+        Ok(out.into())
+    }
+
+    /// Like [`Session::compute_visibility`] with the depth buffer from the core's CPU
+    /// rasterizer for `view` (a job's view object): what `weldpath plan` does.
+    #[wasm_bindgen(js_name = computeVisibilityCpu)]
+    pub fn compute_visibility_cpu(
+        &self,
+        view: JsValue,
+        robot_from_cad: &[f64],
+    ) -> Result<JsValue, JsValue> {
+        let view = parse_view(view)?;
+        let placed = pose(robot_from_cad, "robotFromCad")?;
+        let mut s = self.state.borrow_mut();
+        let cad = s.cad()?;
+        let depth = plan::render_cad(&cad, &view, &placed);
+        let surface = plan::visible_cad(&cad, &depth, &view.clip_from_robot(), &placed, &s.config);
+        store_visible(&mut s, surface, placed, depth.coverage())
+    }
+
+    /// The fraction of CAD samples (the settings' `samples` count, area-uniform over the
+    /// whole model) on which a GPU depth buffer and the core's CPU rasterizer
+    /// ([`plan::render_cad`] for `view`, a job's view object) agree about visibility, the CAD
+    /// placed at `robot_from_cad`. The buffer must be `view.width` x `view.height`.
+    #[wasm_bindgen(js_name = visibilityAgreement)]
+    pub fn visibility_agreement(
+        &self,
+        depth: Vec<f32>,
+        view: JsValue,
+        robot_from_cad: &[f64],
+    ) -> Result<f64, JsValue> {
+        let view = parse_view(view)?;
+        let gpu = depth_buffer(depth, view.width, view.height)?;
+        let placed = pose(robot_from_cad, "robotFromCad")?;
+        let s = self.state.borrow();
+        let cad = s.cad()?;
+        let cpu = plan::render_cad(&cad, &view, &placed);
+        Ok(agreement(&cad, &gpu, &cpu, &view, &placed, &s.config))
+    }
+
+    /// The core's `clip_from_robot` for a view object (column-major): what the GPU's camera
+    /// must match.
+    #[wasm_bindgen(js_name = clipFromRobot)]
+    pub fn clip_from_robot(view: JsValue) -> Result<Vec<f64>, JsValue> {
+        Ok(parse_view(view)?.clip_from_robot().to_cols_array().to_vec())
+    }
+
+    /// Registers the visible CAD (from the last visibility) to the scan from `robot_from_cad`
+    /// (it must be the placement visibility was computed at), then checks and translates the
+    /// `clicks`. Runs one ICP iteration at a time: after each it calls `on_step(progress)`
+    /// (`{iteration, maxIterations, rmseMm, inliers, maxDistanceMm, motionMm, robotFromCad}`)
+    /// and waits for the value it returns (a promise is awaited); `false` cancels. Resolves to
+    /// the verdict (`{go, verdict: "GO" | "NO-GO", failed, globalRmseMm, localRmseMm,
+    /// overlap, thresholds, iterations, robotFromCad, points, ...}`).
+    pub fn register(
+        &self,
+        clicks: JsValue,
+        robot_from_cad: &[f64],
+        on_step: js_sys::Function,
+    ) -> Result<Promise, JsValue> {
+        let clicks = parse_clicks(clicks)?;
+        let initial = pose(robot_from_cad, "robotFromCad")?;
+        let (cad, scan, visible, config, generation) = {
+            let s = self.state.borrow();
+            let cad = s.cad()?;
+            let scan = s.scan()?;
+            let visible = s.visible.clone().ok_or_else(|| {
+                js_error(
+                    "visibility is not computed: compute visibility from the scanner's view first",
+                )
+            })?;
+            (cad, scan, visible, s.config.clone(), s.generation)
+        };
+        if !visible.robot_from_cad.abs_diff_eq(initial, 1e-9) {
+            return Err(js_error(
+                "the part was moved after visibility was computed: compute visibility again",
+            ));
+        }
+        let control = plan::tag_cad(&cad, &clicks, &config, TAPS)?;
+        let state = self.state.clone();
+        Ok(future_to_promise(async move {
+            let mut icp = Icp::new(&visible.surface, scan.view(), initial, &config.icp)?;
+            while !icp.is_done() {
+                let report = icp.step()?;
+                let progress = to_js(&Progress {
+                    iteration: report.iteration,
+                    max_iterations: config.icp.max_iterations,
+                    rmse_mm: report.rmse_mm,
+                    inliers: report.inliers,
+                    max_distance_mm: report.max_distance_mm,
+                    motion_mm: report.motion_mm,
+                    robot_from_cad: cols(&icp.robot_from_cad()),
+                })?;
+                let answer = on_step.call1(&JsValue::NULL, &progress)?;
+                let answer = JsFuture::from(Promise::resolve(&answer)).await?;
+                if answer.as_bool() == Some(false) {
+                    return Err(Error::Cancelled.into());
+                }
+            }
+            let registration = icp.finish();
+            let outcome = plan::evaluate(
+                &scan,
+                &control,
+                &visible.surface,
+                registration.clone(),
+                &config,
+            );
+            let out = to_js(&verdict(&outcome))?;
+            let mut s = state.borrow_mut();
+            if s.generation != generation {
+                return Err(js_error(
+                    "the files changed during registration: register again",
+                ));
+            }
+            s.planned = Some(Planned {
+                outcome,
+                offline: Some((registration, control, visible)),
+                generation,
+            });
+            Ok(out)
+        }))
+    }
+
+    /// Online mode (no CAD model): the path picked on the scan, `clicks` in robot coordinates.
+    /// Returns the verdict.
+    #[wasm_bindgen(js_name = planOnline)]
+    pub fn plan_online(&self, clicks: JsValue) -> Result<JsValue, JsValue> {
+        let clicks = parse_clicks(clicks)?;
+        let mut s = self.state.borrow_mut();
+        let scan = s.scan()?;
+        let outcome = plan::plan_online(&scan, &clicks, TAPS, &s.config)?;
+        let out = to_js(&verdict(&outcome))?;
+        let generation = s.generation;
+        s.planned = Some(Planned {
+            outcome,
+            offline: None,
+            generation,
+        });
+        Ok(out)
+    }
+
+    /// The verdict again under the current settings (after the thresholds were edited),
+    /// without registering again.
+    pub fn reevaluate(&self) -> Result<JsValue, JsValue> {
+        let mut s = self.state.borrow_mut();
+        let config = s.config.clone();
+        let scan = s.scan()?;
+        let generation = s.generation;
+        let planned = s.planned()?;
+        let outcome = match &planned.offline {
+            Some((registration, control, visible)) => plan::evaluate(
+                &scan,
+                control,
+                &visible.surface,
+                registration.clone(),
+                &config,
+            ),
+            None => {
+                let mut o = planned.outcome.clone();
+                o.thresholds = config.thresholds;
+                o
+            }
+        };
+        let out = to_js(&verdict(&outcome))?;
+        let offline = planned.offline.clone();
+        s.planned = Some(Planned {
+            outcome,
+            offline,
+            generation,
+        });
+        Ok(out)
+    }
+
+    /// The verified path as weldpath XML: the same bytes `weldpath plan` writes for the same
+    /// files and job. Errors on NO-GO (the CLI writes nothing then either).
+    #[wasm_bindgen(js_name = exportXml)]
+    pub fn export_xml(&self) -> Result<String, JsValue> {
+        let s = self.state.borrow();
+        let outcome = &go_outcome(&s)?.outcome;
+        Ok(export::xml::write(outcome, &s.sources(outcome)?))
+    }
+
+    /// The verified path as an ABB RAPID module (the settings' `rapid` names).
+    #[wasm_bindgen(js_name = exportRapid)]
+    pub fn export_rapid(&self) -> Result<String, JsValue> {
+        let s = self.state.borrow();
+        let outcome = &go_outcome(&s)?.outcome;
+        Ok(export::rapid::write(
+            outcome,
+            &s.sources(outcome)?,
+            &s.config.rapid,
+        ))
+    }
+
+    /// The last plan's full outcome (path, registration, metrics), as plain data.
+    pub fn outcome(&self) -> Result<JsValue, JsValue> {
+        let s = self.state.borrow();
+        to_js(&s.planned()?.outcome)
+    }
+
+    /// Signed distance of every scan point to the registered CAD model, mm (positive in front
+    /// of the surface, on the scanner's side), NaN beyond `max_mm`: the colour-scaled view.
+    #[wasm_bindgen(js_name = scanDeviations)]
+    pub fn scan_deviations(&self, max_mm: f64) -> Result<Vec<f32>, JsValue> {
+        let s = self.state.borrow();
+        let planned = s.planned()?;
+        let Some((registration, _, visible)) = &planned.offline else {
+            return Err(js_error("there is no registration in online mode"));
+        };
+        Ok(plan::scan_deviations(
+            &*s.cad()?,
+            &*s.scan()?,
+            &visible.surface,
+            &registration.robot_from_cad,
+            max_mm,
+        ))
+    }
+}
+
+fn go_outcome(s: &State) -> Result<&Planned, JsValue> {
+    let planned = s.planned()?;
+    if !planned.outcome.go {
+        return Err(js_error(format!(
+            "NO-GO: nothing to export: {}",
+            planned.outcome.failed.join("; ")
+        )));
+    }
+    Ok(planned)
+}
+
+/// The fraction of area-uniform CAD samples (the settings' count) on which two depth buffers
+/// of the CAD placed at `placed`, seen from `view`, agree about visibility.
+fn agreement(
+    cad: &Cad,
+    a: &DepthBuffer,
+    b: &DepthBuffer,
+    view: &View,
+    placed: &DAffine3,
+    config: &Config,
+) -> f64 {
+    let clip_from_cad = view.clip_from_robot() * DMat4::from(*placed);
+    let samples = visibility::sample_surface(&cad.mesh, config.samples, 0xa9ee);
+    let tolerance = config.visibility.tolerance_mm;
+    let va = visibility::visible(a, &clip_from_cad, &samples.points, tolerance);
+    let vb = visibility::visible(b, &clip_from_cad, &samples.points, tolerance);
+    let same = va.iter().zip(&vb).filter(|(x, y)| x == y).count();
+    same as f64 / va.len().max(1) as f64
+}
+
+fn store_visible(
+    s: &mut State,
+    surface: Surface,
+    robot_from_cad: DAffine3,
+    coverage: f64,
+) -> Result<JsValue, JsValue> {
+    let out = Object::new();
+    set(&out, "samples", &JsValue::from(surface.len()))?;
+    set(&out, "coverage", &JsValue::from(coverage))?;
+    set(&out, "points", &flat(&surface.points))?;
+    s.planned = None;
+    s.visible = Some(Rc::new(Visible {
+        surface,
+        robot_from_cad,
+    }));
+    Ok(out.into())
+}
+
+fn depth_buffer(depth: Vec<f32>, width: u32, height: u32) -> Result<DepthBuffer, JsValue> {
+    if width == 0 || height == 0 || depth.len() != width as usize * height as usize {
+        return Err(js_error(format!(
+            "the depth buffer has {} values, not width x height = {} x {}",
+            depth.len(),
+            width,
+            height
+        )));
+    }
+    Ok(DepthBuffer {
+        width,
+        height,
+        depth,
+    })
+}
+
+fn parse_clicks(clicks: JsValue) -> Result<Vec<Click>, JsValue> {
+    let clicks: Vec<Click> = serde_wasm_bindgen::from_value(clicks)
+        .map_err(|e| js_error(format!("the clicks are unusable: {e} — {TAPS}")))?;
+    for (i, c) in clicks.iter().enumerate() {
+        let finite = c.origin.iter().chain(&c.direction).all(|v| v.is_finite());
+        if !finite || c.direction().length_squared() < 1e-24 {
+            return Err(js_error(format!(
+                "click {i} has no usable ray: origin and direction must be finite and the direction non-zero — {TAPS}"
+            )));
+        }
+    }
+    Ok(clicks)
+}
+
+fn parse_view(view: JsValue) -> Result<View, JsValue> {
+    let view: View = serde_wasm_bindgen::from_value(view)
+        .map_err(|e| js_error(format!("the view is unusable: {e} — view")))?;
+    view.check("view")?;
+    Ok(view)
+}

@@ -1,0 +1,332 @@
+//! The browser boundary ([`weldpath::web::Session`]) in headless Chromium:
+//! `cargo test -p weldpath --target wasm32-unknown-unknown --tests` (the runner is set in
+//! .cargo/config.toml). Skipped natively. The sample job is generated in-test.
+#![cfg(target_arch = "wasm32")]
+#![allow(clippy::unwrap_used)]
+
+use std::collections::HashMap;
+
+use glam::{DAffine3, DMat4};
+use js_sys::{Function, Reflect};
+use wasm_bindgen::{JsCast, JsValue};
+use wasm_bindgen_futures::JsFuture;
+use wasm_bindgen_test::*;
+use weldpath::export::{self, Sources};
+use weldpath::io::Units;
+use weldpath::job::{Config, Job};
+use weldpath::plan::{self, Cad, Scan};
+use weldpath::web::Session;
+
+wasm_bindgen_test_configure!(run_in_browser);
+
+struct Sample {
+    files: HashMap<String, Vec<u8>>,
+    job: Job,
+}
+
+fn sample() -> Sample {
+    let job = weldpath::sample::sample_job(1);
+    let files = weldpath::sample::files(&job).into_iter().collect();
+    Sample {
+        files,
+        job: job.job,
+    }
+}
+
+fn get(value: &JsValue, key: &str) -> JsValue {
+    Reflect::get(value, &JsValue::from_str(key)).unwrap()
+}
+
+fn message(error: JsValue) -> String {
+    let error: js_sys::Error = error.dyn_into().expect("a JS Error");
+    String::from(error.message())
+}
+
+fn identity() -> Vec<f64> {
+    DMat4::IDENTITY.to_cols_array().to_vec()
+}
+
+fn clicks(job: &Job) -> JsValue {
+    serde_wasm_bindgen::to_value(&job.clicks).unwrap()
+}
+
+fn view(job: &Job) -> JsValue {
+    serde_wasm_bindgen::to_value(&job.view.unwrap()).unwrap()
+}
+
+/// A session with the sample's CAD, scan and job settings.
+fn loaded(s: &Sample) -> Session {
+    let session = Session::new();
+    let cad = session
+        .load_cad(&s.files["tjoint.stl"], "tjoint.stl", "mm")
+        .unwrap();
+    assert_eq!(get(&cad, "triangles").as_f64(), Some(52.0));
+    let positions: js_sys::Float32Array = get(&cad, "positions").dyn_into().unwrap();
+    assert_eq!(
+        positions.length() as f64,
+        3.0 * get(&cad, "vertices").as_f64().unwrap()
+    );
+    let scan = session
+        .add_scan(&s.files["scan.ply"], "scan.ply", "mm")
+        .unwrap();
+    assert!(get(&scan, "points").as_f64().unwrap() > 10_000.0);
+    let text = String::from_utf8(s.files["job.json"].clone()).unwrap();
+    session.parse_job(&text, "job.json").unwrap();
+    session
+}
+
+/// What `weldpath plan --cad tjoint.stl --scan scan.ply --job job.json` computes, by calling
+/// the core directly.
+fn core_plan(s: &Sample) -> (String, String) {
+    let config = &s.job.config;
+    let cad = Cad::from_bytes(&s.files["tjoint.stl"], "tjoint.stl", Units::Mm).unwrap();
+    let scan = Scan::from_bytes(&s.files["scan.ply"], "scan.ply", Units::Mm).unwrap();
+    let view = s.job.view.unwrap();
+    let initial = DAffine3::IDENTITY;
+    let control = plan::tag_cad(&cad, &s.job.clicks, config, "job.json").unwrap();
+    let depth = plan::render_cad(&cad, &view, &initial);
+    let visible = plan::visible_cad(&cad, &depth, &view.clip_from_robot(), &initial, config);
+    let reg =
+        weldpath::registration::register(&visible, scan.view(), initial, &config.icp, |_| true)
+            .unwrap();
+    let outcome = plan::evaluate(&scan, &control, &visible, reg, config);
+    assert!(outcome.go, "{:?}", outcome.failed);
+    let sources = Sources {
+        cad: Some(("tjoint.stl".into(), cad.sha256.clone())),
+        scan: ("scan.ply".into(), scan.sha256.clone()),
+    };
+    (
+        export::xml::write(&outcome, &sources),
+        export::rapid::write(&outcome, &sources, &config.rapid),
+    )
+}
+
+async fn register(session: &Session, s: &Sample, on_step: &Function) -> Result<JsValue, String> {
+    let promise = session
+        .register(clicks(&s.job), &identity(), on_step.clone())
+        .map_err(message)?;
+    JsFuture::from(promise).await.map_err(message)
+}
+
+#[wasm_bindgen_test]
+fn tags_the_sample_clicks_like_the_core() {
+    let s = sample();
+    let session = loaded(&s);
+    let tagged = session.tag(clicks(&s.job)).unwrap();
+    assert_eq!(get(&tagged, "frame").as_string().as_deref(), Some("cad"));
+    let points: js_sys::Array = get(&tagged, "points").dyn_into().unwrap();
+    assert_eq!(points.length(), 5);
+    let cad = Cad::from_bytes(&s.files["tjoint.stl"], "tjoint.stl", Units::Mm).unwrap();
+    let control = plan::tag_cad(&cad, &s.job.clicks, &Config::default(), "c").unwrap();
+    for (k, c) in control.iter().enumerate() {
+        let p2: Vec<f64> =
+            serde_wasm_bindgen::from_value(get(&points.get(k as u32), "p2")).unwrap();
+        assert_eq!(p2, c.p2.to_array().to_vec());
+    }
+}
+
+#[wasm_bindgen_test]
+fn errors_are_js_errors_with_the_core_message() {
+    let session = Session::new();
+    let e = message(
+        session
+            .load_cad(b"solid x\nfacet", "bracket.stl", "mm")
+            .unwrap_err(),
+    );
+    assert!(e.contains("bracket.stl"), "{e}");
+    let e = message(session.load_cad(b"abc", "bracket.doc", "mm").unwrap_err());
+    assert!(
+        e.contains("unknown file type") && e.contains("bracket.doc"),
+        "{e}"
+    );
+    let e = message(
+        session
+            .load_cad(b"abc", "bracket.stl", "cubits")
+            .unwrap_err(),
+    );
+    assert!(e.contains("cubits"), "{e}");
+    let e = message(
+        session
+            .parse_job("{\"weldpath_job\": 1,\n \"clicks\": 3}", "my-job.json")
+            .unwrap_err(),
+    );
+    assert!(e.contains("my-job.json") && e.contains("line 2"), "{e}");
+    let e = message(session.export_xml().unwrap_err());
+    assert!(e.contains("no verdict"), "{e}");
+
+    let s = sample();
+    let session = loaded(&s);
+    let away = serde_wasm_bindgen::to_value(&[weldpath::job::Click {
+        origin: [0.0, 0.0, 1000.0],
+        direction: [0.0, 0.0, 1.0],
+    }])
+    .unwrap();
+    let e = message(session.tag(away).unwrap_err());
+    assert!(e.contains("click 0 does not hit the CAD model"), "{e}");
+    let on_step = Function::new_with_args("p", "return true;");
+    let e = message(
+        session
+            .register(clicks(&s.job), &identity(), on_step)
+            .unwrap_err(),
+    );
+    assert!(e.contains("compute visibility"), "{e}");
+}
+
+#[wasm_bindgen_test]
+async fn cpu_visibility_registration_and_export_match_the_core() {
+    let s = sample();
+    let session = loaded(&s);
+    let visible = session
+        .compute_visibility_cpu(view(&s.job), &identity())
+        .unwrap();
+    assert!(get(&visible, "samples").as_f64().unwrap() > 10_000.0);
+    let steps = js_sys::Array::new();
+    let on_step = Function::new_with_args("p", "this.push(p); return Promise.resolve(true);");
+    let on_step: Function = on_step.bind0(&steps);
+    let verdict = register(&session, &s, &on_step).await.unwrap();
+    assert_eq!(get(&verdict, "verdict").as_string().as_deref(), Some("GO"));
+    assert!(steps.length() >= 3, "progress after every step");
+    let last = steps.get(steps.length() - 1);
+    assert_eq!(
+        get(&last, "iteration").as_f64(),
+        get(&verdict, "iterations").as_f64()
+    );
+    let (xml, rapid) = core_plan(&s);
+    assert_eq!(session.export_xml().unwrap(), xml);
+    assert_eq!(session.export_rapid().unwrap(), rapid);
+    assert!(xml.contains("verdict=\"go\""));
+
+    // A threshold the fit cannot meet: NO-GO, and nothing to export.
+    let mut config = s.job.config.clone();
+    config.thresholds.global_mm = 1e-6;
+    session
+        .set_config(serde_wasm_bindgen::to_value(&config).unwrap())
+        .unwrap();
+    let verdict = session.reevaluate().unwrap();
+    assert_eq!(
+        get(&verdict, "verdict").as_string().as_deref(),
+        Some("NO-GO")
+    );
+    let failed: Vec<String> = serde_wasm_bindgen::from_value(get(&verdict, "failed")).unwrap();
+    assert!(failed[0].contains("global RMSE"), "{failed:?}");
+    let e = message(session.export_xml().unwrap_err());
+    assert!(e.starts_with("NO-GO"), "{e}");
+
+    // The distance view: one value per scan point, most of them close to the CAD.
+    session
+        .set_config(serde_wasm_bindgen::to_value(&s.job.config).unwrap())
+        .unwrap();
+    let d = session.scan_deviations(5.0).unwrap();
+    let points = weldpath::io::read_scan(&s.files["scan.ply"], "scan.ply", Units::Mm).unwrap();
+    assert_eq!(d.len(), points.positions.len());
+    let close = d.iter().filter(|v| v.abs() < 0.3).count();
+    assert!(
+        close as f64 > 0.9 * d.len() as f64,
+        "{close} of {}",
+        d.len()
+    );
+}
+
+#[wasm_bindgen_test]
+async fn registration_can_be_cancelled_between_steps() {
+    let s = sample();
+    let session = loaded(&s);
+    session
+        .compute_visibility_cpu(view(&s.job), &identity())
+        .unwrap();
+    let on_step = Function::new_with_args("p", "return p.iteration < 2;");
+    let e = register(&session, &s, &on_step).await.unwrap_err();
+    assert_eq!(e, "cancelled");
+    // Moving the part invalidates visibility.
+    let mut moved = identity();
+    moved[12] = 5.0;
+    let e = message(
+        session
+            .register(
+                clicks(&s.job),
+                &moved,
+                Function::new_with_args("p", "return true;"),
+            )
+            .unwrap_err(),
+    );
+    assert!(e.contains("compute visibility again"), "{e}");
+}
+
+#[wasm_bindgen_test]
+fn a_depth_buffer_equal_to_the_cpu_one_agrees_fully() {
+    let s = sample();
+    let session = loaded(&s);
+    let cad = Cad::from_bytes(&s.files["tjoint.stl"], "tjoint.stl", Units::Mm).unwrap();
+    let v = s.job.view.unwrap();
+    let depth = plan::render_cad(&cad, &v, &DAffine3::IDENTITY);
+    let agreement = session
+        .visibility_agreement(depth.depth.clone(), view(&s.job), &identity())
+        .unwrap();
+    assert_eq!(agreement, 1.0);
+    // An empty buffer (nothing drawn) shows everything in the frustum: far from agreeing.
+    let empty = vec![1.0; depth.depth.len()];
+    let agreement = session
+        .visibility_agreement(empty, view(&s.job), &identity())
+        .unwrap();
+    assert!(agreement < 0.9, "{agreement}");
+    // The GPU path with the CPU's buffer is the CPU path.
+    let clip = Session::clip_from_robot(view(&s.job)).unwrap();
+    assert_eq!(clip, v.clip_from_robot().to_cols_array().to_vec());
+    let gpu = session
+        .compute_visibility(
+            depth.depth,
+            v.width,
+            v.height,
+            &clip,
+            &identity(),
+            view(&s.job),
+        )
+        .unwrap();
+    let cpu = session
+        .compute_visibility_cpu(view(&s.job), &identity())
+        .unwrap();
+    assert_eq!(get(&gpu, "samples").as_f64(), get(&cpu, "samples").as_f64());
+    assert_eq!(
+        get(&gpu, "gpuSamples").as_f64(),
+        get(&cpu, "samples").as_f64()
+    );
+    assert_eq!(get(&gpu, "agreement").as_f64(), Some(1.0));
+    let e = message(
+        session
+            .compute_visibility(
+                vec![1.0; 10],
+                v.width,
+                v.height,
+                &clip,
+                &identity(),
+                view(&s.job),
+            )
+            .unwrap_err(),
+    );
+    assert!(e.contains("depth buffer"), "{e}");
+}
+
+#[wasm_bindgen_test]
+fn a_job_round_trips_to_the_same_file() {
+    let s = sample();
+    let session = Session::new();
+    let text = String::from_utf8(s.files["job.json"].clone()).unwrap();
+    let job = session.parse_job(&text, "job.json").unwrap();
+    assert_eq!(session.make_job(job).unwrap(), text);
+}
+
+#[wasm_bindgen_test]
+fn scan_patches_merge_like_the_cli() {
+    let s = sample();
+    let session = Session::new();
+    let bytes = &s.files["scan.ply"];
+    session.add_scan(bytes, "a.ply", "mm").unwrap();
+    let info = session.add_scan(bytes, "b.ply", "mm").unwrap();
+    let scan = Scan::from_patches(&[(bytes, "a.ply"), (bytes, "b.ply")], Units::Mm).unwrap();
+    assert_eq!(get(&info, "sha256").as_string().unwrap(), scan.sha256);
+    assert_eq!(get(&info, "name").as_string().unwrap(), "a.ply + b.ply");
+    assert_eq!(
+        get(&info, "points").as_f64().unwrap(),
+        scan.mesh.positions.len() as f64
+    );
+}

@@ -1,0 +1,72 @@
+// Bad input: the core's message reaches the user (what is wrong, the file name last); the page
+// keeps working. Also the online mode: without a CAD model, taps on the scan define the path.
+
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
+import { openApp, waitForVerdict, download, parseXml, SAMPLE, OUTPUT } from './helpers.mjs';
+
+let app;
+
+before( async () => {
+	app = await openApp( { query: '?sample=0' } );
+	await app.page.waitForFunction( () => window.weldpath?.model.config !== null, null, { timeout: 60_000 } );
+} );
+
+after( async () => {
+	if ( app ) await app.close();
+} );
+
+test( 'a broken CAD file gives the core\'s message naming the file', async () => {
+	const page = app.page;
+	await page.getByLabel( 'CAD model', { exact: true } ).setInputFiles( { name: 'bracket.stl', mimeType: 'model/stl', buffer: Buffer.from( 'solid bracket\nfacet normal 0 0 1\n' ) } );
+	const alert = page.getByRole( 'alert' );
+	await alert.filter( { hasText: /bracket\.stl/ } ).waitFor( { timeout: 30_000 } );
+	assert.match( await alert.innerText(), /cannot read|STL/i );
+	await page.getByLabel( 'Job', { exact: true } ).setInputFiles( { name: 'broken-job.json', mimeType: 'application/json', buffer: Buffer.from( '{"weldpath_job": 1,\n "clicks": 7}' ) } );
+	await alert.filter( { hasText: /broken-job\.json/ } ).waitFor( { timeout: 30_000 } );
+	assert.match( await alert.innerText(), /line 2/ );
+} );
+
+test( 'online mode: taps on the scan define the path', async () => {
+	const page = app.page;
+	await page.getByLabel( 'Scan', { exact: true } ).setInputFiles( join( SAMPLE, 'scan.ply' ) );
+	await page.locator( '#scan-info' ).filter( { hasText: /scan\.ply/ } ).waitFor( { timeout: 60_000 } );
+	await page.getByRole( 'button', { name: 'Scanner view', exact: true } ).isDisabled();
+	await page.getByRole( 'button', { name: 'Add points', exact: true } ).click();
+	const box = await page.locator( 'canvas' ).boundingBox();
+	for ( const dx of [ - 40, 0, 40 ] ) {
+		await page.mouse.click( box.x + box.width / 2 + dx, box.y + box.height / 2 );
+		await page.waitForTimeout( 200 );
+	}
+	await page.waitForFunction( () => document.querySelectorAll( '#points li' ).length === 3, null, { timeout: 30_000 } );
+	await page.getByRole( 'button', { name: 'Register', exact: true } ).click();
+	const text = await waitForVerdict( page );
+	assert.match( text, /\bGO\b/ );
+	assert.match( text, /online/ );
+	const xml = await download( page, 'Export XML' );
+	assert.equal( xml.name, 'scan.xml' );
+	const parsed = parseXml( xml.text );
+	assert.equal( parsed.points, 3 );
+	assert.equal( parsed.registration, null, 'no registration in online mode' );
+	assert.match( xml.text, new RegExp( `scan="scan.ply" scanSha256="` ) );
+	readFileSync( join( SAMPLE, 'scan.ply' ) );
+	await page.screenshot( { path: join( OUTPUT, 'online.png' ) } );
+} );
+
+test( 'files dropped on the page open by their extension (job, CAD model, scan)', async () => {
+	const page = app.page;
+	const files = [ 'job.json', 'tjoint.stl', 'scan.ply' ].map( ( name ) => ( { name, data: readFileSync( join( SAMPLE, name ) ).toString( 'base64' ) } ) );
+	await page.evaluate( ( list ) => {
+		const transfer = new DataTransfer();
+		for ( const { name, data } of list ) {
+			const bytes = Uint8Array.from( atob( data ), ( c ) => c.charCodeAt( 0 ) );
+			transfer.items.add( new File( [ bytes ], name ) );
+		}
+		document.body.dispatchEvent( new DragEvent( 'drop', { dataTransfer: transfer, bubbles: true, cancelable: true } ) );
+	}, files );
+	await page.waitForFunction( () => document.querySelectorAll( '#points li' ).length === 5, null, { timeout: 60_000 } );
+	assert.match( await page.locator( '#cad-info' ).innerText(), /tjoint\.stl: 52 triangles/ );
+	assert.equal( await page.getByRole( 'button', { name: 'Scanner view', exact: true } ).isDisabled(), false );
+} );

@@ -1,0 +1,74 @@
+// A tiny static server for the built app: `node tests/serve.mjs DIR PORT` (PORT 0 picks a free
+// one; the address is printed as "serving http://127.0.0.1:PORT/"). Bound to 127.0.0.1 only.
+// Also importable: `const { server, url } = await serve(dir, 0)`.
+
+import { createServer } from 'node:http';
+import { readFile, stat } from 'node:fs/promises';
+import { extname, join, normalize, resolve, sep } from 'node:path';
+import { pathToFileURL } from 'node:url';
+
+export const MIME = {
+	'.html': 'text/html; charset=utf-8',
+	'.js': 'text/javascript; charset=utf-8',
+	'.mjs': 'text/javascript; charset=utf-8',
+	'.css': 'text/css; charset=utf-8',
+	'.json': 'application/json; charset=utf-8',
+	'.webmanifest': 'application/manifest+json; charset=utf-8',
+	'.wasm': 'application/wasm',
+	'.svg': 'image/svg+xml',
+	'.png': 'image/png',
+	'.ico': 'image/x-icon',
+	'.txt': 'text/plain; charset=utf-8',
+	'.xml': 'application/xml; charset=utf-8',
+	'.stl': 'model/stl',
+	'.glb': 'model/gltf-binary',
+	'.ply': 'application/octet-stream',
+	'.mod': 'text/plain; charset=utf-8',
+};
+
+export function serve( dir, port = 0, host = '127.0.0.1' ) {
+	const root = resolve( dir );
+	const server = createServer( async ( req, res ) => {
+		try {
+			const url = new URL( req.url, 'http://localhost' );
+			let path = normalize( join( root, decodeURIComponent( url.pathname ) ) );
+			if ( path !== root && ! path.startsWith( root + sep ) ) {
+				res.writeHead( 403 ).end( 'forbidden' );
+				return;
+			}
+			let info = await stat( path ).catch( () => null );
+			if ( info && info.isDirectory() ) {
+				path = join( path, 'index.html' );
+				info = await stat( path ).catch( () => null );
+			}
+			if ( ! info ) {
+				res.writeHead( 404, { 'content-type': 'text/plain; charset=utf-8' } ).end( 'not found' );
+				return;
+			}
+			const body = await readFile( path );
+			res.writeHead( 200, {
+				'content-type': MIME[ extname( path ).toLowerCase() ] ?? 'application/octet-stream',
+				'content-length': body.length,
+				'cache-control': 'no-cache',
+				'x-content-type-options': 'nosniff',
+			} );
+			res.end( req.method === 'HEAD' ? undefined : body );
+		} catch ( error ) {
+			res.writeHead( 500 ).end( String( error ) );
+		}
+	} );
+	return new Promise( ( resolveServer, reject ) => {
+		server.once( 'error', reject );
+		server.listen( port, host, () => {
+			const address = server.address();
+			resolveServer( { server, url: `http://${host}:${address.port}/` } );
+		} );
+	} );
+}
+
+if ( import.meta.url === pathToFileURL( process.argv[ 1 ] ?? '' ).href ) {
+	const dir = process.argv[ 2 ] ?? 'dist';
+	const port = Number( process.argv[ 3 ] ?? 8080 );
+	const { url } = await serve( dir, port );
+	console.log( `serving ${url}` );
+}

@@ -1,0 +1,208 @@
+// The edits of the page, each undoable: execute / undo / toJSON / fromJSON (the three.js
+// editor's commands). Commands change the model only through its setters, which dispatch
+// the model's signals.
+
+class Command {
+	constructor( model, type, name ) {
+		this.model = model;
+		this.type = type;
+		this.name = name;
+		this.updatable = false;
+		this.target = null;
+	}
+
+	toJSON() {
+		return { type: this.type, name: this.name };
+	}
+}
+
+/** Inserts a click (a ray, CAD frame; robot frame in online mode) into the path. */
+export class AddPointCommand extends Command {
+	constructor( model, click = null, index = model.clicks.length ) {
+		super( model, 'AddPointCommand', 'Add point' );
+		this.click = click;
+		this.index = index;
+	}
+
+	execute() {
+		const clicks = this.model.clicks.slice();
+		clicks.splice( this.index, 0, this.click );
+		this.model.setClicks( clicks, this.index );
+	}
+
+	undo() {
+		const clicks = this.model.clicks.slice();
+		clicks.splice( this.index, 1 );
+		this.model.setClicks( clicks, Math.min( this.index, clicks.length - 1 ) );
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), click: this.click, index: this.index };
+	}
+
+	fromJSON( json ) {
+		this.click = json.click;
+		this.index = json.index;
+	}
+}
+
+/** Removes the point at `index`. */
+export class RemovePointCommand extends Command {
+	constructor( model, index = 0 ) {
+		super( model, 'RemovePointCommand', 'Delete point' );
+		this.index = index;
+		this.click = model.clicks[ index ] ?? null;
+	}
+
+	execute() {
+		const clicks = this.model.clicks.slice();
+		clicks.splice( this.index, 1 );
+		this.model.setClicks( clicks, Math.min( this.index, clicks.length - 1 ) );
+	}
+
+	undo() {
+		const clicks = this.model.clicks.slice();
+		clicks.splice( this.index, 0, this.click );
+		this.model.setClicks( clicks, this.index );
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), click: this.click, index: this.index };
+	}
+
+	fromJSON( json ) {
+		this.click = json.click;
+		this.index = json.index;
+	}
+}
+
+/** Moves the point at `from` to `to` (path order). */
+export class MovePointCommand extends Command {
+	constructor( model, from = 0, to = 0 ) {
+		super( model, 'MovePointCommand', 'Reorder point' );
+		this.from = from;
+		this.to = to;
+	}
+
+	move( from, to ) {
+		const clicks = this.model.clicks.slice();
+		const [ click ] = clicks.splice( from, 1 );
+		clicks.splice( to, 0, click );
+		this.model.setClicks( clicks, to );
+	}
+
+	execute() {
+		this.move( this.from, this.to );
+	}
+
+	undo() {
+		this.move( this.to, this.from );
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), from: this.from, to: this.to };
+	}
+
+	fromJSON( json ) {
+		this.from = json.from;
+		this.to = json.to;
+	}
+}
+
+/** Replaces the whole path (clear points). */
+export class SetPointsCommand extends Command {
+	constructor( model, clicks = [] ) {
+		super( model, 'SetPointsCommand', 'Set points' );
+		this.clicks = clicks;
+		this.old = model.clicks.slice();
+	}
+
+	execute() {
+		this.model.setClicks( this.clicks.slice(), this.clicks.length - 1 );
+	}
+
+	undo() {
+		this.model.setClicks( this.old.slice(), this.old.length - 1 );
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), clicks: this.clicks, old: this.old };
+	}
+
+	fromJSON( json ) {
+		this.clicks = json.clicks;
+		this.old = json.old;
+	}
+}
+
+/** Sets the CAD's placement before registration (robot_from_cad, 16 numbers column-major).
+ * Updatable: a gizmo drag is one undo step. */
+export class SetPoseCommand extends Command {
+	constructor( model, pose = null, old = model.pose ) {
+		super( model, 'SetPoseCommand', 'Place part' );
+		this.updatable = true;
+		this.target = 'pose';
+		this.pose = pose;
+		this.old = old.slice();
+	}
+
+	execute() {
+		this.model.setPose( this.pose.slice() );
+	}
+
+	undo() {
+		this.model.setPose( this.old.slice() );
+	}
+
+	update( command ) {
+		this.pose = command.pose.slice();
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), pose: this.pose, old: this.old };
+	}
+
+	fromJSON( json ) {
+		this.pose = json.pose;
+		this.old = json.old;
+	}
+}
+
+/** Sets the GO / NO-GO thresholds ({global_mm, local_mm, min_overlap}). */
+export class SetThresholdsCommand extends Command {
+	constructor( model, thresholds = null ) {
+		super( model, 'SetThresholdsCommand', 'Set thresholds' );
+		this.thresholds = thresholds;
+		this.old = model.config ? { ...model.config.thresholds } : null;
+	}
+
+	execute() {
+		this.model.setThresholds( { ...this.thresholds } );
+	}
+
+	undo() {
+		this.model.setThresholds( { ...this.old } );
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), thresholds: this.thresholds, old: this.old };
+	}
+
+	fromJSON( json ) {
+		this.thresholds = json.thresholds;
+		this.old = json.old;
+	}
+}
+
+export const Commands = {
+	AddPointCommand, RemovePointCommand, MovePointCommand, SetPointsCommand, SetPoseCommand, SetThresholdsCommand,
+};
+
+/** A command from its JSON (for a stored history). */
+export function commandFromJSON( model, json ) {
+	const Type = Commands[ json.type ];
+	if ( ! Type ) throw new Error( `unknown command ${json.type}` );
+	const command = new Type( model );
+	command.fromJSON( json );
+	return command;
+}

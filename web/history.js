@@ -1,0 +1,66 @@
+// Undo / redo: every edit is a command run through History.execute (the three.js editor's
+// History). Consecutive updatable commands of one type (a gizmo drag) merge into one step.
+
+const MERGE_MS = 500;
+
+export class History {
+	constructor( model ) {
+		this.model = model;
+		this.undos = [];
+		this.redos = [];
+		this.lastTime = 0;
+	}
+
+	execute( command ) {
+		const last = this.undos[ this.undos.length - 1 ];
+		const now = performance.now();
+		const merge = last && command.updatable && last.updatable && last.type === command.type &&
+			last.target === command.target && now - this.lastTime < MERGE_MS;
+		if ( merge ) {
+			last.update( command );
+			last.execute();
+		} else {
+			command.execute();
+			this.undos.push( command );
+		}
+		this.lastTime = now;
+		this.redos = [];
+		this.model.signals.historyChanged.dispatch();
+	}
+
+	undo() {
+		const command = this.undos.pop();
+		if ( ! command ) return;
+		command.undo();
+		this.redos.push( command );
+		this.lastTime = 0;
+		this.model.signals.historyChanged.dispatch();
+	}
+
+	redo() {
+		const command = this.redos.pop();
+		if ( ! command ) return;
+		command.execute();
+		this.undos.push( command );
+		this.lastTime = 0;
+		this.model.signals.historyChanged.dispatch();
+	}
+
+	canUndo() {
+		return this.undos.length > 0;
+	}
+
+	canRedo() {
+		return this.redos.length > 0;
+	}
+
+	clear() {
+		this.undos = [];
+		this.redos = [];
+		this.model.signals.historyChanged.dispatch();
+	}
+
+	toJSON() {
+		return { undos: this.undos.map( ( c ) => c.toJSON() ), redos: this.redos.map( ( c ) => c.toJSON() ) };
+	}
+}

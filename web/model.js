@@ -1,0 +1,172 @@
+// The page's one model (the three.js editor's Editor): the loaded files as the core reported
+// them, the path (clicks), the part's placement, the camera view, the settings, visibility,
+// registration progress and the verdict, with named signals and the undo history.
+//
+// Frames: the scene's world is the robot frame (the scan's). Clicks are rays in CAD
+// coordinates (robot coordinates in online mode, with no CAD). Poses are robot_from_cad as 16
+// numbers column-major (three.js order); job files store them row-major.
+
+import { createSignals } from './signals.js';
+import { History } from './history.js';
+
+export const IDENTITY = [ 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1 ];
+
+/** Row-major 16 numbers from column-major and back (a transpose either way). */
+export function transpose16( m ) {
+	const out = new Array( 16 );
+	for ( let r = 0; r < 4; r ++ ) for ( let c = 0; c < 4; c ++ ) out[ r * 4 + c ] = m[ c * 4 + r ];
+	return out;
+}
+
+function sameNumbers( a, b ) {
+	if ( a === b ) return true;
+	if ( ! a || ! b || a.length !== b.length ) return false;
+	for ( let i = 0; i < a.length; i ++ ) if ( a[ i ] !== b[ i ] ) return false;
+	return true;
+}
+
+export function sameView( a, b ) {
+	if ( ! a || ! b ) return false;
+	return sameNumbers( a.eye, b.eye ) && sameNumbers( a.target, b.target ) && sameNumbers( a.up, b.up ) &&
+		a.fov_y_deg === b.fov_y_deg && a.width === b.width && a.height === b.height && a.near === b.near && a.far === b.far;
+}
+
+export class Model {
+	constructor() {
+		this.signals = createSignals( [
+			'cadChanged', 'scanChanged', 'clicksChanged', 'taggedChanged', 'selectionChanged', 'poseChanged',
+			'viewChanged', 'configChanged', 'visibilityChanged', 'progressChanged', 'verdictChanged',
+			'deviationsChanged', 'historyChanged', 'message', 'busyChanged', 'toolChanged',
+		] );
+		this.history = new History( this );
+		this.cad = null; // {name, sha256, triangles, vertices, aabbMin, aabbMax, positions, indices, source}
+		this.scan = null; // {name, sha256, points, patches, positions, sources: [{blob, name}]}
+		this.clicks = [];
+		this.tagged = null; // {frame: 'cad' | 'robot', points: [{p1, p2, xAxis, yAxis, zAxis}]}
+		this.selected = - 1;
+		this.pose = IDENTITY.slice();
+		this.view = null; // a job's view: {eye, target, up, fov_y_deg, width, height, near, far}
+		this.jobView = null; // the view the job came with (the scanner's)
+		this.config = null;
+		this.visibility = null; // {samples, coverage, points, pose, view}
+		this.progress = null;
+		this.verdict = null;
+		this.deviations = null; // {values: Float32Array, rangeMm}
+		this.busy = null;
+		this.tool = 'none'; // 'none' | 'add' | 'move' | 'rotate'
+	}
+
+	/** Offline (a CAD model is loaded) or online (taps on the scan). */
+	get mode() {
+		return this.cad ? 'offline' : 'online';
+	}
+
+	setCad( cad ) {
+		this.cad = cad;
+		this.resetResults();
+		this.signals.cadChanged.dispatch( cad );
+	}
+
+	setScan( scan ) {
+		this.scan = scan;
+		this.resetResults();
+		this.signals.scanChanged.dispatch( scan );
+	}
+
+	setClicks( clicks, selected = this.selected ) {
+		this.clicks = clicks;
+		this.selected = Math.min( selected, clicks.length - 1 );
+		this.setVerdict( null );
+		this.signals.clicksChanged.dispatch( clicks );
+		this.signals.selectionChanged.dispatch( this.selected );
+	}
+
+	setTagged( tagged ) {
+		this.tagged = tagged;
+		this.signals.taggedChanged.dispatch( tagged );
+	}
+
+	select( index ) {
+		this.selected = index;
+		this.signals.selectionChanged.dispatch( index );
+	}
+
+	setPose( pose ) {
+		this.pose = pose;
+		this.setVisibility( null );
+		this.setVerdict( null );
+		this.signals.poseChanged.dispatch( pose );
+	}
+
+	setView( view, { fromCamera = false } = {} ) {
+		this.view = view;
+		this.signals.viewChanged.dispatch( view, fromCamera );
+	}
+
+	setConfig( config ) {
+		this.config = config;
+		this.signals.configChanged.dispatch( config );
+	}
+
+	setThresholds( thresholds ) {
+		this.config = { ...this.config, thresholds };
+		this.signals.configChanged.dispatch( this.config );
+	}
+
+	setVisibility( visibility ) {
+		this.visibility = visibility;
+		this.setVerdict( null );
+		this.signals.visibilityChanged.dispatch( visibility );
+	}
+
+	/** Whether visibility was computed for the current placement and view. */
+	visibilityIsCurrent( view ) {
+		const v = this.visibility;
+		return v !== null && sameNumbers( v.pose, this.pose ) && sameView( v.view, view );
+	}
+
+	setProgress( progress ) {
+		this.progress = progress;
+		this.signals.progressChanged.dispatch( progress );
+	}
+
+	setVerdict( verdict ) {
+		if ( verdict === null && this.verdict === null ) return;
+		this.verdict = verdict;
+		if ( verdict === null ) this.setDeviations( null );
+		this.signals.verdictChanged.dispatch( verdict );
+	}
+
+	setDeviations( deviations ) {
+		if ( deviations === null && this.deviations === null ) return;
+		this.deviations = deviations;
+		this.signals.deviationsChanged.dispatch( deviations );
+	}
+
+	setBusy( busy ) {
+		this.busy = busy;
+		this.signals.busyChanged.dispatch( busy );
+	}
+
+	setTool( tool ) {
+		this.tool = tool;
+		this.signals.toolChanged.dispatch( tool );
+	}
+
+	message( text, kind = 'info' ) {
+		this.signals.message.dispatch( text, kind );
+	}
+
+	resetResults() {
+		this.setVisibility( null );
+		this.setVerdict( null );
+		this.setProgress( null );
+	}
+
+	/** The registered pose when there is a verdict, else the placement before registration. */
+	get displayPose() {
+		if ( this.verdict && this.verdict.robotFromCad ) return this.verdict.robotFromCad;
+		if ( this.progress && this.progress.robotFromCad ) return this.progress.robotFromCad;
+		return this.pose;
+	}
+}

@@ -1,0 +1,100 @@
+// Every user-facing text of the page, in one place (the three.js editor's Strings).
+// Button and input names are part of the page's contract (tests find controls by them).
+
+const en = {
+	title: 'weldpath',
+	tagline: 'Weld paths checked against a 3D scan',
+
+	// file inputs (accessible names)
+	cadInput: 'CAD model',
+	scanInput: 'Scan',
+	jobInput: 'Job',
+	cadUnits: 'CAD units',
+	scanUnits: 'Point cloud units',
+	filesHeading: 'Files',
+	dropHint: 'Files stay on this device. Drop files anywhere on the page.',
+	noCad: 'no CAD model (taps go on the scan: online mode)',
+	noScan: 'no scan',
+	cadInfo: ( c ) => `${c.name}: ${c.triangles.toLocaleString()} triangles`,
+	scanInfo: ( s ) => `${s.name}: ${s.points.toLocaleString()} points${s.patches > 1 ? ` from ${s.patches} patches` : ''}`,
+
+	// toolbar (accessible names)
+	addPoints: 'Add points',
+	computeVisibility: 'Compute visibility',
+	register: 'Register',
+	exportXml: 'Export XML',
+	exportRapid: 'Export RAPID',
+	saveJob: 'Save job',
+	undo: 'Undo',
+	redo: 'Redo',
+	fitView: 'Fit view',
+	scannerView: 'Scanner view',
+	movePart: 'Move part',
+	rotatePart: 'Rotate part',
+	cancel: 'Cancel',
+
+	// points
+	pointsHeading: 'Weld points',
+	noPoints: 'No points yet: turn on "Add points" and tap the weld seam on the part.',
+	point: ( i, p ) => `Point ${i + 1}: ${p.map( ( v ) => v.toFixed( 1 ) ).join( ', ' )}`,
+	deletePoint: 'Delete point',
+	pointUp: 'Move point earlier',
+	pointDown: 'Move point later',
+	clearPoints: 'Clear points',
+
+	// pose
+	poseHeading: 'Part placement (before registration)',
+	poseFields: [ 'x (mm)', 'y (mm)', 'z (mm)', 'rx (deg)', 'ry (deg)', 'rz (deg)' ],
+	poseField: ( f ) => `Placement ${f}`,
+	applyPose: 'Apply placement',
+	resetPose: 'Reset placement',
+
+	// checks
+	checksHeading: 'Checks',
+	globalLimit: 'Global RMSE limit (mm)',
+	localLimit: 'Local RMSE limit (mm)',
+	overlapLimit: 'Minimum overlap (%)',
+
+	// verdict panel (role=status)
+	verdictHeading: 'Verdict',
+	noVerdict: 'No verdict yet: compute visibility, then register the part to the scan.',
+	go: 'GO',
+	noGo: 'NO-GO',
+	goSentence: 'the path is verified against the scan; export it.',
+	noGoSentence: 'the path was not verified:',
+	onlineSentence: 'online mode: the path was picked on the scan itself.',
+	globalRmse: 'Global RMSE',
+	localRmse: 'Local RMSE',
+	overlap: 'Overlap',
+	iterations: 'ICP iterations',
+	limit: 'limit',
+	minimum: 'minimum',
+	passed: 'pass',
+	failedMark: 'fail',
+	converged: 'converged',
+	notConverged: 'stopped at the limit',
+
+	// progress
+	registering: 'Registering',
+	progressLabel: 'Registration progress',
+	progressText: ( p ) => `iteration ${p.iteration} of at most ${p.maxIterations}: RMSE ${p.rmseMm.toFixed( 3 )} mm, ${p.inliers.toLocaleString()} pairs`,
+	visibilityText: ( v ) => `${v.gpuSamples.toLocaleString()} visible samples on the GPU, ${( v.agreement * 100 ).toFixed( 2 )} % agreement with the core's rasterizer (${( v.coverage * 100 ).toFixed( 1 )} % of the picture covered)`,
+
+	// legend
+	legendTitle: 'Scan to CAD distance (mm)',
+
+	// messages
+	loading: 'Loading the sample job…',
+	sampleShown: 'Sample job loaded: a welded T-joint and its scan.',
+	loaded: ( name ) => `Loaded ${name}.`,
+	cancelled: 'Registration cancelled.',
+	tapMissed: 'That tap is not on the part: tap on the part itself.',
+	needCad: 'Open a CAD model first.',
+	needScan: 'Open a scan first.',
+	needPoints: 'Add at least one weld point first.',
+	exported: ( name ) => `Saved ${name}.`,
+	fatal: ( m ) => `${m} Reload the page to go on.`,
+	unknownFile: ( name ) => `Cannot tell what ${name} is: use the file inputs.`,
+};
+
+export const Strings = en;

@@ -1,0 +1,489 @@
+// The 3D view (the page's one <canvas>): three.js renders what the core computed, turns taps
+// into camera rays and renders the depth pass. The scene's world is the robot frame; the CAD
+// sits in a group placed by robot_from_cad, its markers and visible samples inside it (CAD
+// frame). No geometry is computed here: positions come from the core.
+
+import * as THREE from 'three';
+import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+import { TransformControls } from 'three/addons/controls/TransformControls.js';
+import { renderDepth } from './depth.js';
+
+// The paper's Fig. 2: p1 blue, p2 green, tool axes x yellow, y red, z green.
+const COLORS = {
+	background: 0x1b1f24,
+	cad: 0xb8c4d0,
+	scan: 0x7fa7c9,
+	visible: 0xff8a1f,
+	p1: 0x2f6bff,
+	p2: 0x19c35a,
+	xAxis: 0xffd000,
+	yAxis: 0xff2d2d,
+	zAxis: 0x19c35a,
+	path: 0xffffff,
+	approach: 0x8899aa,
+	selected: 0xff3df5,
+	unknown: 0x555b63,
+};
+
+/** The diverging colour of a signed distance: blue (behind) - white (on) - red (in front). */
+export function deviationColor( d, rangeMm, out ) {
+	if ( ! Number.isFinite( d ) ) return out.setHex( COLORS.unknown );
+	const t = Math.max( - 1, Math.min( 1, d / rangeMm ) );
+	if ( t < 0 ) return out.setRGB( 1 + t * 0.85, 1 + t * 0.6, 1 );
+	return out.setRGB( 1, 1 - t * 0.7, 1 - t * 0.85 );
+}
+
+export class Viewer {
+	/**
+	 * @param {HTMLCanvasElement} canvas
+	 * @param {import('./model.js').Model} model
+	 * @param {{onTap: (ray) => void, onPoseEdited: (pose) => void}} handlers rays in the robot frame;
+	 *   poses column-major
+	 */
+	constructor( canvas, model, handlers ) {
+		this.canvas = canvas;
+		this.model = model;
+		this.handlers = handlers;
+		this.dirty = true;
+		this.frames = 0;
+
+		this.renderer = new THREE.WebGLRenderer( { canvas, antialias: true } );
+		this.renderer.setPixelRatio( Math.min( window.devicePixelRatio || 1, 2 ) );
+		this.scene = new THREE.Scene();
+		this.scene.background = new THREE.Color( COLORS.background );
+		this.camera = new THREE.PerspectiveCamera( 45, 1, 1, 5000 );
+		this.camera.up.set( 0, 0, 1 );
+		this.camera.position.set( 400, - 400, 400 );
+		this.scene.add( this.camera );
+		this.scene.add( new THREE.HemisphereLight( 0xffffff, 0x303844, 1.6 ) );
+		const headlight = new THREE.DirectionalLight( 0xffffff, 1.4 );
+		headlight.position.set( 0.3, 0.6, 1 );
+		this.camera.add( headlight );
+
+		this.cadGroup = new THREE.Group();
+		this.cadGroup.matrixAutoUpdate = false;
+		this.scene.add( this.cadGroup );
+		this.cadMaterial = new THREE.MeshStandardMaterial( {
+			color: COLORS.cad, flatShading: true, side: THREE.DoubleSide, metalness: 0.1, roughness: 0.7,
+			polygonOffset: true, polygonOffsetFactor: 1, polygonOffsetUnits: 1,
+		} );
+		this.cadMesh = null;
+		this.visiblePoints = null;
+		this.scanPoints = null;
+		this.cadMarkers = new THREE.Group();
+		this.cadGroup.add( this.cadMarkers );
+		this.robotMarkers = new THREE.Group();
+		this.scene.add( this.robotMarkers );
+		this.pickables = [];
+
+		this.raycaster = new THREE.Raycaster();
+		this.pointers = new Map();
+		this.multiTouch = false;
+		this.makeOrbit();
+
+		// The gizmo for pre-orienting the CAD moves a handle; the CAD follows it.
+		this.handle = new THREE.Object3D();
+		this.scene.add( this.handle );
+		this.transform = new TransformControls( this.camera, canvas );
+		this.transform.setSpace( 'world' );
+		this.transform.addEventListener( 'dragging-changed', ( e ) => {
+			this.orbit.enabled = ! e.value;
+		} );
+		this.transform.addEventListener( 'objectChange', () => {
+			this.handle.updateMatrix();
+			this.cadGroup.matrix.copy( this.handle.matrix );
+			this.cadGroup.matrixWorldNeedsUpdate = true;
+			this.requestRender();
+		} );
+		this.transform.addEventListener( 'mouseUp', () => {
+			this.handle.updateMatrix();
+			this.handlers.onPoseEdited( this.handle.matrix.toArray() );
+		} );
+		this.transform.addEventListener( 'change', () => this.requestRender() );
+		this.gizmo = this.transform.getHelper();
+		this.gizmo.visible = false;
+		this.transform.enabled = false;
+		this.scene.add( this.gizmo );
+
+		canvas.addEventListener( 'pointerdown', ( e ) => this.pointerDown( e ) );
+		canvas.addEventListener( 'pointerup', ( e ) => this.pointerUp( e ) );
+		canvas.addEventListener( 'pointercancel', ( e ) => this.pointers.delete( e.pointerId ) );
+
+		const resize = () => this.resize();
+		new ResizeObserver( resize ).observe( canvas.parentElement );
+		resize();
+
+		const s = model.signals;
+		s.cadChanged.add( ( cad ) => this.setCad( cad ) );
+		s.scanChanged.add( ( scan ) => this.setScan( scan ) );
+		s.taggedChanged.add( () => this.updateMarkers() );
+		s.selectionChanged.add( () => this.updateMarkers() );
+		s.poseChanged.add( () => this.updatePlacement() );
+		s.progressChanged.add( () => this.updatePlacement() );
+		s.verdictChanged.add( () => this.updatePlacement() );
+		s.visibilityChanged.add( ( v ) => this.setVisibility( v ) );
+		s.deviationsChanged.add( ( d ) => this.colorScan( d ) );
+		s.viewChanged.add( ( view, fromCamera ) => {
+			if ( ! fromCamera ) this.applyView( view );
+		} );
+		s.toolChanged.add( ( tool ) => this.setTool( tool ) );
+
+		const loop = () => {
+			this.frames ++;
+			if ( this.dirty ) {
+				this.dirty = false;
+				const t0 = performance.now();
+				this.renderer.render( this.scene, this.camera );
+				this.renderMs = performance.now() - t0;
+			}
+			requestAnimationFrame( loop );
+		};
+		requestAnimationFrame( loop );
+	}
+
+	requestRender() {
+		this.dirty = true;
+	}
+
+	/** OrbitControls orbit about camera.up, which they read once: remake them when up changes. */
+	makeOrbit() {
+		const target = this.orbit ? this.orbit.target.clone() : new THREE.Vector3();
+		const enabled = this.orbit ? this.orbit.enabled : true;
+		if ( this.orbit ) this.orbit.dispose();
+		const position = this.camera.position.clone();
+		this.orbit = new OrbitControls( this.camera, this.canvas );
+		this.orbit.target.copy( target );
+		this.orbit.enabled = enabled;
+		this.orbit.screenSpacePanning = true;
+		// The constructor's update() re-derives the position; keep it exact.
+		this.camera.position.copy( position );
+		this.camera.lookAt( target );
+		this.orbit.addEventListener( 'change', () => {
+			this.requestRender();
+			this.model.setView( this.viewFromCamera(), { fromCamera: true } );
+		} );
+	}
+
+	/** The model's view with eye, target, up and fov from the on-screen camera. */
+	viewFromCamera() {
+		const base = this.model.view ?? this.defaultViewSize();
+		return {
+			...base,
+			eye: this.camera.position.toArray(),
+			target: this.orbit.target.toArray(),
+			up: this.camera.up.toArray(),
+			fov_y_deg: this.camera.fov,
+		};
+	}
+
+	defaultViewSize() {
+		const w = Math.max( 64, Math.min( 2048, Math.round( this.canvas.clientWidth ) ) );
+		const h = Math.max( 64, Math.min( 2048, Math.round( this.canvas.clientHeight ) ) );
+		return { width: w, height: h, near: this.camera.near, far: this.camera.far };
+	}
+
+	/** Puts the on-screen camera exactly at a job view (eye, target, up, fov, near, far). */
+	applyView( view ) {
+		if ( ! view ) return;
+		const up = new THREE.Vector3().fromArray( view.up );
+		const upChanged = ! up.equals( this.camera.up );
+		this.camera.up.copy( up );
+		this.camera.position.fromArray( view.eye );
+		this.camera.fov = view.fov_y_deg;
+		this.camera.near = view.near;
+		this.camera.far = view.far;
+		this.camera.updateProjectionMatrix();
+		this.orbit.target.fromArray( view.target );
+		if ( upChanged ) this.makeOrbit();
+		this.camera.lookAt( this.orbit.target );
+		this.camera.updateMatrixWorld( true );
+		this.requestRender();
+	}
+
+	resize() {
+		const parent = this.canvas.parentElement;
+		const w = Math.max( 1, parent.clientWidth );
+		const h = Math.max( 1, parent.clientHeight );
+		this.renderer.setSize( w, h, false );
+		this.canvas.style.width = `${w}px`;
+		this.canvas.style.height = `${h}px`;
+		this.camera.aspect = w / h;
+		this.camera.updateProjectionMatrix();
+		this.requestRender();
+	}
+
+	/** A size for markers: a fraction of the part's (or scan's) diagonal. */
+	scale() {
+		const src = this.model.cad ?? this.model.scan;
+		if ( ! src || ! src.aabbMin ) return 1;
+		const d = new THREE.Vector3().fromArray( src.aabbMax ).sub( new THREE.Vector3().fromArray( src.aabbMin ) ).length();
+		return Math.max( d, 1 );
+	}
+
+	setCad( cad ) {
+		if ( this.cadMesh ) {
+			this.cadGroup.remove( this.cadMesh );
+			this.cadMesh.geometry.dispose();
+			this.cadMesh = null;
+		}
+		this.setVisibility( null );
+		if ( cad ) {
+			const geometry = new THREE.BufferGeometry();
+			geometry.setAttribute( 'position', new THREE.BufferAttribute( cad.positions, 3 ) );
+			geometry.setIndex( new THREE.BufferAttribute( cad.indices, 1 ) );
+			this.cadMesh = new THREE.Mesh( geometry, this.cadMaterial );
+			this.cadGroup.add( this.cadMesh );
+		}
+		this.updatePlacement();
+		this.updateMarkers();
+	}
+
+	setScan( scan ) {
+		if ( this.scanPoints ) {
+			this.scene.remove( this.scanPoints );
+			this.scanPoints.geometry.dispose();
+			this.scanPoints = null;
+		}
+		if ( scan ) {
+			const geometry = new THREE.BufferGeometry();
+			geometry.setAttribute( 'position', new THREE.BufferAttribute( scan.positions, 3 ) );
+			geometry.setAttribute( 'color', new THREE.BufferAttribute( new Float32Array( scan.positions.length ), 3 ) );
+			const material = new THREE.PointsMaterial( { size: 2, sizeAttenuation: false, vertexColors: true } );
+			this.scanPoints = new THREE.Points( geometry, material );
+			this.scene.add( this.scanPoints );
+			this.colorScan( null );
+		}
+		this.requestRender();
+	}
+
+	colorScan( deviations ) {
+		if ( ! this.scanPoints ) return;
+		const colors = this.scanPoints.geometry.getAttribute( 'color' );
+		const c = new THREE.Color();
+		const n = colors.count;
+		if ( deviations && deviations.values.length === n ) {
+			for ( let i = 0; i < n; i ++ ) {
+				deviationColor( deviations.values[ i ], deviations.rangeMm, c );
+				colors.setXYZ( i, c.r, c.g, c.b );
+			}
+		} else {
+			c.setHex( COLORS.scan );
+			for ( let i = 0; i < n; i ++ ) colors.setXYZ( i, c.r, c.g, c.b );
+		}
+		colors.needsUpdate = true;
+		this.setCadDimmed( Boolean( this.visiblePoints ) || Boolean( deviations ) );
+		this.requestRender();
+	}
+
+	setCadDimmed( dimmed ) {
+		this.cadMaterial.transparent = dimmed;
+		this.cadMaterial.opacity = dimmed ? 0.35 : 1;
+		this.cadMaterial.depthWrite = ! dimmed;
+		this.cadMaterial.needsUpdate = true;
+	}
+
+	/** The paper's Fig. 4: the visible samples as points, the CAD dimmed. */
+	setVisibility( visibility ) {
+		if ( this.visiblePoints ) {
+			this.cadGroup.remove( this.visiblePoints );
+			this.visiblePoints.geometry.dispose();
+			this.visiblePoints = null;
+		}
+		if ( visibility && visibility.points ) {
+			const geometry = new THREE.BufferGeometry();
+			geometry.setAttribute( 'position', new THREE.BufferAttribute( visibility.points, 3 ) );
+			const material = new THREE.PointsMaterial( { size: 2, sizeAttenuation: false, color: COLORS.visible } );
+			this.visiblePoints = new THREE.Points( geometry, material );
+			this.cadGroup.add( this.visiblePoints );
+		}
+		this.setCadDimmed( Boolean( this.visiblePoints ) || Boolean( this.model.deviations ) );
+		this.requestRender();
+	}
+
+	updatePlacement() {
+		this.cadGroup.matrix.fromArray( this.model.displayPose );
+		this.cadGroup.matrixWorldNeedsUpdate = true;
+		this.placeHandle();
+		this.requestRender();
+	}
+
+	placeHandle() {
+		const m = new THREE.Matrix4().fromArray( this.model.pose );
+		m.decompose( this.handle.position, this.handle.quaternion, this.handle.scale );
+		this.handle.updateMatrix();
+	}
+
+	updateMarkers() {
+		for ( const group of [ this.cadMarkers, this.robotMarkers ] ) {
+			for ( const child of [ ...group.children ] ) {
+				group.remove( child );
+				child.geometry?.dispose();
+			}
+		}
+		this.pickables = [];
+		const tagged = this.model.tagged;
+		if ( tagged && tagged.points.length ) {
+			const group = tagged.frame === 'cad' ? this.cadMarkers : this.robotMarkers;
+			const size = this.scale();
+			const radius = size * 0.008;
+			const axis = size * 0.05;
+			const sphere = new THREE.SphereGeometry( 1, 16, 12 );
+			const material = ( color ) => new THREE.MeshBasicMaterial( { color, depthTest: false, transparent: true } );
+			const m1 = material( COLORS.p1 );
+			const m2 = material( COLORS.p2 );
+			const ms = material( COLORS.selected );
+			const axes = [];
+			const axisColors = [];
+			const approach = [];
+			const path = [];
+			const v = ( a ) => new THREE.Vector3().fromArray( a );
+			tagged.points.forEach( ( p, i ) => {
+				const selected = i === this.model.selected;
+				const s1 = new THREE.Mesh( sphere, m1 );
+				s1.position.fromArray( p.p1 );
+				s1.scale.setScalar( radius * 0.8 );
+				s1.renderOrder = 10;
+				const s2 = new THREE.Mesh( sphere, selected ? ms : m2 );
+				s2.position.fromArray( p.p2 );
+				s2.scale.setScalar( radius * ( selected ? 1.6 : 1 ) );
+				s2.renderOrder = 11;
+				s2.userData.index = i;
+				s1.userData.index = i;
+				group.add( s1, s2 );
+				this.pickables.push( s1, s2 );
+				const p2 = v( p.p2 );
+				for ( const [ key, color ] of [ [ 'xAxis', COLORS.xAxis ], [ 'yAxis', COLORS.yAxis ], [ 'zAxis', COLORS.zAxis ] ] ) {
+					const end = p2.clone().addScaledVector( v( p[ key ] ), axis );
+					axes.push( p2.x, p2.y, p2.z, end.x, end.y, end.z );
+					const c = new THREE.Color( color );
+					axisColors.push( c.r, c.g, c.b, c.r, c.g, c.b );
+				}
+				approach.push( ...p.p1, ...p.p2 );
+				path.push( ...p.p2 );
+			} );
+			const lines = ( positions, material, Type = THREE.LineSegments ) => {
+				const g = new THREE.BufferGeometry();
+				g.setAttribute( 'position', new THREE.Float32BufferAttribute( positions, 3 ) );
+				const line = new Type( g, material );
+				line.renderOrder = 9;
+				return line;
+			};
+			const axisGeometry = lines( axes, new THREE.LineBasicMaterial( { vertexColors: true, depthTest: false, transparent: true } ) );
+			axisGeometry.geometry.setAttribute( 'color', new THREE.Float32BufferAttribute( axisColors, 3 ) );
+			axisGeometry.renderOrder = 12;
+			group.add( axisGeometry );
+			group.add( lines( approach, new THREE.LineBasicMaterial( { color: COLORS.approach, depthTest: false, transparent: true } ) ) );
+			if ( path.length > 3 ) group.add( lines( path, new THREE.LineBasicMaterial( { color: COLORS.path, depthTest: false, transparent: true } ), THREE.Line ) );
+		}
+		this.requestRender();
+	}
+
+	setTool( tool ) {
+		const gizmo = tool === 'move' || tool === 'rotate';
+		if ( gizmo && this.model.cad ) {
+			this.placeHandle();
+			this.transform.attach( this.handle );
+			this.transform.setMode( tool === 'move' ? 'translate' : 'rotate' );
+			this.transform.size = 0.9;
+			this.transform.enabled = true;
+			this.gizmo.visible = true;
+		} else {
+			this.transform.detach();
+			this.transform.enabled = false;
+			this.gizmo.visible = false;
+		}
+		this.canvas.style.cursor = tool === 'add' ? 'crosshair' : '';
+		this.requestRender();
+	}
+
+	pointerDown( e ) {
+		this.pointers.set( e.pointerId, { x: e.clientX, y: e.clientY, t: performance.now(), gizmo: this.transform.enabled && this.transform.axis !== null } );
+		if ( this.pointers.size > 1 ) this.multiTouch = true;
+	}
+
+	pointerUp( e ) {
+		const start = this.pointers.get( e.pointerId );
+		this.pointers.delete( e.pointerId );
+		const multi = this.multiTouch;
+		if ( this.pointers.size === 0 ) this.multiTouch = false;
+		if ( ! start || multi || start.gizmo || this.transform.dragging ) return;
+		if ( e.pointerType === 'mouse' && e.button !== 0 ) return;
+		const moved = Math.hypot( e.clientX - start.x, e.clientY - start.y );
+		const slop = e.pointerType === 'touch' ? 12 : 5;
+		if ( moved > slop || performance.now() - start.t > 1000 ) return;
+		this.tap( e.clientX, e.clientY );
+	}
+
+	/** The camera ray through a pixel of the canvas, robot frame. */
+	rayAt( clientX, clientY ) {
+		const rect = this.canvas.getBoundingClientRect();
+		const ndc = new THREE.Vector2(
+			( ( clientX - rect.left ) / rect.width ) * 2 - 1,
+			- ( ( clientY - rect.top ) / rect.height ) * 2 + 1,
+		);
+		this.camera.updateMatrixWorld( true );
+		this.raycaster.setFromCamera( ndc, this.camera );
+		return this.raycaster.ray;
+	}
+
+	tap( clientX, clientY ) {
+		const ray = this.rayAt( clientX, clientY );
+		if ( this.model.tool !== 'add' ) {
+			this.cadGroup.updateMatrixWorld( true );
+			const hit = this.raycaster.intersectObjects( this.pickables, false )[ 0 ];
+			this.model.select( hit ? hit.object.userData.index : - 1 );
+			return;
+		}
+		this.handlers.onTap( { origin: ray.origin.toArray(), direction: ray.direction.toArray() } );
+	}
+
+	/** Where a point of the CAD frame (placed at the display pose) appears on the canvas, in
+	 * client pixels; for tests and hints. */
+	screenOf( pointInCad ) {
+		const p = new THREE.Vector3().fromArray( pointInCad ).applyMatrix4( new THREE.Matrix4().fromArray( this.model.displayPose ) );
+		this.camera.updateMatrixWorld( true );
+		p.project( this.camera );
+		const rect = this.canvas.getBoundingClientRect();
+		return [ rect.left + ( p.x + 1 ) / 2 * rect.width, rect.top + ( 1 - p.y ) / 2 * rect.height ];
+	}
+
+	/** Fits the camera to the part and the scan, keeping its direction. Returns the new view. */
+	fit() {
+		const box = new THREE.Box3();
+		if ( this.cadMesh ) {
+			this.cadGroup.updateMatrixWorld( true );
+			box.expandByObject( this.cadMesh );
+		}
+		if ( this.scanPoints ) box.expandByObject( this.scanPoints );
+		if ( box.isEmpty() ) return null;
+		const sphere = box.getBoundingSphere( new THREE.Sphere() );
+		const dir = new THREE.Vector3().subVectors( this.orbit.target, this.camera.position ).normalize();
+		if ( dir.lengthSq() === 0 ) dir.set( - 1, 1, - 1 ).normalize();
+		const fov = THREE.MathUtils.degToRad( this.camera.fov );
+		const fitFov = Math.min( fov, 2 * Math.atan( Math.tan( fov / 2 ) * this.camera.aspect ) );
+		const distance = sphere.radius / Math.sin( fitFov / 2 ) * 1.05;
+		const eye = sphere.center.clone().addScaledVector( dir, - distance );
+		const base = this.model.view ?? this.defaultViewSize();
+		return {
+			...base,
+			eye: eye.toArray(),
+			target: sphere.center.toArray(),
+			up: this.camera.up.toArray(),
+			fov_y_deg: this.camera.fov,
+			near: Math.max( 0.1, Math.floor( ( distance - sphere.radius ) * 0.5 ) ),
+			far: Math.ceil( distance + sphere.radius + 100 ),
+		};
+	}
+
+	/** The GPU depth buffer of the CAD at `pose` seen from `view`. */
+	depthFor( view, pose ) {
+		if ( ! this.cadMesh ) throw new Error( 'no CAD model is loaded' );
+		return renderDepth( this.renderer, this.cadMesh.geometry, pose, view );
+	}
+
+	/** Saves a PNG of the view. */
+	snapshot() {
+		this.renderer.render( this.scene, this.camera );
+		return this.canvas.toDataURL( 'image/png' );
+	}
+}
