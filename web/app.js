@@ -8,7 +8,7 @@ import { WeldpathClient } from './client.js';
 import { Viewer } from './viewer.js';
 import { Panels } from './panels.js';
 import { Strings } from './strings.js';
-import { AddPointCommand, SetPoseCommand } from './commands.js';
+import { AddPointCommand, ReplacePointCommand, SetPoseCommand } from './commands.js';
 
 const CAD_EXTENSIONS = [ 'stl', 'obj', 'glb', 'gltf' ];
 const SCAN_EXTENSIONS = [ 'ply', 'xyz', 'csv', 'txt', 'pts', 'asc' ];
@@ -149,7 +149,8 @@ export class App {
 
 	async loadCad( { blob, name }, { keepPoints = false } = {} ) {
 		const m = this.model;
-		const info = await this.client.loadCad( await blob.arrayBuffer(), name, m.config.units.cad );
+		const info = await this.client.loadCad( await this.readFile( blob, name ), name, m.config.units.cad );
+		m.setProgress( null );
 		info.source = { blob, name };
 		const sameFile = m.cad && m.cad.sha256 === info.sha256;
 		m.setCad( info );
@@ -166,7 +167,10 @@ export class App {
 		const m = this.model;
 		await this.client.clearScan();
 		let info = null;
-		for ( const { blob, name } of scans ) info = await this.client.addScan( await blob.arrayBuffer(), name, m.config.units.scan );
+		for ( const { blob, name } of scans ) {
+			info = await this.client.addScan( await this.readFile( blob, name ), name, m.config.units.scan );
+			m.setProgress( null );
+		}
 		info.sources = scans;
 		m.setScan( info );
 		if ( ! m.cad ) this.retag();
@@ -241,13 +245,41 @@ export class App {
 		} else {
 			return;
 		}
+		const retap = m.tool === 'retap';
+		if ( retap && m.selected < 0 ) return m.message( Strings.selectFirst, 'error' );
+		const clicks = m.clicks.slice();
+		if ( retap ) clicks[ m.selected ] = click;
+		else clicks.push( click );
 		try {
-			await this.client.tag( [ ...m.clicks, click ] );
+			await this.client.tag( clicks );
 		} catch ( error ) {
 			m.message( /does not hit/.test( error.message ) ? Strings.tapMissed : error.message, 'error' );
 			return;
 		}
-		m.history.execute( new AddPointCommand( m, click ) );
+		m.history.execute( retap ? new ReplacePointCommand( m, m.selected, click ) : new AddPointCommand( m, click ) );
+	}
+
+	/** A file's bytes, reporting progress for large ones (a tablet reads slowly). */
+	async readFile( blob, name ) {
+		const m = this.model;
+		const total = blob.size;
+		if ( ! blob.stream || total < 2e6 ) return blob.arrayBuffer();
+		const bytes = new Uint8Array( total );
+		const reader = blob.stream().getReader();
+		let done = 0;
+		let shown = 0;
+		for ( ;; ) {
+			const chunk = await reader.read();
+			if ( chunk.done ) break;
+			bytes.set( chunk.value, done );
+			done += chunk.value.length;
+			if ( done - shown > total / 50 ) {
+				shown = done;
+				m.setProgress( { kind: 'read', fraction: done / total, text: Strings.reading( name, done, total ) } );
+			}
+		}
+		m.setProgress( { kind: 'read', fraction: 1, text: Strings.parsing( name, total / 1e6 ) } );
+		return bytes.buffer;
 	}
 
 	// ---- views ----

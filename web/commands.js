@@ -109,6 +109,40 @@ export class MovePointCommand extends Command {
 	}
 }
 
+/** Replaces the click of the point at `index` (the point moved by tapping it anew). */
+export class ReplacePointCommand extends Command {
+	constructor( model, index = 0, click = null ) {
+		super( model, 'ReplacePointCommand', 'Move point' );
+		this.index = index;
+		this.click = click;
+		this.old = model.clicks[ index ] ?? null;
+	}
+
+	set( click ) {
+		const clicks = this.model.clicks.slice();
+		clicks[ this.index ] = click;
+		this.model.setClicks( clicks, this.index );
+	}
+
+	execute() {
+		this.set( this.click );
+	}
+
+	undo() {
+		this.set( this.old );
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), index: this.index, click: this.click, old: this.old };
+	}
+
+	fromJSON( json ) {
+		this.index = json.index;
+		this.click = json.click;
+		this.old = json.old;
+	}
+}
+
 /** Replaces the whole path (clear points). */
 export class SetPointsCommand extends Command {
 	constructor( model, clicks = [] ) {
@@ -195,7 +229,8 @@ export class SetThresholdsCommand extends Command {
 }
 
 export const Commands = {
-	AddPointCommand, RemovePointCommand, MovePointCommand, SetPointsCommand, SetPoseCommand, SetThresholdsCommand,
+	AddPointCommand, RemovePointCommand, MovePointCommand, ReplacePointCommand, SetPointsCommand, SetPoseCommand,
+	SetThresholdsCommand,
 };
 
 /** A command from its JSON (for a stored history). */

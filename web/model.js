@@ -36,7 +36,7 @@ export class Model {
 		this.signals = createSignals( [
 			'cadChanged', 'scanChanged', 'clicksChanged', 'taggedChanged', 'selectionChanged', 'poseChanged',
 			'viewChanged', 'configChanged', 'visibilityChanged', 'progressChanged', 'verdictChanged',
-			'deviationsChanged', 'historyChanged', 'message', 'busyChanged', 'toolChanged',
+			'deviationsChanged', 'historyChanged', 'message', 'busyChanged', 'toolChanged', 'compareChanged',
 		] );
 		this.history = new History( this );
 		this.cad = null; // {name, sha256, triangles, vertices, aabbMin, aabbMax, positions, indices, source}
@@ -53,7 +53,8 @@ export class Model {
 		this.verdict = null;
 		this.deviations = null; // {values: Float32Array, rangeMm}
 		this.busy = null;
-		this.tool = 'none'; // 'none' | 'add' | 'move' | 'rotate'
+		this.tool = 'none'; // 'none' | 'add' | 'retap' | 'move' | 'rotate'
+		this.showBefore = false; // after registration: show the part where it was placed before
 	}
 
 	/** Offline (a CAD model is loaded) or online (taps on the scan). */
@@ -133,6 +134,7 @@ export class Model {
 	setVerdict( verdict ) {
 		if ( verdict === null && this.verdict === null ) return;
 		this.verdict = verdict;
+		if ( this.showBefore ) this.setShowBefore( false );
 		if ( verdict === null ) this.setDeviations( null );
 		this.signals.verdictChanged.dispatch( verdict );
 	}
@@ -146,6 +148,12 @@ export class Model {
 	setBusy( busy ) {
 		this.busy = busy;
 		this.signals.busyChanged.dispatch( busy );
+	}
+
+	/** Before / after view: the part at its placement before registration, or registered. */
+	setShowBefore( before ) {
+		this.showBefore = before;
+		this.signals.compareChanged.dispatch( before );
 	}
 
 	setTool( tool ) {
@@ -165,6 +173,7 @@ export class Model {
 
 	/** The registered pose when there is a verdict, else the placement before registration. */
 	get displayPose() {
+		if ( this.showBefore ) return this.pose;
 		if ( this.verdict && this.verdict.robotFromCad ) return this.verdict.robotFromCad;
 		if ( this.progress && this.progress.robotFromCad ) return this.progress.robotFromCad;
 		return this.pose;

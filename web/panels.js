@@ -57,6 +57,13 @@ export class Panels {
 		const a = this.actions;
 		const m = this.model;
 		$( 'add-points' ).addEventListener( 'click', () => m.setTool( m.tool === 'add' ? 'none' : 'add' ) );
+		$( 'move-point' ).addEventListener( 'click', () => {
+			if ( m.tool === 'retap' ) return m.setTool( 'none' );
+			m.setTool( 'retap' );
+			m.message( m.selected >= 0 ? Strings.retapHint : Strings.selectFirst );
+		} );
+		$( 'show-before' ).addEventListener( 'click', () => m.setShowBefore( ! m.showBefore ) );
+		m.signals.compareChanged.add( ( before ) => $( 'show-before' ).setAttribute( 'aria-pressed', String( before ) ) );
 		$( 'move-part' ).addEventListener( 'click', () => m.setTool( m.tool === 'move' ? 'none' : 'move' ) );
 		$( 'rotate-part' ).addEventListener( 'click', () => m.setTool( m.tool === 'rotate' ? 'none' : 'rotate' ) );
 		$( 'undo' ).addEventListener( 'click', () => m.history.undo() );
@@ -71,6 +78,7 @@ export class Panels {
 		$( 'save-job' ).addEventListener( 'click', () => a.saveJob() );
 		m.signals.toolChanged.add( ( tool ) => {
 			$( 'add-points' ).setAttribute( 'aria-pressed', String( tool === 'add' ) );
+			$( 'move-point' ).setAttribute( 'aria-pressed', String( tool === 'retap' ) );
 			$( 'move-part' ).setAttribute( 'aria-pressed', String( tool === 'move' ) );
 			$( 'rotate-part' ).setAttribute( 'aria-pressed', String( tool === 'rotate' ) );
 		} );
@@ -84,6 +92,8 @@ export class Panels {
 			$( id ).disabled = ! enabled;
 		};
 		set( 'add-points', loaded );
+		set( 'move-point', m.clicks.length > 0 && ! busy );
+		set( 'show-before', Boolean( m.verdict && m.verdict.robotFromCad ) && ! busy );
 		set( 'undo', m.history.canUndo() && ! busy );
 		set( 'redo', m.history.canRedo() && ! busy );
 		set( 'fit-view', loaded );
@@ -295,8 +305,17 @@ export class Panels {
 		const m = this.model;
 		const panel = $( 'progress-panel' );
 		const registering = m.busy === 'register';
-		panel.hidden = ! registering;
+		const reading = m.busy === 'load' && m.progress?.kind === 'read';
+		panel.hidden = ! registering && ! reading;
+		$( 'cancel' ).hidden = ! registering;
+		if ( reading ) {
+			$( 'progress' ).setAttribute( 'aria-label', Strings.readProgressLabel );
+			$( 'progress' ).value = m.progress.fraction;
+			$( 'progress-text' ).textContent = m.progress.text;
+			return;
+		}
 		if ( ! registering ) return;
+		$( 'progress' ).setAttribute( 'aria-label', Strings.progressLabel );
 		const p = m.progress;
 		$( 'progress' ).value = p ? p.iteration / p.maxIterations : 0;
 		$( 'progress-text' ).textContent = p ? Strings.progressText( p ) : Strings.registering;

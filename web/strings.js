@@ -32,6 +32,15 @@ const en = {
 	movePart: 'Move part',
 	rotatePart: 'Rotate part',
 	cancel: 'Cancel',
+	movePoint: 'Move point',
+	showBefore: 'Show before',
+
+	// file reading
+	reading: ( name, done, total ) => `Reading ${name}: ${( done / 1e6 ).toFixed( 1 )} of ${( total / 1e6 ).toFixed( 1 )} MB`,
+	parsing: ( name, mb ) => `Reading ${name} (${mb.toFixed( 1 )} MB): parsing and indexing…`,
+	retapHint: 'Tap the part where the selected point should go.',
+	selectFirst: 'Select a point first (tap it or pick it in the list), then tap its new place.',
+	translatedTitle: 'Weld points moved onto the scan (cyan), along their approach lines',
 
 	// points
 	pointsHeading: 'Weld points',
@@ -77,6 +86,7 @@ const en = {
 	// progress
 	registering: 'Registering',
 	progressLabel: 'Registration progress',
+	readProgressLabel: 'File reading progress',
 	progressText: ( p ) => `iteration ${p.iteration} of at most ${p.maxIterations}: RMSE ${p.rmseMm.toFixed( 3 )} mm, ${p.inliers.toLocaleString()} pairs`,
 	visibilityText: ( v ) => `${v.gpuSamples.toLocaleString()} visible samples on the GPU, ${( v.agreement * 100 ).toFixed( 2 )} % agreement with the core's rasterizer (${( v.coverage * 100 ).toFixed( 1 )} % of the picture covered)`,
 

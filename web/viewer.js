@@ -22,6 +22,8 @@ const COLORS = {
 	path: 0xffffff,
 	approach: 0x8899aa,
 	selected: 0xff3df5,
+	weld: 0x00e5ff,
+	failed: 0xff2d2d,
 	unknown: 0x555b63,
 };
 
@@ -74,6 +76,9 @@ export class Viewer {
 		this.cadGroup.add( this.cadMarkers );
 		this.robotMarkers = new THREE.Group();
 		this.scene.add( this.robotMarkers );
+		// The paper's Fig. 5: each weld point moved onto the scan, with its approach line.
+		this.weldMarkers = new THREE.Group();
+		this.scene.add( this.weldMarkers );
 		this.pickables = [];
 
 		this.raycaster = new THREE.Raycaster();
@@ -120,7 +125,14 @@ export class Viewer {
 		s.selectionChanged.add( () => this.updateMarkers() );
 		s.poseChanged.add( () => this.updatePlacement() );
 		s.progressChanged.add( () => this.updatePlacement() );
-		s.verdictChanged.add( () => this.updatePlacement() );
+		s.verdictChanged.add( () => {
+			this.updatePlacement();
+			this.updateWeldMarkers();
+		} );
+		s.compareChanged.add( () => {
+			this.updatePlacement();
+			this.updateWeldMarkers();
+		} );
 		s.visibilityChanged.add( ( v ) => this.setVisibility( v ) );
 		s.deviationsChanged.add( ( d ) => this.colorScan( d ) );
 		s.viewChanged.add( ( view, fromCamera ) => {
@@ -378,6 +390,36 @@ export class Viewer {
 		this.requestRender();
 	}
 
+	/** The translated weld points of the verdict (robot frame), hidden in the before view. */
+	updateWeldMarkers() {
+		for ( const child of [ ...this.weldMarkers.children ] ) {
+			this.weldMarkers.remove( child );
+			child.geometry?.dispose();
+		}
+		const verdict = this.model.verdict;
+		if ( verdict && ! this.model.showBefore && verdict.points.length ) {
+			const radius = this.scale() * 0.006;
+			const sphere = new THREE.SphereGeometry( 1, 16, 12 );
+			const material = new THREE.MeshBasicMaterial( { color: COLORS.weld, depthTest: false, transparent: true } );
+			const failed = new THREE.MeshBasicMaterial( { color: COLORS.failed, depthTest: false, transparent: true } );
+			const lines = [];
+			for ( const p of verdict.points ) {
+				const s = new THREE.Mesh( sphere, p.failure ? failed : material );
+				s.position.fromArray( p.weld );
+				s.scale.setScalar( radius );
+				s.renderOrder = 13;
+				this.weldMarkers.add( s );
+				lines.push( ...p.approach, ...p.weld );
+			}
+			const g = new THREE.BufferGeometry();
+			g.setAttribute( 'position', new THREE.Float32BufferAttribute( lines, 3 ) );
+			const segments = new THREE.LineSegments( g, new THREE.LineBasicMaterial( { color: COLORS.weld, depthTest: false, transparent: true } ) );
+			segments.renderOrder = 12;
+			this.weldMarkers.add( segments );
+		}
+		this.requestRender();
+	}
+
 	setTool( tool ) {
 		const gizmo = tool === 'move' || tool === 'rotate';
 		if ( gizmo && this.model.cad ) {
@@ -392,7 +434,7 @@ export class Viewer {
 			this.transform.enabled = false;
 			this.gizmo.visible = false;
 		}
-		this.canvas.style.cursor = tool === 'add' ? 'crosshair' : '';
+		this.canvas.style.cursor = tool === 'add' || tool === 'retap' ? 'crosshair' : '';
 		this.requestRender();
 	}
 
@@ -428,7 +470,7 @@ export class Viewer {
 
 	tap( clientX, clientY ) {
 		const ray = this.rayAt( clientX, clientY );
-		if ( this.model.tool !== 'add' ) {
+		if ( this.model.tool !== 'add' && this.model.tool !== 'retap' ) {
 			this.cadGroup.updateMatrixWorld( true );
 			const hit = this.raycaster.intersectObjects( this.pickables, false )[ 0 ];
 			this.model.select( hit ? hit.object.userData.index : - 1 );
