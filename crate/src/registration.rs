@@ -104,7 +104,15 @@ pub struct Icp<'a> {
     history: Vec<IterationReport>,
     converged: bool,
     eigen: ([f64; 6], [f64; 6]),
+    /// Each model sample's nearest other samples, for walking to a scan point's new nearest
+    /// sample from its last one (scan-to-CAD matching), built on first use.
+    model_graph: Vec<[u32; GRAPH_NEIGHBOURS]>,
+    /// The nearest model sample of each subset point at the last iteration (u32::MAX: none).
+    last_nearest: Vec<u32>,
 }
+
+/// Neighbours per model sample in the walking graph.
+const GRAPH_NEIGHBOURS: usize = 8;
 
 /// cos 45°: correspondences whose normals differ more are rejected.
 const NORMAL_AGREEMENT: f64 = std::f64::consts::FRAC_1_SQRT_2;
@@ -159,6 +167,8 @@ impl<'a> Icp<'a> {
             history: Vec::new(),
             converged: false,
             eigen: ([0.0; 6], [0.0; 6]),
+            model_graph: Vec::new(),
+            last_nearest: Vec::new(),
         })
     }
 
@@ -224,8 +234,8 @@ impl<'a> Icp<'a> {
         // direction that converges slowly (held by a minority of points, such as a rib's face
         // pinning the slide along a weld) keeps its correspondences until it has converged.
         let mut abs: Vec<f64> = pairs.iter().map(|p| p.residual.abs()).collect();
-        abs.sort_by(f64::total_cmp);
-        let median = abs[abs.len() / 2];
+        let mid = abs.len() / 2;
+        let median = *abs.select_nth_unstable_by(mid, f64::total_cmp).1;
         // Only a run that is still converging (its motion shrinking) holds the window open; one
         // that oscillates between two sets of correspondences has it halved.
         let converging = self
@@ -263,7 +273,63 @@ impl<'a> Icp<'a> {
         }
     }
 
-    fn correspondences(&self) -> Vec<Pair> {
+    /// The nearest model sample to `q` (CAD frame): by walking the sample graph from `start`
+    /// when the fit moved little since the last iteration (the nearest sample is then the last
+    /// one or one of its neighbours), else from the k-d tree.
+    fn nearest_model(&self, q: Vec3, start: u32) -> Option<(usize, f32)> {
+        if start == u32::MAX || self.model_graph.is_empty() {
+            return self.model_index.nearest(q);
+        }
+        let points = &self.model.points;
+        let mut best = start as usize;
+        let mut best_d = points[best].distance_squared(q);
+        for _step in 0..64 {
+            let here = best;
+            for &k in &self.model_graph[here] {
+                let d = points[k as usize].distance_squared(q);
+                if d < best_d {
+                    best_d = d;
+                    best = k as usize;
+                }
+            }
+            if best == here {
+                break;
+            }
+        }
+        Some((best, best_d.sqrt()))
+    }
+
+    fn build_graph(&mut self) {
+        let n = self.model.points.len();
+        self.model_graph = (0..n)
+            .map(|i| {
+                let near = self
+                    .model_index
+                    .k_nearest(self.model.points[i], GRAPH_NEIGHBOURS + 1);
+                let mut row = [i as u32; GRAPH_NEIGHBOURS];
+                for (slot, (j, _)) in row
+                    .iter_mut()
+                    .zip(near.into_iter().filter(|(j, _)| *j != i))
+                {
+                    *slot = j as u32;
+                }
+                row
+            })
+            .collect();
+    }
+
+    fn correspondences(&mut self) -> Vec<Pair> {
+        // Walk from the last nearest samples once the fit moves by less than a sample spacing.
+        let walk = self
+            .history
+            .last()
+            .is_some_and(|h| h.motion_mm < 0.5 * self.model_spacing_mm);
+        if walk && self.model_graph.is_empty() && self.config.matching == Matching::ScanToCad {
+            self.build_graph();
+        }
+        if self.last_nearest.len() != self.subset.len() || !walk {
+            self.last_nearest = vec![u32::MAX; self.subset.len()];
+        }
         let t = self.robot_from_cad;
         let r = t.matrix3;
         let cad_from_robot = t.inverse();
@@ -272,12 +338,14 @@ impl<'a> Icp<'a> {
         match self.config.matching {
             Matching::ScanToCad => {
                 let slack = 2.0 * self.model_spacing_mm;
-                for &i in &self.subset {
+                let mut last = std::mem::take(&mut self.last_nearest);
+                for (slot, &i) in self.subset.iter().enumerate() {
                     let s = self.scan.points[i as usize].as_dvec3();
                     let s_cad = cad_from_robot.transform_point3(s);
-                    let Some((j, dist)) = self.model_index.nearest(s_cad.as_vec3()) else {
+                    let Some((j, dist)) = self.nearest_model(s_cad.as_vec3(), last[slot]) else {
                         continue;
                     };
+                    last[slot] = j as u32;
                     if dist as f64 > d_max + slack {
                         continue;
                     }
@@ -300,6 +368,7 @@ impl<'a> Icp<'a> {
                         residual,
                     });
                 }
+                self.last_nearest = last;
             }
             Matching::CadToScan => {
                 for (j, m) in self.model.points.iter().enumerate() {
