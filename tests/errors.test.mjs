@@ -1,11 +1,11 @@
 // Bad input: the core's message reaches the user (what is wrong, the file name last); the page
 // keeps working. Also the online mode: without a CAD model, taps on the scan define the path.
 
-import { test, before, after } from 'node:test';
+import { test, before, after, afterEach } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
 import { join } from 'node:path';
-import { openApp, waitForVerdict, download, parseXml, SAMPLE, OUTPUT } from './helpers.mjs';
+import { openApp, waitForVerdict, download, parseXml, SAMPLE, OUTPUT, assertClean } from './helpers.mjs';
 
 let app;
 
@@ -17,6 +17,9 @@ before( async () => {
 after( async () => {
 	if ( app ) await app.close();
 } );
+
+// Every step: nothing left the origin, nothing was sent, no CSP violation.
+afterEach( () => assertClean( app ) );
 
 test( 'a broken CAD file gives the core\'s message naming the file', async () => {
 	const page = app.page;
@@ -69,4 +72,18 @@ test( 'files dropped on the page open by their extension (job, CAD model, scan)'
 	await page.waitForFunction( () => document.querySelectorAll( '#points li' ).length === 5, null, { timeout: 60_000 } );
 	assert.match( await page.locator( '#cad-info' ).innerText(), /tjoint\.stl: 52 triangles/ );
 	assert.equal( await page.getByRole( 'button', { name: 'Scanner view', exact: true } ).isDisabled(), false );
+} );
+
+test( 'a bad scan with no verdict yet: the scan, the model and the points stay, and register still works', async () => {
+	const page = app.page;
+	const before = await page.evaluate( () => ( { scan: window.weldpath.model.scan.sha256, cad: window.weldpath.model.cad.sha256, clicks: window.weldpath.model.clicks } ) );
+	assert.equal( await page.evaluate( () => window.weldpath.model.verdict ), null );
+	await page.getByLabel( 'Scan', { exact: true } ).setInputFiles( { name: 'cut-short.ply', mimeType: 'application/octet-stream', buffer: readFileSync( join( SAMPLE, 'scan.ply' ) ).subarray( 0, 5000 ) } );
+	await page.getByRole( 'alert' ).filter( { hasText: /cut-short\.ply/ } ).waitFor( { timeout: 30_000 } );
+	await page.waitForFunction( () => window.weldpath.model.busy === null );
+	const after = await page.evaluate( () => ( { scan: window.weldpath.model.scan.sha256, cad: window.weldpath.model.cad.sha256, clicks: window.weldpath.model.clicks } ) );
+	assert.deepEqual( after, before );
+	assert.match( await page.locator( '#scan-info' ).innerText(), /scan\.ply: 74,985 points/ );
+	await page.getByRole( 'button', { name: 'Register', exact: true } ).click();
+	assert.match( await waitForVerdict( page ), /^GO\b/ );
 } );

@@ -1,6 +1,8 @@
 // Shared by the end-to-end tests: serve dist/, launch the system's headless Chromium through
-// playwright-core (it downloads no browser), record every request, run the native CLI.
+// playwright-core (it downloads no browser), record every request (pages, workers, the service
+// worker) and every Content-Security-Policy violation, run the native CLI.
 
+import assert from 'node:assert/strict';
 import { chromium } from 'playwright-core';
 import { execFileSync } from 'node:child_process';
 import { mkdirSync, mkdtempSync, readFileSync, existsSync } from 'node:fs';
@@ -16,11 +18,21 @@ export const OUTPUT = join( ROOT, 'test-output' );
 export const CLI = join( ROOT, 'target', 'release', 'weldpath' );
 export const CHROMIUM = process.env.CHROMIUM ?? '/usr/bin/chromium';
 
-/** Serves dist/ on a free port and opens a page on it. Returns handles and the request log. */
-export async function openApp( { touch = false, query = '' } = {} ) {
+// Runs in every page before its scripts: keeps the page's CSP violations for cspViolations().
+function recordViolations() {
+	window.__cspViolations = [];
+	document.addEventListener( 'securitypolicyviolation', ( e ) => {
+		window.__cspViolations.push( `${e.effectiveDirective} blocked ${e.blockedURI || 'inline'} (${e.sourceFile}:${e.lineNumber})` );
+	} );
+}
+
+/** Serves dist/ on a free port and opens a page on it. Returns handles and the request log.
+ * `app.newPage()` opens another page in the same browser profile (same storage, same service
+ * worker): a reload after the tab was closed. */
+export async function openApp( { touch = false, query = '', beforeGoto = null, dir = DIST } = {} ) {
 	if ( ! existsSync( join( DIST, 'index.html' ) ) ) throw new Error( 'dist/ is missing: run `make dist`' );
 	mkdirSync( OUTPUT, { recursive: true } );
-	const { server, url } = await serve( DIST, 0 );
+	const { server, url } = await serve( dir, 0 );
 	const browser = await chromium.launch( {
 		executablePath: CHROMIUM,
 		args: [ '--disable-background-networking', '--disable-component-update', '--no-first-run', '--use-angle=swiftshader', '--enable-unsafe-swiftshader' ],
@@ -31,21 +43,72 @@ export async function openApp( { touch = false, query = '' } = {} ) {
 		isMobile: false,
 		acceptDownloads: true,
 	} );
-	const page = await context.newPage();
+	await context.addInitScript( recordViolations );
 	const requests = [];
+	const sent = []; // requests other than GET or HEAD, or with a body: none is expected
 	const logs = [];
-	page.on( 'request', ( r ) => requests.push( r.url() ) );
-	context.on( 'request', ( r ) => requests.push( r.url() ) );
-	page.on( 'console', ( m ) => logs.push( `${m.type()}: ${m.text()}` ) );
-	page.on( 'pageerror', ( e ) => logs.push( `pageerror: ${e.message}` ) );
+	const pages = [];
+	context.on( 'request', ( r ) => {
+		requests.push( r.url() );
+		if ( ! [ 'GET', 'HEAD' ].includes( r.method() ) || r.postDataBuffer() ) sent.push( `${r.method()} ${r.url()}` );
+	} );
+	context.on( 'serviceworker', ( w ) => w.on( 'console', ( m ) => logs.push( `${m.type()}: [sw] ${m.text()}` ) ) );
+	const watch = ( page ) => {
+		pages.push( page );
+		page.on( 'request', ( r ) => requests.push( r.url() ) );
+		page.on( 'console', ( m ) => logs.push( `${m.type()}: ${m.text()}` ) );
+		page.on( 'pageerror', ( e ) => logs.push( `pageerror: ${e.message}` ) );
+		page.on( 'worker', ( w ) => w.on( 'console', ( m ) => logs.push( `${m.type()}: [worker] ${m.text()}` ) ) );
+		return page;
+	};
+	const page = watch( await context.newPage() );
 	const origin = new URL( url ).origin;
+	if ( beforeGoto ) await beforeGoto( { context, page, origin } );
 	const t0 = Date.now();
 	await page.goto( url + query );
-	const close = async () => {
+	const app = { browser, context, page, url, origin, server, requests, sent, logs, pages, t0 };
+	app.newPage = async ( q = query ) => {
+		app.page = watch( await context.newPage() );
+		await app.page.goto( url + q );
+		return app.page;
+	};
+	app.close = async () => {
 		await browser.close();
 		await new Promise( ( r ) => server.close( r ) );
 	};
-	return { browser, context, page, url, origin, requests, logs, t0, close };
+	return app;
+}
+
+/** The CSP violations seen: the pages' securitypolicyviolation events and the console's
+ * "Refused to ..." reports (workers report there). */
+export async function cspViolations( app ) {
+	const seen = [];
+	for ( const page of app.pages ) {
+		if ( page.isClosed() ) continue;
+		seen.push( ...await page.evaluate( () => window.__cspViolations ?? [] ).catch( () => [] ) );
+	}
+	app.closedViolations ??= [];
+	seen.push( ...app.closedViolations );
+	seen.push( ...app.logs.filter( ( l ) => /Content Security Policy|Refused to /.test( l ) ) );
+	return seen;
+}
+
+/** Closes a page as a person closes a tab (pagehide runs), keeping its CSP violations. */
+export async function closePage( app, page = app.page ) {
+	app.closedViolations ??= [];
+	app.closedViolations.push( ...await page.evaluate( () => window.__cspViolations ?? [] ).catch( () => [] ) );
+	await page.close( { runBeforeUnload: true } );
+	if ( ! page.isClosed() ) await page.waitForEvent( 'close', { timeout: 10_000 } ).catch( () => {} );
+}
+
+/** After every test: nothing left the page's origin, nothing was sent (no request carried a
+ * body or was other than GET/HEAD: files are never uploaded), and the CSP reported no
+ * violation. */
+export async function assertClean( app ) {
+	if ( ! app ) return;
+	assert.deepEqual( foreignRequests( app.requests, app.origin ), [], 'requests that left the origin' );
+	assert.deepEqual( app.sent, [], 'requests that sent something' );
+	assert.deepEqual( await cspViolations( app ), [], 'Content-Security-Policy violations' );
 }
 
 /** Requests that left the page's origin (blob: URLs of the page's own downloads are fine). */

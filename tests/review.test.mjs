@@ -2,10 +2,10 @@
 // see the weld points moved onto the scan (the paper's Fig. 5), and follow the progress of
 // reading a large scan file.
 
-import { test, before, after } from 'node:test';
+import { test, before, after, afterEach } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
-import { openApp, waitForSample, waitForVerdict, OUTPUT } from './helpers.mjs';
+import { openApp, waitForSample, waitForVerdict, OUTPUT, assertClean } from './helpers.mjs';
 
 let app;
 
@@ -17,6 +17,9 @@ before( async () => {
 after( async () => {
 	if ( app ) await app.close();
 } );
+
+// Every step: nothing left the origin, nothing was sent, no CSP violation.
+afterEach( () => assertClean( app ) );
 
 const button = ( name ) => app.page.getByRole( 'button', { name, exact: true } );
 

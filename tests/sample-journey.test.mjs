@@ -4,14 +4,14 @@
 // assert) load time, registration time against the CLI, frame rate while registering and the
 // wasm's size.
 
-import { test, before, after } from 'node:test';
+import { test, before, after, afterEach } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync, writeFileSync } from 'node:fs';
 import { gzipSync } from 'node:zlib';
 import { join } from 'node:path';
 import {
 	openApp, waitForSample, foreignRequests, download, runCli, waitForVerdict, startFrameCounter,
-	parseXml, SAMPLE, DIST, OUTPUT,
+	parseXml, assertClean, SAMPLE, DIST, OUTPUT,
 } from './helpers.mjs';
 
 let app;
@@ -29,6 +29,9 @@ after( async () => {
 	console.log( `# figures: ${JSON.stringify( figures )}` );
 	writeFileSync( join( OUTPUT, 'figures-sample.json' ), JSON.stringify( figures, null, 2 ) );
 } );
+
+// Every step: nothing left the origin, nothing was sent, no CSP violation.
+afterEach( () => assertClean( app ) );
 
 test( 'the sample job opens on first load', async () => {
 	await waitForSample( app.page );

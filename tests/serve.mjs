@@ -1,8 +1,14 @@
 // A tiny static server for the built app: `node tests/serve.mjs DIR PORT` (PORT 0 picks a free
 // one; the address is printed as "serving http://127.0.0.1:PORT/"). Bound to 127.0.0.1 only.
-// Also importable: `const { server, url } = await serve(dir, 0)`.
+// Also importable: `const { server, url } = await serve(dir, 0)`; `server.hits` lists the paths
+// it was asked for, in order, and `server.unplugged = true` drops every connection unanswered
+// (the offline test).
+//
+// Every response carries the page's Content-Security-Policy (read from DIR/index.html's <meta>,
+// so there is one policy), plus frame-ancestors, which only a header can set.
 
 import { createServer } from 'node:http';
+import { readFileSync } from 'node:fs';
 import { readFile, stat } from 'node:fs/promises';
 import { extname, join, normalize, resolve, sep } from 'node:path';
 import { pathToFileURL } from 'node:url';
@@ -26,9 +32,31 @@ export const MIME = {
 	'.mod': 'text/plain; charset=utf-8',
 };
 
+/** The Content-Security-Policy of DIR/index.html's <meta http-equiv>, or null. */
+export function pageCsp( dir ) {
+	try {
+		const html = readFileSync( join( resolve( dir ), 'index.html' ), 'utf8' );
+		return /<meta http-equiv="Content-Security-Policy" content="([^"]+)">/.exec( html )?.[ 1 ] ?? null;
+	} catch {
+		return null;
+	}
+}
+
 export function serve( dir, port = 0, host = '127.0.0.1' ) {
 	const root = resolve( dir );
+	const csp = pageCsp( root );
+	const security = {
+		'x-content-type-options': 'nosniff',
+		'referrer-policy': 'no-referrer',
+		...( csp ? { 'content-security-policy': `${csp}; frame-ancestors 'none'` } : {} ),
+	};
 	const server = createServer( async ( req, res ) => {
+		server.hits.push( req.url );
+		// `server.unplugged = true`: every connection dies unanswered, like a cut network.
+		if ( server.unplugged ) {
+			req.socket.destroy();
+			return;
+		}
 		try {
 			const url = new URL( req.url, 'http://localhost' );
 			let path = normalize( join( root, decodeURIComponent( url.pathname ) ) );
@@ -42,7 +70,7 @@ export function serve( dir, port = 0, host = '127.0.0.1' ) {
 				info = await stat( path ).catch( () => null );
 			}
 			if ( ! info ) {
-				res.writeHead( 404, { 'content-type': 'text/plain; charset=utf-8' } ).end( 'not found' );
+				res.writeHead( 404, { 'content-type': 'text/plain; charset=utf-8', ...security } ).end( 'not found' );
 				return;
 			}
 			const body = await readFile( path );
@@ -50,13 +78,14 @@ export function serve( dir, port = 0, host = '127.0.0.1' ) {
 				'content-type': MIME[ extname( path ).toLowerCase() ] ?? 'application/octet-stream',
 				'content-length': body.length,
 				'cache-control': 'no-cache',
-				'x-content-type-options': 'nosniff',
+				...security,
 			} );
 			res.end( req.method === 'HEAD' ? undefined : body );
 		} catch ( error ) {
 			res.writeHead( 500 ).end( String( error ) );
 		}
 	} );
+	server.hits = [];
 	return new Promise( ( resolveServer, reject ) => {
 		server.once( 'error', reject );
 		server.listen( port, host, () => {

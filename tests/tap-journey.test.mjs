@@ -2,11 +2,11 @@
 // on the fillet bead, undo / redo, reorder and delete, register to GO, export, then save the
 // job and check that `weldpath plan` with the saved job writes the browser's XML byte for byte.
 
-import { test, before, after } from 'node:test';
+import { test, before, after, afterEach } from 'node:test';
 import assert from 'node:assert/strict';
 import { writeFileSync } from 'node:fs';
 import { join } from 'node:path';
-import { openApp, waitForSample, download, runCli, waitForVerdict, parseXml, foreignRequests, SAMPLE, OUTPUT } from './helpers.mjs';
+import { openApp, waitForSample, download, runCli, waitForVerdict, parseXml, foreignRequests, SAMPLE, OUTPUT, assertClean } from './helpers.mjs';
 
 let app;
 
@@ -21,6 +21,9 @@ after( async () => {
 		await app.close();
 	}
 } );
+
+// Every step: nothing left the origin, nothing was sent, no CSP violation.
+afterEach( () => assertClean( app ) );
 
 /** Screen position of a point of the CAD frame (the sample's T-joint at its placement). */
 function screenOf( page, point ) {

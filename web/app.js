@@ -1,6 +1,8 @@
 // weldpath's page: builds the model, the core's client (a worker), the 3D view and the panels,
 // and runs the app's actions (open files, tap points, visibility, registration, exports).
-// On first load it opens the sample job from ./sample/ (same origin; nothing is uploaded).
+// On start it restores the job saved on this device (storage.js) or, on a first visit, opens
+// the sample job from ./sample/ (same origin; nothing is uploaded). A file that cannot be read
+// leaves the open job as it was; a crashed core is restarted with the job replayed into it.
 
 import * as THREE from 'three';
 import { Model, IDENTITY, transpose16 } from './model.js';
@@ -8,7 +10,9 @@ import { WeldpathClient } from './client.js';
 import { Viewer } from './viewer.js';
 import { Panels } from './panels.js';
 import { Strings } from './strings.js';
-import { AddPointCommand, ReplacePointCommand, SetPoseCommand } from './commands.js';
+import { AddPointCommand, ReplacePointCommand, SetPoseCommand, commandFromJSON } from './commands.js';
+import { JobStore, Autosave } from './storage.js';
+import { safeStem } from './names.js';
 
 const CAD_EXTENSIONS = [ 'stl', 'obj', 'glb', 'gltf' ];
 const SCAN_EXTENSIONS = [ 'ply', 'xyz', 'csv', 'txt', 'pts', 'asc' ];
@@ -19,12 +23,6 @@ const DEVIATION_CUTOFF_MM = 10;
 function extension( name ) {
 	const dot = name.lastIndexOf( '.' );
 	return dot < 0 ? '' : name.slice( dot + 1 ).toLowerCase();
-}
-
-function stem( name ) {
-	const base = name.split( /[\\/]/ ).pop();
-	const dot = base.lastIndexOf( '.' );
-	return dot <= 0 ? base : base.slice( 0, dot );
 }
 
 function download( text, name, type ) {
@@ -52,6 +50,46 @@ export class App {
 		model.signals.clicksChanged.add( () => this.retag() );
 		model.signals.configChanged.add( ( config ) => this.pushConfig( config ) );
 		this.client.addEventListener( 'fatal', ( e ) => model.message( Strings.fatal( e.detail ), 'error' ) );
+		// A crashed core: a new worker, the job (files, settings) reopened in it by replay().
+		this.client.replay = ( core ) => this.replay( core );
+		this.client.addEventListener( 'restarting', () => model.message( Strings.restarting ) );
+		this.client.addEventListener( 'restarted', ( e ) => this.recovered( e.detail ) );
+
+		this.store = new JobStore();
+		this.store.addEventListener( 'statusChanged', () => this.storageChanged() );
+		this.autosave = new Autosave( model, this.store, { snapshot: () => this.snapshot(), files: () => this.jobFiles() } );
+		this.pending = null; // a restored job waiting for files the device could not keep
+	}
+
+	/** The job's state record for the autosave. While a restored job waits for a file the
+	 * device could not keep, the saved record stays the one that names it. */
+	snapshot() {
+		if ( this.pending ) {
+			const { weldpath_autosave: _, savedAt: __, ...state } = this.pending;
+			return { ...state, keepFiles: state.files };
+		}
+		return this.model.toJSON();
+	}
+
+	/** The open job's files, as the autosave keeps them. */
+	jobFiles() {
+		const m = this.model;
+		return {
+			cad: m.cad ? { name: m.cad.source.name, sha256: m.cad.sha256, blob: m.cad.source.blob } : null,
+			scans: m.scan ? { sha256: m.scan.sha256, items: m.scan.sources } : null,
+			job: m.jobSource,
+		};
+	}
+
+	/** The autosave's state for the page; a refusal or a full disk is said once, as an error. */
+	storageChanged() {
+		const { status, unsaved, persisted, error } = this.store;
+		const before = this.model.storage.status;
+		this.model.setStorage( { status, unsaved, persisted } );
+		if ( status === before ) return;
+		if ( status === 'refused' ) this.model.message( Strings.storageRefused, 'error' );
+		else if ( status === 'full' ) this.model.message( Strings.storageFull( unsaved ), 'error' );
+		else if ( status === 'error' ) this.model.message( Strings.storageError( error?.message ?? String( error ) ), 'error' );
 	}
 
 	/** Runs an action, showing its error to the user (once). */
@@ -59,6 +97,7 @@ export class App {
 		try {
 			return await action();
 		} catch ( error ) {
+			this.model.lastError = error.message;
 			if ( error.cancelled ) this.model.message( Strings.cancelled );
 			else this.model.message( error.message, 'error' );
 			return undefined;
@@ -66,21 +105,75 @@ export class App {
 	}
 
 	async start() {
-		await this.client.ready;
-		this.model.setConfig( await this.client.defaultConfig() );
 		const params = new URLSearchParams( location.search );
-		if ( params.get( 'sample' ) !== '0' ) await this.openSample();
-		// Offline use on the shop floor: cache what was loaded (same origin only).
+		const [ , opened ] = await Promise.all( [ this.client.ready, this.store.open() ] );
+		this.model.setConfig( await this.client.defaultConfig() );
+		const saved = opened && params.get( 'restore' ) !== '0' ? await this.store.load().catch( () => null ) : null;
+		if ( saved ) {
+			await this.restore( saved );
+		} else if ( params.get( 'sample' ) !== '0' ) {
+			await this.openSample();
+		}
+		this.autosave.resume();
+		// Said again now that the job is open: the user must not miss that it is not kept.
+		if ( this.store.status === 'refused' ) this.model.message( Strings.storageRefused, 'error' );
+		document.documentElement.dataset.started = 'yes';
+		// Offline use on the shop floor: the service worker caches the app shell (same origin),
+		// once the job is open so that it does not compete with it.
 		if ( 'serviceWorker' in navigator && params.get( 'offline' ) !== '0' ) {
 			navigator.serviceWorker.register( './sw.js' ).catch( () => {} );
 		}
+	}
+
+	/** Reopens the job saved on this device: its settings, its files through the usual open
+	 * path, then its view, placement, points, selection and undo history exactly. A file the
+	 * device could not keep is asked for; the rest waits for it (see openSet). */
+	async restore( saved ) {
+		const m = this.model;
+		const state = saved.state;
+		this.autosave.knowStored( { cad: saved.cad && state.files?.cad, scans: saved.scans.length ? state.files?.scan : null, job: saved.job } );
+		const missing = [];
+		if ( state.files?.cad && ! saved.cad ) missing.push( state.files.cad.name );
+		if ( state.files?.scan && ! saved.scans.length ) missing.push( ...state.files.scan.names );
+		const ok = await this.guard( async () => {
+			m.setConfig( await this.client.setConfig( state.config ) );
+			await this.openSet( { cad: saved.cad, scans: saved.scans } );
+			m.jobSource = saved.job;
+			if ( missing.length ) {
+				this.pending = state;
+				return true;
+			}
+			this.applyState( state );
+			await this.tagged;
+			return true;
+		} );
+		if ( ! ok ) {
+			// The saved job stays on the device until the user changes something.
+			m.message( Strings.restoreFailed( m.lastError ), 'error' );
+			return;
+		}
+		document.documentElement.dataset.restored = missing.length ? 'partly' : 'yes';
+		if ( missing.length ) m.message( Strings.restoreMissing( missing ), 'error' );
+		else if ( m.cad || m.scan ) m.message( Strings.restored );
+	}
+
+	/** A saved job's view, placement, points, selection and undo history, as they were. */
+	applyState( state ) {
+		const m = this.model;
+		this.pending = null;
+		m.jobView = state.jobView ?? null;
+		if ( state.view ) m.setView( state.view );
+		m.setPose( state.pose ?? IDENTITY.slice() );
+		m.setClicks( state.clicks ?? [], state.selected ?? - 1 );
+		m.history.fromJSON( state.history, ( json ) => commandFromJSON( m, json ) );
+		m.setRestored( { verdict: state.verdict ?? null } );
 	}
 
 	async openSample() {
 		this.model.message( Strings.loading );
 		const fetchBlob = async ( name ) => {
 			const response = await fetch( `./sample/${name}` );
-			if ( ! response.ok ) throw new Error( `the sample file ${name} is missing (HTTP ${response.status})` );
+			if ( ! response.ok ) throw new Error( Strings.sampleMissing( name, response.status ) );
 			return { blob: await response.blob(), name };
 		};
 		await this.guard( async () => {
@@ -92,6 +185,61 @@ export class App {
 			document.documentElement.dataset.sample = 'shown';
 			this.model.message( Strings.sampleShown );
 		} );
+	}
+
+	/** "Open sample" (the sample job replaces the open one; asked first if it has points). */
+	async openSampleAction() {
+		if ( this.model.clicks.length && ! confirm( Strings.confirmReplace ) ) return;
+		await this.openSample();
+	}
+
+	/** "New job": no files, no points, default settings; the saved job is forgotten. */
+	async newJob() {
+		const m = this.model;
+		if ( m.clicks.length && ! confirm( Strings.confirmReplace ) ) return;
+		await this.guard( async () => {
+			await this.client.clearCad();
+			await this.client.clearScan();
+			m.setConfig( await this.client.setConfig( await this.client.defaultConfig() ) );
+			this.pending = null;
+			m.jobSource = null;
+			m.jobView = null;
+			m.setCad( null );
+			m.setScan( null );
+			m.setTagged( null );
+			m.setPose( IDENTITY.slice() );
+			m.setClicks( [], - 1 );
+			m.history.clear();
+			m.setView( null );
+			this.autosave.forget();
+			await this.store.clear().catch( () => {} );
+			m.message( Strings.newJobDone );
+		} );
+	}
+
+	/** Reopens the model's job (settings, CAD, scan patches) in a core that lost it: a new
+	 * worker after a crash, or a session left half-changed by a file that failed to load. */
+	async replay( core ) {
+		const m = this.model;
+		if ( m.config ) await core.setConfig( m.config );
+		if ( m.cad ) await core.loadCad( await m.cad.source.blob.arrayBuffer(), m.cad.source.name, m.config.units.cad );
+		else await core.clearCad();
+		if ( m.scan ) {
+			const patches = await Promise.all( m.scan.sources.map( async ( s ) => ( { bytes: await s.blob.arrayBuffer(), name: s.name } ) ) );
+			await core.replaceScans( patches, m.config.units.scan );
+		} else {
+			await core.clearScan();
+		}
+	}
+
+	/** After a restart: the new core has the files and settings but no visibility or verdict. */
+	recovered( { reason, replayError } ) {
+		const m = this.model;
+		m.setVisibility( null );
+		m.setBusy( null );
+		this.retag();
+		if ( replayError ) m.message( Strings.restartedWithoutJob( reason, replayError.message ), 'error' );
+		else m.message( Strings.restarted( reason ), 'error' );
 	}
 
 	// ---- files ----
@@ -124,34 +272,97 @@ export class App {
 	}
 
 	/** Opens a job, a CAD model and scan patches (any of them), the job's settings first so the
-	 * files load in its units, its view, placement and clicks last. */
+	 * files load in its units, its view, placement and clicks last.
+	 *
+	 * All or nothing: the core reads every file before the model changes, so a file that cannot
+	 * be read leaves the open job (its files, points, placement, settings, verdict, and the copy
+	 * saved on the device) as it was; the core's own state is put back if a step had changed it. */
 	async openSet( { cad = null, scans = [], job = null } ) {
 		const m = this.model;
+		const old = { config: m.config };
+		const touched = { config: false, files: false };
 		m.setBusy( 'load' );
 		try {
 			let parsed = null;
+			let config = m.config;
 			if ( job ) {
 				const text = await job.blob.text();
+				touched.config = true;
 				parsed = await this.client.parseJob( text, job.name );
-				const old = m.config;
-				m.setConfig( parsed.config );
-				if ( ! cad && m.cad && old.units.cad !== parsed.config.units.cad ) cad = m.cad.source;
-				if ( scans.length === 0 && m.scan && old.units.scan !== parsed.config.units.scan ) scans = m.scan.sources;
+				config = parsed.config;
+				if ( ! cad && m.cad && old.config.units.cad !== config.units.cad ) cad = m.cad.source;
+				if ( scans.length === 0 && m.scan && old.config.units.scan !== config.units.scan ) scans = m.scan.sources;
 			}
-			if ( cad ) await this.loadCad( cad, { keepPoints: Boolean( parsed ) } );
-			if ( scans.length ) await this.loadScans( scans );
-			if ( parsed ) this.applyJob( parsed );
-			else if ( ! m.view ) this.fitView();
+			let cadInfo = null;
+			if ( cad ) {
+				const bytes = await this.readFile( cad.blob, cad.name );
+				cadInfo = await this.client.loadCad( bytes, cad.name, config.units.cad );
+				touched.files = true;
+				cadInfo.source = { blob: cad.blob, name: cad.name };
+				m.setProgress( null );
+			}
+			let scanInfo = null;
+			if ( scans.length ) {
+				const patches = [];
+				for ( const { blob, name } of scans ) patches.push( { bytes: await this.readFile( blob, name ), name } );
+				// With a verdict to lose, the new patches are read in a scratch session first.
+				const check = Boolean( m.scan && ( m.verdict || m.visibility ) && ! touched.files );
+				try {
+					scanInfo = await this.client.replaceScans( patches, config.units.scan, { check } );
+				} catch ( error ) {
+					if ( error.sessionChanged !== false ) touched.files = true;
+					throw error;
+				}
+				touched.files = true;
+				scanInfo.sources = scans.map( ( { blob, name } ) => ( { blob, name } ) );
+				m.setProgress( null );
+			}
+
+			// Every file was read: the job changes now.
+			if ( parsed ) m.setConfig( parsed.config );
+			if ( cadInfo ) this.setCad( cadInfo, { keepPoints: Boolean( parsed ) } );
+			if ( scanInfo ) {
+				m.setScan( scanInfo );
+				if ( ! m.cad ) this.retag();
+			}
+			if ( parsed ) {
+				m.jobSource = { blob: job.blob, name: job.name };
+				this.applyJob( parsed );
+			} else if ( ! m.view ) {
+				this.fitView();
+			}
+			const names = [ cadInfo?.name, scanInfo?.name, parsed && job.name ].filter( Boolean );
+			if ( names.length ) m.message( Strings.loaded( names.join( ', ' ) ) );
+			this.resumePending( { cadInfo, scanInfo, parsed } );
+		} catch ( error ) {
+			// After a crash the restarted core gets the model's job anyway.
+			if ( ! error.fatal ) await this.putCoreBack( old, touched );
+			throw error;
 		} finally {
+			m.setProgress( null );
 			m.setBusy( null );
 		}
 	}
 
-	async loadCad( { blob, name }, { keepPoints = false } = {} ) {
+	/** After a failed open: the core gets the model's job back (the model was not changed). */
+	async putCoreBack( old, touched ) {
+		try {
+			if ( touched.files ) {
+				await this.replay( this.client );
+				// The core re-read the files: its visibility and verdict are gone.
+				this.model.setVisibility( null );
+			} else if ( touched.config && old.config ) {
+				await this.client.setConfig( old.config );
+			}
+		} catch {
+			// A crash restarts the core with the model's job anyway.
+		}
+	}
+
+	/** A CAD model read by the core becomes the job's: a new file starts a new path (unless a
+	 * job brings its clicks), the same file keeps it. */
+	setCad( info, { keepPoints = false } = {} ) {
 		const m = this.model;
-		const info = await this.client.loadCad( await this.readFile( blob, name ), name, m.config.units.cad );
-		m.setProgress( null );
-		info.source = { blob, name };
 		const sameFile = m.cad && m.cad.sha256 === info.sha256;
 		m.setCad( info );
 		if ( ! keepPoints && ! sameFile ) {
@@ -160,21 +371,28 @@ export class App {
 		} else {
 			this.retag();
 		}
-		m.message( Strings.loaded( name ) );
 	}
 
-	async loadScans( scans ) {
+	/** A restored job whose files the device could not keep goes on once the user has opened
+	 * the same files again (same sha256). */
+	resumePending( opened ) {
+		const p = this.pending;
 		const m = this.model;
-		await this.client.clearScan();
-		let info = null;
-		for ( const { blob, name } of scans ) {
-			info = await this.client.addScan( await this.readFile( blob, name ), name, m.config.units.scan );
-			m.setProgress( null );
+		if ( ! p ) return;
+		// Other files or another job: the user has moved on; the waiting job is dropped.
+		const other = ( opened.cadInfo && opened.cadInfo.sha256 !== p.files?.cad?.sha256 ) ||
+			( opened.scanInfo && opened.scanInfo.sha256 !== p.files?.scan?.sha256 ) || opened.parsed;
+		if ( other ) {
+			this.pending = null;
+			return;
 		}
-		info.sources = scans;
-		m.setScan( info );
-		if ( ! m.cad ) this.retag();
-		m.message( Strings.loaded( info.name ) );
+		const cadOk = ! p.files?.cad || m.cad?.sha256 === p.files.cad.sha256;
+		const scanOk = ! p.files?.scan || m.scan?.sha256 === p.files.scan.sha256;
+		if ( ! cadOk || ! scanOk ) return;
+		if ( p.config ) m.setConfig( p.config );
+		this.applyState( p );
+		document.documentElement.dataset.restored = 'yes';
+		m.message( Strings.restored );
 	}
 
 	/** A job's view, placement and clicks, as if the user had set them (a fresh history). */
@@ -190,12 +408,16 @@ export class App {
 
 	async setUnits( kind, units ) {
 		const m = this.model;
-		await this.guard( async () => {
+		const old = m.config;
+		const ok = await this.guard( async () => {
 			const config = { ...m.config, units: { ...m.config.units, [ kind ]: units } };
 			m.setConfig( await this.client.setConfig( config ) );
 			if ( kind === 'cad' && m.cad ) await this.openSet( { cad: m.cad.source } );
 			if ( kind === 'scan' && m.scan ) await this.openSet( { scans: m.scan.sources } );
+			return true;
 		} );
+		// The files did not read in those units: the settings go back with them.
+		if ( ! ok && m.config !== old ) m.setConfig( await this.client.setConfig( old ).catch( () => old ) );
 	}
 
 	async pushConfig( config ) {
@@ -356,9 +578,10 @@ export class App {
 
 	// ---- output ----
 
+	/** The downloads' name stem: the CAD's (or scan's) file name, made safe (names.js). */
 	baseName() {
 		const m = this.model;
-		return stem( ( m.cad ?? m.scan )?.name ?? 'weldpath' );
+		return safeStem( ( m.cad ?? m.scan )?.name ?? '' );
 	}
 
 	async exportXml() {

@@ -2,37 +2,71 @@
 // alone knows the message shapes. Every call returns a promise; file bytes and depth buffers
 // are transferred, not copied. Registration reports each ICP iteration and can be cancelled.
 //
-// Events (an EventTarget): 'fatal' ({detail: message}) when the core broke (a panic): the page
-// must be reloaded.
+// When the core traps (a panic in wasm) or the worker dies, the calls under way reject with
+// the core's message (error.fatal), a new worker is started, and `replay(core)` (set by the
+// page) reopens the job in it before any other call goes through: `core` has this client's
+// methods and reaches the new worker directly.
+//
+// Events (an EventTarget): 'restarting' and 'restarted' ({detail: {reason}}) around a restart;
+// 'fatal' ({detail: message}) when the core cannot start or keeps failing: the page must be
+// reloaded.
+
+/** More crashes than this within CRASH_WINDOW_MS and the client stops restarting. */
+const MAX_CRASHES = 3;
+const CRASH_WINDOW_MS = 60_000;
 
 export class WeldpathClient extends EventTarget {
 	constructor( url = new URL( './worker.js', import.meta.url ) ) {
 		super();
-		this.worker = new Worker( url, { type: 'module' } );
+		this.url = url;
 		this.nextId = 1;
 		this.pending = new Map();
 		this.registration = null;
-		this.ready = new Promise( ( resolve, reject ) => {
-			this.resolveReady = resolve;
-			this.rejectReady = reject;
+		this.replay = null;
+		this.crashes = [];
+		this.restarts = 0;
+		this.broken = null;
+		// `core`: this client's methods sent straight to the worker, past the gate (the replay).
+		this.core = Object.create( this );
+		this.core.call = ( method, args, transfer, onProgress ) => this.send( method, args, transfer, onProgress );
+		this.spawn();
+		this.ready = this.booted;
+	}
+
+	/** Starts a worker; `booted` resolves with the core's version once it is up. */
+	spawn() {
+		this.booted = new Promise( ( resolve, reject ) => {
+			this.resolveBooted = resolve;
+			this.rejectBooted = reject;
 		} );
-		this.worker.onmessage = ( event ) => this.receive( event.data );
-		this.worker.onerror = ( event ) => {
+		this.booted.catch( () => {} );
+		this.started = false;
+		const worker = this.worker = new Worker( this.url, { type: 'module' } );
+		worker.onmessage = ( event ) => {
+			if ( worker === this.worker ) this.receive( event.data );
+		};
+		worker.onerror = ( event ) => {
+			if ( worker !== this.worker ) return;
+			event.preventDefault?.();
 			const message = `the weldpath worker failed: ${event.message ?? 'unknown error'}`;
-			this.rejectReady( new Error( message ) );
-			this.dispatchEvent( new CustomEvent( 'fatal', { detail: message } ) );
+			if ( this.started ) this.crashed( message );
+			else this.fail( message );
 		};
 	}
 
 	receive( data ) {
 		if ( data.ready ) {
 			this.version = data.version;
-			this.resolveReady( data.version );
+			this.started = true;
+			this.resolveBooted( data.version );
 			return;
 		}
 		if ( data.fatal ) {
-			this.rejectReady( new Error( data.fatal ) );
-			this.dispatchEvent( new CustomEvent( 'fatal', { detail: data.fatal } ) );
+			this.fail( data.fatal );
+			return;
+		}
+		if ( data.crashed ) {
+			this.crashed( data.crashed );
 			return;
 		}
 		const pending = this.pending.get( data.id );
@@ -45,6 +79,7 @@ export class WeldpathClient extends EventTarget {
 		if ( data.error ) {
 			const error = new Error( data.error.message );
 			error.fatal = data.error.fatal;
+			error.sessionChanged = data.error.sessionChanged;
 			error.cancelled = data.error.message === 'cancelled';
 			pending.reject( error );
 		} else {
@@ -52,8 +87,77 @@ export class WeldpathClient extends EventTarget {
 		}
 	}
 
+	/** The core cannot run here: every call fails from now on. */
+	fail( message ) {
+		const error = new Error( message );
+		error.fatal = true;
+		this.broken = error;
+		this.rejectBooted( error );
+		this.rejectPending( error );
+		this.dispatchEvent( new CustomEvent( 'fatal', { detail: message } ) );
+	}
+
+	rejectPending( error ) {
+		for ( const pending of this.pending.values() ) pending.reject( error );
+		this.pending.clear();
+		this.registration = null;
+	}
+
+	/** The core trapped or the worker died: a new worker, the job replayed into it. */
+	crashed( reason ) {
+		const now = performance.now();
+		this.crashes = this.crashes.filter( ( t ) => now - t < CRASH_WINDOW_MS );
+		this.crashes.push( now );
+		const error = new Error( reason );
+		error.fatal = true;
+		error.sessionChanged = true;
+		this.rejectPending( error );
+		this.worker.terminate();
+		if ( this.crashes.length > MAX_CRASHES ) {
+			this.fail( reason );
+			return;
+		}
+		this.restarts ++;
+		this.spawn();
+		const ready = this.ready = this.booted.then( async ( version ) => {
+			if ( this.replay ) await this.replay( this.core );
+			return version;
+		} );
+		this.dispatchEvent( new CustomEvent( 'restarting', { detail: { reason } } ) );
+		ready.then( () => {
+			if ( ready === this.ready ) this.dispatchEvent( new CustomEvent( 'restarted', { detail: { reason } } ) );
+		}, ( e ) => {
+			// A replay that failed without a crash (a crash restarts again by itself).
+			if ( ready === this.ready && ! e.fatal ) {
+				this.ready = this.booted;
+				this.dispatchEvent( new CustomEvent( 'restarted', { detail: { reason, replayError: e } } ) );
+			}
+		} );
+	}
+
+	/** Waits until the core is up and the job is back in it (after a restart). */
+	async gate() {
+		for ( ;; ) {
+			if ( this.broken ) throw this.broken;
+			const ready = this.ready;
+			try {
+				await ready;
+			} catch ( error ) {
+				if ( ready !== this.ready ) continue;
+				throw error;
+			}
+			if ( ready === this.ready ) return;
+		}
+	}
+
 	async call( method, args = [], transfer = [], onProgress = null ) {
-		await this.ready;
+		await this.gate();
+		return this.send( method, args, transfer, onProgress );
+	}
+
+	/** Posts a call to the current worker once it has booted (no wait for a replay). */
+	async send( method, args = [], transfer = [], onProgress = null ) {
+		await this.booted;
 		const id = this.nextId ++;
 		return new Promise( ( resolve, reject ) => {
 			this.pending.set( id, { resolve, reject, onProgress } );
@@ -77,6 +181,14 @@ export class WeldpathClient extends EventTarget {
 	clearCad() { return this.call( 'clearCad' ); }
 	addScan( bytes, name, units ) { return this.call( 'addScan', [ new Uint8Array( bytes ), name, units ], [ bytes ] ); }
 	clearScan() { return this.call( 'clearScan' ); }
+	/** Replaces the scan by patches [{bytes: ArrayBuffer, name}] (transferred), merged in order.
+	 * With `check` they are read in a scratch session first, so that a bad file leaves the
+	 * scan and the verdict as they were (then error.sessionChanged is false). Resolves to the
+	 * merged scan, as addScan. */
+	replaceScans( patches, units, { check = false } = {} ) {
+		const args = patches.map( ( { bytes, name } ) => ( { bytes: new Uint8Array( bytes ), name } ) );
+		return this.call( 'replaceScans', [ args, units, check ], patches.map( ( p ) => p.bytes ) );
+	}
 
 	// ---- steps ----
 	/** Tags clicks for display: {frame: 'cad' | 'robot', points: [{p1, p2, xAxis, yAxis, zAxis}]}. */
@@ -111,4 +223,8 @@ export class WeldpathClient extends EventTarget {
 	// ---- export ----
 	exportXml() { return this.call( 'exportXml' ); }
 	exportRapid() { return this.call( 'exportRapid' ); }
+
+	// ---- tests ----
+	/** The recovery test's hook: the next call of `method` panics inside the core. */
+	crashForTest( method ) { return this.call( 'crashForTest', [ method ] ); }
 }

@@ -60,6 +60,20 @@ export class History {
 		this.model.signals.historyChanged.dispatch();
 	}
 
+	/** The steps from toJSON(); `make(json)` builds a command (commandFromJSON). A step that
+	 * cannot be rebuilt drops the history rather than the job. */
+	fromJSON( json, make ) {
+		try {
+			this.undos = ( json?.undos ?? [] ).map( make );
+			this.redos = ( json?.redos ?? [] ).map( make );
+		} catch {
+			this.undos = [];
+			this.redos = [];
+		}
+		this.lastTime = 0;
+		this.model.signals.historyChanged.dispatch();
+	}
+
 	toJSON() {
 		return { undos: this.undos.map( ( c ) => c.toJSON() ), redos: this.redos.map( ( c ) => c.toJSON() ) };
 	}

@@ -31,12 +31,21 @@ export function sameView( a, b ) {
 		a.fov_y_deg === b.fov_y_deg && a.width === b.width && a.height === b.height && a.near === b.near && a.far === b.far;
 }
 
+/** The figures of a verdict worth keeping across a reload (not its point arrays). */
+export function verdictSummary( v ) {
+	return {
+		go: v.go, mode: v.mode, globalRmseMm: v.globalRmseMm ?? null, localRmseMm: v.localRmseMm ?? null,
+		overlap: v.overlap ?? null, iterations: v.iterations ?? null, failed: v.failed ?? [],
+	};
+}
+
 export class Model {
 	constructor() {
 		this.signals = createSignals( [
 			'cadChanged', 'scanChanged', 'clicksChanged', 'taggedChanged', 'selectionChanged', 'poseChanged',
 			'viewChanged', 'configChanged', 'visibilityChanged', 'progressChanged', 'verdictChanged',
 			'deviationsChanged', 'historyChanged', 'message', 'busyChanged', 'toolChanged', 'compareChanged',
+			'storageChanged', 'restoredChanged',
 		] );
 		this.history = new History( this );
 		this.cad = null; // {name, sha256, triangles, vertices, aabbMin, aabbMax, positions, indices, source}
@@ -55,6 +64,34 @@ export class Model {
 		this.busy = null;
 		this.tool = 'none'; // 'none' | 'add' | 'retap' | 'move' | 'rotate'
 		this.showBefore = false; // after registration: show the part where it was placed before
+		this.jobSource = null; // the job file last opened: {blob, name}
+		this.restored = null; // a job restored from this device: {verdict: summary | null}
+		this.storage = { status: 'off', unsaved: [], persisted: null }; // the autosave's state
+	}
+
+	/** The job as the autosave keeps it (the files are kept beside it, see storage.js). */
+	toJSON() {
+		return {
+			config: this.config,
+			clicks: this.clicks,
+			selected: this.selected,
+			pose: this.pose,
+			view: this.view,
+			jobView: this.jobView,
+			history: this.history.toJSON(),
+			verdict: this.verdict ? verdictSummary( this.verdict ) : ( this.restored?.verdict ?? null ),
+		};
+	}
+
+	/** A job restored from this device; its verdict (a summary) is shown until the job changes. */
+	setRestored( restored ) {
+		this.restored = restored;
+		this.signals.restoredChanged.dispatch( restored );
+	}
+
+	setStorage( storage ) {
+		this.storage = storage;
+		this.signals.storageChanged.dispatch( storage );
 	}
 
 	/** Offline (a CAD model is loaded) or online (taps on the scan). */
@@ -76,6 +113,7 @@ export class Model {
 
 	setClicks( clicks, selected = this.selected ) {
 		this.clicks = clicks;
+		this.forgetRestored();
 		this.selected = Math.min( selected, clicks.length - 1 );
 		this.setVerdict( null );
 		this.signals.clicksChanged.dispatch( clicks );
@@ -94,6 +132,7 @@ export class Model {
 
 	setPose( pose ) {
 		this.pose = pose;
+		this.forgetRestored();
 		this.setVisibility( null );
 		this.setVerdict( null );
 		this.signals.poseChanged.dispatch( pose );
@@ -110,6 +149,7 @@ export class Model {
 	}
 
 	setThresholds( thresholds ) {
+		this.forgetRestored();
 		this.config = { ...this.config, thresholds };
 		this.signals.configChanged.dispatch( this.config );
 	}
@@ -132,6 +172,7 @@ export class Model {
 	}
 
 	setVerdict( verdict ) {
+		if ( verdict !== null ) this.forgetRestored();
 		if ( verdict === null && this.verdict === null ) return;
 		this.verdict = verdict;
 		if ( this.showBefore ) this.setShowBefore( false );
@@ -165,7 +206,13 @@ export class Model {
 		this.signals.message.dispatch( text, kind );
 	}
 
+	/** The restored verdict no longer describes the job (an edit, a new file, a new verdict). */
+	forgetRestored() {
+		if ( this.restored ) this.setRestored( null );
+	}
+
 	resetResults() {
+		this.forgetRestored();
 		this.setVisibility( null );
 		this.setVerdict( null );
 		this.setProgress( null );

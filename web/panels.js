@@ -45,6 +45,8 @@ export class Panels {
 		s.visibilityChanged.add( () => this.showVisibility() );
 		s.deviationsChanged.add( () => this.showLegend() );
 		s.busyChanged.add( () => this.showProgress() );
+		s.restoredChanged.add( () => this.showVerdict() );
+		s.storageChanged.add( () => this.showStorage() );
 		$( 'drop-hint' ).textContent = Strings.dropHint;
 		this.showFiles();
 		this.showPoints();
@@ -106,6 +108,8 @@ export class Panels {
 		set( 'export-xml', go && ! busy );
 		set( 'export-rapid', go && ! busy );
 		set( 'save-job', loaded && ! busy );
+		set( 'open-sample', ! busy );
+		set( 'new-job', ! busy );
 		set( 'delete-point', m.selected >= 0 && ! busy );
 		set( 'point-up', m.selected > 0 && ! busy );
 		set( 'point-down', m.selected >= 0 && m.selected < m.clicks.length - 1 && ! busy );
@@ -130,8 +134,15 @@ export class Panels {
 			if ( file ) this.actions.openJob( file, file.name );
 			e.target.value = '';
 		} );
+		$( 'open-sample' ).addEventListener( 'click', () => this.actions.openSampleAction() );
+		$( 'new-job' ).addEventListener( 'click', () => this.actions.newJob() );
 		$( 'cad-units' ).addEventListener( 'change', ( e ) => this.actions.setUnits( 'cad', e.target.value ) );
 		$( 'scan-units' ).addEventListener( 'change', ( e ) => this.actions.setUnits( 'scan', e.target.value ) );
+	}
+
+	showStorage() {
+		$( 'storage-info' ).textContent = Strings.storageInfo( this.model.storage );
+		$( 'storage-info' ).classList.toggle( 'warn', this.model.storage.status !== 'saved' );
 	}
 
 	showFiles() {
@@ -254,7 +265,8 @@ export class Panels {
 		box.className = 'verdict';
 		box.replaceChildren();
 		if ( ! v ) {
-			box.textContent = Strings.noVerdict;
+			const restored = this.model.restored;
+			box.textContent = restored ? Strings.restoredVerdict( restored.verdict ) : Strings.noVerdict;
 			return;
 		}
 		box.classList.add( v.go ? 'go' : 'nogo' );

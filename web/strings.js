@@ -105,6 +105,38 @@ const en = {
 	exported: ( name ) => `Saved ${name}.`,
 	fatal: ( m ) => `${m} Reload the page to go on.`,
 	unknownFile: ( name ) => `Cannot tell what ${name} is: use the file inputs.`,
+	sampleMissing: ( name, status ) => `The sample file ${name} is missing from this site (HTTP ${status}): open your own files instead.`,
+
+	// starting over (accessible names)
+	openSample: 'Open sample',
+	newJob: 'New job',
+	confirmReplace: 'Replace the open job? Its points and placement are not kept (use "Save job" first to keep them).',
+	newJobDone: 'New job: open a CAD model and a scan.',
+
+	// the core crashed and was restarted
+	restarting: 'The weldpath core stopped: restarting it and reopening your files…',
+	restarted: ( reason ) => `The weldpath core stopped (${reason}). It was restarted and your job reopened: files, points, placement and settings are kept. Register again to get the verdict.`,
+	restartedWithoutJob: ( reason, why ) => `The weldpath core stopped (${reason}) and was restarted, but your files could not be reopened in it: ${why}. Open them again.`,
+
+	// autosave (storage.js): the job is kept on this device
+	restored: 'Your last job was restored from this device.',
+	restoredVerdict: ( v ) => v
+		? `Restored from this device. Before, the path ${v.go ? 'passed every check' : `failed: ${v.failed.join( '; ' )}`}${Number.isFinite( v.globalRmseMm ) ? ` (global RMSE ${v.globalRmseMm.toFixed( 3 )} mm)` : ''}. Register again to get the verdict and export.`
+		: 'Restored from this device. Compute visibility, then register the part to the scan.',
+	restoreMissing: ( names ) => `Your last job was restored, but this device could not keep ${names.join( ', ' )}: open ${names.length > 1 ? 'them' : 'it'} again and its points come back.`,
+	restoreFailed: ( why ) => `The job saved on this device could not be reopened: ${why}. It is kept until you change something; open your files again or start a new job.`,
+	storageRefused: 'This browser does not let the page keep your job (private window, or storage blocked): a reload will lose it. Use "Save job" to keep it.',
+	storageFull: ( unsaved ) => `This device is out of room for ${unsaved.map( ( u ) => u.name ?? 'the job' ).filter( Boolean ).join( ', ' )}: after a reload you will be asked to open ${unsaved.length > 1 ? 'them' : 'it'} again. Points, placement and settings are kept.`,
+	storageError: ( why ) => `Your job could not be saved on this device: ${why}. Use "Save job" to keep it.`,
+	storageInfo: ( s ) => {
+		if ( s.status === 'saved' ) return s.persisted === false
+			? 'Your job is saved on this device as you work (the browser may clear it when space runs low).'
+			: 'Your job is saved on this device as you work.';
+		if ( s.status === 'full' ) return `Saved on this device, except ${s.unsaved.map( ( u ) => u.name ).filter( Boolean ).join( ', ' )} (no room).`;
+		if ( s.status === 'refused' ) return 'Not saved on this device: the browser refuses storage.';
+		if ( s.status === 'error' ) return 'Not saved on this device: saving failed.';
+		return '';
+	},
 };
 
 export const Strings = en;

@@ -1,13 +1,25 @@
 // The worker that runs the weldpath core (wasm). Only client.js knows its messages:
 //   in:  {id, method, args}            call Session[method](...args)
 //        {id, cancel: true}            cancel the registration `id` at its next step
-//   out: {ready: true, version} | {fatal: message}
-//        {id, result} | {id, error: {message, fatal}} | {id, progress}
+//   out: {ready: true, version}        the core started
+//        {fatal: message}              the core could not start (restarting will not help)
+//        {crashed: message}            the core trapped (a panic): this worker is done, start
+//                                      a new one
+//        {id, result} | {id, error: {message, fatal, sessionChanged}} | {id, progress}
 // Typed arrays in results are transferred, not copied.
+//
+// Besides the Session's methods: replaceScans (the scan patches replaced as one step, checked
+// first in a scratch session when asked, so a bad file leaves the session as it was) and
+// crashForTest (the recovery test's hook: the next call of the named method panics in wasm, or
+// with 'uncaught' the worker throws an error nothing catches).
 
-import init, { Session, lastPanic, version } from '../pkg/weldpath.js';
+import init, * as core from '../pkg/weldpath.js';
+
+const { Session, lastPanic, version } = core;
 
 let session = null;
+let crashed = false;
+let crashOn = null;
 const cancelled = new Set();
 
 // Static methods of Session (no state).
@@ -32,11 +44,47 @@ function stepper( id ) {
 	};
 }
 
+/** Replaces every scan patch. With `check`, the patches are read into a scratch session first:
+ * if one is bad, the error comes before the session's scan (and verdict) is touched. */
+function replaceScans( patches, units, check ) {
+	if ( check ) {
+		const probe = new Session();
+		try {
+			for ( const { bytes, name } of patches ) probe.addScan( bytes, name, units );
+		} finally {
+			probe.free();
+		}
+	}
+	try {
+		session.clearScan();
+		let info = null;
+		for ( const { bytes, name } of patches ) info = session.addScan( bytes, name, units );
+		return info;
+	} catch ( error ) {
+		if ( error && typeof error === 'object' ) error.sessionChanged = true;
+		throw error;
+	}
+}
+
 async function call( id, method, args ) {
+	if ( method === 'crashForTest' ) {
+		// 'uncaught': the worker itself fails (an error nothing catches), not a wasm trap.
+		if ( args[ 0 ] === 'uncaught' ) setTimeout( () => {
+			throw new Error( 'weldpath worker: uncaught error for the crash-recovery test' );
+		}, 0 );
+		else crashOn = args[ 0 ];
+		return true;
+	}
+	if ( crashOn === method ) {
+		crashOn = null;
+		if ( typeof core.panicForTest === 'function' ) core.panicForTest();
+		throw new WebAssembly.RuntimeError( 'unreachable (crash-recovery test)' );
+	}
 	if ( method === 'register' ) {
 		const [ clicks, pose ] = args;
 		return session.register( clicks, new Float64Array( pose ), stepper( id ) );
 	}
+	if ( method === 'replaceScans' ) return replaceScans( ...args );
 	if ( STATIC.has( method ) ) return Session[ method ]( ...args );
 	if ( typeof session[ method ] !== 'function' ) throw new Error( `weldpath worker: no method ${method}` );
 	return session[ method ]( ...args );
@@ -44,9 +92,10 @@ async function call( id, method, args ) {
 
 function describe( error ) {
 	if ( error instanceof WebAssembly.RuntimeError ) {
-		return { message: lastPanic() ?? `internal error in weldpath: ${error.message}`, fatal: true };
+		return { message: lastPanic() ?? `internal error in weldpath: ${error.message}`, fatal: true, sessionChanged: true };
 	}
-	return { message: error && error.message !== undefined ? error.message : String( error ), fatal: false };
+	const message = error && error.message !== undefined ? error.message : String( error );
+	return { message, fatal: false, sessionChanged: Boolean( error?.sessionChanged ) };
 }
 
 self.onmessage = async ( event ) => {
@@ -55,13 +104,21 @@ self.onmessage = async ( event ) => {
 		cancelled.add( id );
 		return;
 	}
+	if ( crashed ) {
+		self.postMessage( { id, error: { message: 'the weldpath core has stopped', fatal: true, sessionChanged: true } } );
+		return;
+	}
 	try {
 		const result = await call( id, method, args ?? [] );
 		self.postMessage( { id, result }, transferables( result ) );
 	} catch ( error ) {
 		const e = describe( error );
 		self.postMessage( { id, error: e } );
-		if ( e.fatal ) self.postMessage( { fatal: e.message } );
+		// After a trap the wasm instance's memory may be inconsistent: this worker is done.
+		if ( e.fatal ) {
+			crashed = true;
+			self.postMessage( { crashed: e.message } );
+		}
 	} finally {
 		cancelled.delete( id );
 	}

@@ -74,6 +74,15 @@ pub fn version() -> String {
     env!("CARGO_PKG_VERSION").to_string()
 }
 
+/// Panics, on purpose. It exists for the browser's crash-recovery test (tests/recovery.test.mjs):
+/// a real panic traps the wasm call exactly as a bug would, and the page must restart the
+/// worker and reopen the job. Nothing else calls it.
+#[wasm_bindgen(js_name = panicForTest)]
+pub fn panic_for_test() {
+    install_panic_hook();
+    panic!("weldpath: panic for the crash-recovery test");
+}
+
 /// A JS `Error` with the message of `e`.
 fn js_error(e: impl std::fmt::Display) -> JsValue {
     js_sys::Error::new(&e.to_string()).into()

@@ -67,7 +67,7 @@ pub fn write(outcome: &Outcome, sources: &Sources, config: &RapidConfig) -> Stri
     let wobj = identifier(&config.wobj, "w");
     let speed = identifier(&config.speed, "v");
     let zone = identifier(&config.zone, "z");
-    let comment = |s: &str| s.replace(['\n', '\r'], " ");
+    let comment = |s: &str| super::xml::xml_text(s).replace(['\n', '\r', '\t'], " ");
     let mut out = String::new();
     out.push_str(&format!("MODULE {module}\n"));
     out.push_str(&format!(

@@ -24,6 +24,20 @@ use super::{fixed, Sources};
 use crate::job::row_major;
 use crate::plan::{Outcome, Target};
 
+/// Text safe in an XML 1.0 attribute: characters XML cannot carry even escaped (C0 controls but
+/// tab, newline and return; U+FFFE, U+FFFF) and bidirectional overrides (which make a file name
+/// display as another) become `_`. The writer escapes the rest.
+pub fn xml_text(text: &str) -> String {
+    text.chars()
+        .map(|c| match c {
+            '\t' | '\n' | '\r' => c,
+            '\u{0}'..='\u{1f}' | '\u{fffe}' | '\u{ffff}' => '_',
+            '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}' => '_',
+            _ => c,
+        })
+        .collect()
+}
+
 fn mm(v: f64) -> String {
     fixed(v, 4)
 }
@@ -56,11 +70,11 @@ pub fn write(outcome: &Outcome, sources: &Sources) -> String {
         .write_inner_content(|w| {
             let mut source: Vec<(&str, String)> = Vec::new();
             if let Some((name, sha)) = &sources.cad {
-                source.push(("cad", name.clone()));
-                source.push(("cadSha256", sha.clone()));
+                source.push(("cad", xml_text(name)));
+                source.push(("cadSha256", xml_text(sha)));
             }
-            source.push(("scan", sources.scan.0.clone()));
-            source.push(("scanSha256", sources.scan.1.clone()));
+            source.push(("scan", xml_text(&sources.scan.0)));
+            source.push(("scanSha256", xml_text(&sources.scan.1)));
             w.create_element("source")
                 .with_attributes(source.iter().map(|(k, v)| (*k, v.as_str())))
                 .write_empty()?;
@@ -140,4 +154,15 @@ pub fn write(outcome: &Outcome, sources: &Sources) -> String {
     let mut text = String::from_utf8(w.into_inner()).unwrap_or_default();
     text.push('\n');
     text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn control_and_bidi_characters_are_replaced() {
+        assert_eq!(xml_text("a\u{7}b\u{202e}c.stl"), "a_b_c.stl");
+        assert_eq!(xml_text("tab\tok <&>"), "tab\tok <&>");
+    }
 }
