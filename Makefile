@@ -9,7 +9,7 @@ WASM_RAW := target/$(WASM_TARGET)/release/weldpath.wasm
 PKG := target/pkg
 CARGO ?= cargo
 
-.PHONY: all serve dist wasm test test-native test-wasm test-e2e deps deps-rust deps-npm deps-browser lint bench clean cli sample fuzz fuzz-smoke deps-fuzz
+.PHONY: all serve dist wasm test test-native test-wasm test-e2e deps deps-rust deps-npm deps-browser lint bench deps-bench clean cli sample fuzz fuzz-smoke deps-fuzz
 
 all: dist
 
@@ -99,8 +99,31 @@ lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets -- -D warnings
 
-bench: cli
-	@echo "benchmarks: see BENCHMARKS.md"
+## ---- benchmark (not part of `make test`; see BENCHMARKS.md) ----
+# One run: the native bench generates the cases (fixed seeds) and times weldpath, then Open3D is
+# timed on the same files at 1 and 2 threads in a virtual environment of its own, and the report
+# merges everything (bench-output/results.json, time_vs_size.svg, the figures of BENCHMARKS.md).
+# A bench-output/wasm.json written by the browser run is merged when present.
+BENCH_VENV := bench-output/venv
+OPEN3D_VERSION := 0.20.0
+
+bench: deps-bench
+	$(CARGO) bench -p weldpath --bench pipeline
+	OMP_NUM_THREADS=1 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py
+	OMP_NUM_THREADS=2 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py --groups tjoint
+	python3 crate/benches/report.py
+
+# open3d-cpu from PyPI in bench-output/venv; skipped when that version already imports there.
+deps-bench: $(BENCH_VENV)/.open3d-$(OPEN3D_VERSION)
+
+$(BENCH_VENV)/.open3d-$(OPEN3D_VERSION):
+	@if ! $(BENCH_VENV)/bin/python -c "import sys, open3d; sys.exit(open3d.__version__ != '$(OPEN3D_VERSION)')" 2>/dev/null; then \
+	  python3 -c "import ensurepip, venv" 2>/dev/null || { echo "installing Debian's python3-venv"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv; }; \
+	  echo "installing open3d-cpu $(OPEN3D_VERSION) into $(BENCH_VENV) (about 600 MB)"; \
+	  rm -rf $(BENCH_VENV) && python3 -m venv $(BENCH_VENV) && \
+	  $(BENCH_VENV)/bin/pip install --quiet --disable-pip-version-check open3d-cpu==$(OPEN3D_VERSION); fi
+	@touch $@
 
 clean:
 	rm -rf dist target/pkg test-output

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Runs every fuzz target for SECONDS each (default 600) from the seed corpus in corpus/<target>,
+# Runs every fuzz target (or the ones named after SECONDS) for SECONDS each (default 600) from the seed corpus in corpus/<target>,
 # keeping what it finds in target/corpus/<target>. Prints executions and crashes per target.
 # Needs the nightly toolchain and cargo-fuzz (`make fuzz` installs cargo-fuzz).
 set -uo pipefail
 cd "$(dirname "$0")"
 seconds=${1:-600}
+shift || true
+targets=${*:-stl ply obj gltf xyz json export image calibration}
 status=0
-for t in stl ply obj gltf xyz json export; do
+for t in $targets; do
   mkdir -p "target/corpus/$t"
   log="target/fuzz-$t.log"
   cargo +nightly fuzz run -O "$t" "target/corpus/$t" "corpus/$t" -- \

@@ -11,7 +11,9 @@ use weldpath::error::Error;
 use weldpath::export::{self, Sources};
 use weldpath::io::Units;
 use weldpath::job::{self, Clicks, Config, Job, View};
+use weldpath::mesh::Mesh;
 use weldpath::plan::{self, Cad, Outcome, Scan};
+use weldpath::scanner::{self, BitDepth, Calibration, ImageModel};
 
 /// Exit code: GO, XML written.
 const EXIT_GO: i32 = 0;
@@ -37,6 +39,9 @@ struct Cli {
 enum Command {
     /// Tag, register, check and translate: write the verified path as XML (and RAPID).
     Plan(Box<PlanArgs>),
+    /// The structured-light scanner: simulate a stripe image, or reconstruct one.
+    #[command(subcommand)]
+    Scan(ScanCommand),
     /// Write the demo job (CAD, simulated scan, clicks, view, expected result) into a folder.
     Sample {
         /// Folder to write into (created if missing).
@@ -48,14 +53,94 @@ enum Command {
     },
 }
 
+#[derive(Subcommand)]
+enum ScanCommand {
+    /// Render the stripe image the scanner would see of a CAD model, with its ground truth.
+    Simulate(Box<SimulateArgs>),
+    /// Reconstruct a stripe image into a meshed 3D patch in robot coordinates.
+    Reconstruct(ReconstructArgs),
+    /// Write the demo scanner (calibration, pose) and a stripe image of the sample part.
+    Sample {
+        /// Folder to write into (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Seed of the sensor noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    /// The part (STL, OBJ, PLY, GLB/glTF), in robot coordinates unless --placement is given.
+    #[arg(long)]
+    cad: PathBuf,
+    /// robot_from_scanner: the scanner's pose, 16 numbers row-major.
+    #[arg(long)]
+    pose: PathBuf,
+    /// Scanner calibration (JSON).
+    #[arg(long)]
+    calibration: PathBuf,
+    /// Output stripe image (PNG).
+    #[arg(long)]
+    image: PathBuf,
+    /// Also write the ground truth here (PLY, robot frame): the visible stripe samples, meshed.
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// robot_from_cad: where the part is (default identity), 16 numbers row-major.
+    #[arg(long)]
+    placement: Option<PathBuf>,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Bits per pixel of the image: 8 or 16.
+    #[arg(long, default_value_t = 8, value_parser = parse_bits)]
+    bits: u8,
+    /// Sensor noise, standard deviation in levels of 255.
+    #[arg(long, default_value_t = 2.0)]
+    noise: f64,
+    /// Lens blur, standard deviation in pixels.
+    #[arg(long, default_value_t = 0.5)]
+    blur: f64,
+    /// A noise-free, blur-free 16-bit image without ambient light or shading.
+    #[arg(long)]
+    ideal: bool,
+    /// Units of the CAD file: mm, m or in.
+    #[arg(long, value_parser = parse_units)]
+    cad_units: Option<Units>,
+}
+
+#[derive(Args)]
+struct ReconstructArgs {
+    /// Stripe image (PNG, 8- or 16-bit grayscale).
+    #[arg(long)]
+    image: PathBuf,
+    /// Scanner calibration (JSON).
+    #[arg(long)]
+    calibration: PathBuf,
+    /// robot_from_scanner when the image was taken, 16 numbers row-major.
+    #[arg(long)]
+    pose: PathBuf,
+    /// Output patch (PLY, binary, robot frame, mm).
+    #[arg(long)]
+    out: PathBuf,
+}
+
 #[derive(Args)]
 struct PlanArgs {
     /// CAD model (STL, OBJ, PLY, GLB/glTF). Without it: online mode, clicks on the scan.
     #[arg(long)]
     cad: Option<PathBuf>,
-    /// Scan (PLY, XYZ/CSV/TXT, STL, OBJ) in robot coordinates; repeat for several patches.
+    /// Scan (PLY, XYZ/CSV/TXT, STL, OBJ) in robot coordinates, or a stripe image (PNG, with
+    /// --calibration and --scan-pose); repeat for several patches.
     #[arg(long, required = true)]
     scan: Vec<PathBuf>,
+    /// Scanner calibration (JSON) for the --scan stripe images.
+    #[arg(long)]
+    calibration: Option<PathBuf>,
+    /// robot_from_scanner of each --scan stripe image, in the same order (or one for all).
+    #[arg(long)]
+    scan_pose: Vec<PathBuf>,
     /// Clicks: {"clicks": [{"origin": [x,y,z], "direction": [x,y,z]}, ...]}.
     #[arg(long)]
     clicks: Option<PathBuf>,
@@ -89,6 +174,14 @@ struct PlanArgs {
     /// Print each ICP iteration.
     #[arg(long)]
     verbose: bool,
+}
+
+fn parse_bits(s: &str) -> Result<u8, String> {
+    match s.trim() {
+        "8" => Ok(8),
+        "16" => Ok(16),
+        _ => Err(format!("'{s}' is not a bit depth: use 8 or 16")),
+    }
 }
 
 fn parse_units(s: &str) -> Result<Units, String> {
@@ -150,6 +243,9 @@ pub fn main() -> i32 {
     };
     let result = std::panic::catch_unwind(|| match cli.command {
         Command::Plan(args) => run_plan(&args),
+        Command::Scan(ScanCommand::Simulate(args)) => run_simulate(&args),
+        Command::Scan(ScanCommand::Reconstruct(args)) => run_reconstruct(&args),
+        Command::Scan(ScanCommand::Sample { out, seed }) => run_scan_sample(&out, seed),
         Command::Sample { out, seed } => run_sample(&out, seed),
     });
     match result {
@@ -225,26 +321,7 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
     let config = &inputs.config;
 
     let t = Instant::now();
-    let mut patches = Vec::new();
-    for p in &args.scan {
-        patches.push((
-            read_bytes(p)?,
-            export::base_name(&display(p)).to_string(),
-            display(p),
-        ));
-    }
-    let scan = if patches.len() == 1 {
-        let (bytes, name, shown) = &patches[0];
-        let mut s = Scan::from_bytes(bytes, shown, config.units.scan)?;
-        s.name = name.clone();
-        s
-    } else {
-        let refs: Vec<(&[u8], &str)> = patches
-            .iter()
-            .map(|(b, _, shown)| (b.as_slice(), shown.as_str()))
-            .collect();
-        Scan::from_patches(&refs, config.units.scan)?
-    };
+    let scan = load_scan(args, config.units.scan)?;
     let load_scan_s = t.elapsed().as_secs_f64();
 
     let sources_scan = (
@@ -388,6 +465,202 @@ fn print_summary(o: &Outcome) {
             None => println!("  point {i}: weld ({:.3}, {:.3}, {:.3}) mm", w.x, w.y, w.z),
         }
     }
+}
+
+/// Whether a --scan file is a stripe image.
+fn is_stripe_image(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+}
+
+fn read_calibration(path: &Path) -> Result<Calibration, Failure> {
+    Ok(Calibration::from_json(&read_text(path)?, &display(path))?)
+}
+
+fn read_pose(path: &Path) -> Result<DAffine3, Failure> {
+    let m = job::parse_pose(&read_text(path)?, &display(path))?;
+    Ok(DAffine3::from_mat4(m))
+}
+
+/// The --scan files as one scan: geometry files read as they are, stripe images reconstructed
+/// with --calibration at their --scan-pose (one per image in order, or one for all).
+fn load_scan(args: &PlanArgs, units: Units) -> Result<Scan, Failure> {
+    let images = args.scan.iter().filter(|p| is_stripe_image(p)).count();
+    let calibration = match (&args.calibration, images) {
+        (_, 0) => None,
+        (Some(path), _) => Some(read_calibration(path)?),
+        (None, _) => {
+            return Err(input(
+                "a --scan is a stripe image: pass the scanner's --calibration cal.json and its --scan-pose pose.json".into(),
+            ))
+        }
+    };
+    let poses = match (args.scan_pose.len(), images) {
+        (0, 0) => Vec::new(),
+        (1, n) if n > 0 => vec![read_pose(&args.scan_pose[0])?; n],
+        (k, n) if k == n => args
+            .scan_pose
+            .iter()
+            .map(|p| read_pose(p))
+            .collect::<Result<_, _>>()?,
+        (k, n) => {
+            return Err(input(format!(
+                "{k} --scan-pose given for {n} stripe images: give one per image, in the same order, or one for all"
+            )))
+        }
+    };
+    let mut mesh = Mesh::default();
+    let mut all_bytes = Vec::new();
+    let mut names = Vec::new();
+    let mut next_pose = poses.iter();
+    for path in &args.scan {
+        let bytes = read_bytes(path)?;
+        let shown = display(path);
+        let patch = match (&calibration, is_stripe_image(path)) {
+            (Some(c), true) => {
+                let pose = next_pose.next().copied().unwrap_or(DAffine3::IDENTITY);
+                scanner::scan_png(&bytes, &shown, c, &pose)?
+            }
+            _ => weldpath::io::read_scan(&bytes, &shown, units)?,
+        };
+        mesh.merge(&patch);
+        all_bytes.extend_from_slice(&bytes);
+        names.push(shown);
+    }
+    let name = if names.len() == 1 {
+        export::base_name(&names[0]).to_string()
+    } else {
+        names.join(" + ")
+    };
+    Ok(Scan::from_mesh(mesh, &name, plan::sha256_hex(&all_bytes)))
+}
+
+fn run_simulate(args: &SimulateArgs) -> Result<i32, Failure> {
+    let calibration = read_calibration(&args.calibration)?;
+    let pose = read_pose(&args.pose)?;
+    let bytes = read_bytes(&args.cad)?;
+    let mut part = weldpath::io::read_cad(
+        &bytes,
+        &display(&args.cad),
+        args.cad_units.unwrap_or_default(),
+    )?;
+    if let Some(p) = &args.placement {
+        part = part.transformed(&read_pose(p)?);
+    }
+    let model = if args.ideal {
+        ImageModel {
+            bit_depth: BitDepth::Sixteen,
+            ..ImageModel::ideal()
+        }
+    } else {
+        let usable = |x: f64| x.is_finite() && x >= 0.0;
+        if !(usable(args.noise) && usable(args.blur)) {
+            return Err(input(
+                "--noise and --blur must be numbers of 0 or more".into(),
+            ));
+        }
+        ImageModel {
+            noise_sigma: args.noise / 255.0,
+            blur_sigma_px: args.blur,
+            bit_depth: if args.bits == 16 {
+                BitDepth::Sixteen
+            } else {
+                BitDepth::Eight
+            },
+            ..ImageModel::realistic()
+        }
+    };
+    let sim = scanner::simulate(&part, &calibration, &pose, &model, args.seed);
+    write_file(&args.image, &weldpath::io::image::write_png(&sim.image))?;
+    let visible = sim.visible_samples().count();
+    println!(
+        "simulated {} x {} stripe image: {visible} visible stripe samples; wrote {}",
+        calibration.width_px,
+        calibration.height_px,
+        display(&args.image)
+    );
+    if let Some(path) = &args.truth {
+        let truth = sim.truth_mesh(&calibration);
+        write_file(path, &weldpath::io::ply::write_binary(&truth))?;
+        println!(
+            "wrote the truth ({} points, robot frame) to {}",
+            truth.positions.len(),
+            display(path)
+        );
+    }
+    Ok(EXIT_GO)
+}
+
+fn run_reconstruct(args: &ReconstructArgs) -> Result<i32, Failure> {
+    let calibration = read_calibration(&args.calibration)?;
+    let pose = read_pose(&args.pose)?;
+    let bytes = read_bytes(&args.image)?;
+    let shown = display(&args.image);
+    let t = Instant::now();
+    let image = weldpath::io::image::read(&bytes, &shown)?;
+    let reconstruction = scanner::reconstruct(&image, &calibration, &pose, &shown)?;
+    let elapsed_ms = t.elapsed().as_secs_f64() * 1e3;
+    let stats = reconstruction.stats;
+    let patch = scanner::patch(reconstruction, &shown)?;
+    write_file(&args.out, &weldpath::io::ply::write_binary(&patch))?;
+    println!(
+        "{} stripe centres in {} segments ({} recognised as the reference), {} indexed: {} points, {} triangles in {elapsed_ms:.1} ms",
+        stats.centres,
+        stats.segments,
+        stats.reference_segments,
+        stats.indexed_segments,
+        stats.indexed_centres,
+        stats.triangles
+    );
+    if stats.groups_without_reference + stats.groups_with_disagreeing_references > 0 {
+        println!(
+            "left unindexed: {} groups of stripes not tied to the reference (beyond an occlusion), {} whose reference candidates disagree",
+            stats.groups_without_reference, stats.groups_with_disagreeing_references
+        );
+    }
+    println!("wrote {}", display(&args.out));
+    Ok(EXIT_GO)
+}
+
+fn run_scan_sample(out: &Path, seed: u64) -> Result<i32, Failure> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| input(format!("cannot create the folder: {e} — {}", display(out))))?;
+    let calibration = scanner::sample_calibration();
+    let pose = scanner::sample_pose();
+    let job = weldpath::sample::sample_job(seed);
+    let part = job.cad.transformed(&job.robot_from_cad_true);
+    let sim = scanner::simulate(&part, &calibration, &pose, &ImageModel::realistic(), seed);
+    let pose_json = serde_json::json!({
+        "matrix": job::row_major(&glam::DMat4::from(pose)),
+        "note": "robot_from_scanner, row-major: the scanner frame of the calibration (x towards the scanner, z from projector to camera) in robot coordinates, mm",
+    });
+    let files: Vec<(&str, Vec<u8>)> = vec![
+        (
+            "scanner-calibration.json",
+            calibration.to_json().into_bytes(),
+        ),
+        (
+            "scanner-pose.json",
+            format!(
+                "{}\n",
+                serde_json::to_string_pretty(&pose_json).unwrap_or_default()
+            )
+            .into_bytes(),
+        ),
+        ("stripes.png", weldpath::io::image::write_png(&sim.image)),
+        (
+            "stripes-truth.ply",
+            weldpath::io::ply::write_binary(&sim.truth_mesh(&calibration)),
+        ),
+    ];
+    for (name, bytes) in files {
+        write_file(&out.join(name), &bytes)?;
+    }
+    println!(
+        "wrote the sample scanner and a stripe image of the sample part (misplaced as in `weldpath sample --seed {seed}`) to {}",
+        display(out)
+    );
+    Ok(EXIT_GO)
 }
 
 fn run_sample(out: &Path, seed: u64) -> Result<i32, Failure> {

@@ -88,6 +88,15 @@ pub enum Error {
     /// scan that does not constrain the pose).
     #[error("registration failed: {0}")]
     Registration(String),
+    /// A stripe image could not be used: not a PNG, truncated, or not what the scanner's
+    /// calibration describes.
+    #[error("cannot read the stripe image: {fault} — {file}")]
+    Image {
+        /// The image file's name.
+        file: String,
+        /// What is wrong.
+        fault: String,
+    },
     /// The job was cancelled by the user.
     #[error("cancelled")]
     Cancelled,

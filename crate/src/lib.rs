@@ -34,6 +34,7 @@ pub mod plan;
 pub mod registration;
 pub mod rng;
 pub mod sample;
+pub mod scanner;
 pub mod spatial;
 pub mod tagging;
 pub mod translation;

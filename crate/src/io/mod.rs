@@ -10,8 +10,10 @@
 //! | OBJ | [`obj`] | yes | |
 //! | glTF 2.0 `.glb` / `.gltf` (data URIs) | [`gltf`] | yes | `.glb` |
 //! | XYZ / CSV / TXT point lists | [`xyz`] | yes | |
+//! | PNG stripe images (8/16-bit gray) | [`image`] | yes | yes |
 
 pub mod gltf;
+pub mod image;
 pub mod obj;
 pub mod ply;
 pub mod stl;

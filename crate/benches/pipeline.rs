@@ -1,0 +1,1008 @@
+//! The native side of `make bench` (see BENCHMARKS.md at the root).
+//!
+//! 1. Generates the cases with fixed seeds under `bench-output/cases/`: the sample T-joint as a
+//!    coarse CAD and as a ~1M-triangle one (same shape), partial scans of ~20k, ~100k and ~1M
+//!    points of the part misplaced by 3 deg / 5 mm (0.05 mm noise, 0.5 % outliers), the visible
+//!    CAD samples of each (the ICP source, with normals), the Stanford bunny range scans in mm
+//!    with the visible samples of their model, and `cases.json` (files, truths, start poses,
+//!    settings) for `open3d_bench.py`.
+//! 2. Times every stage on them (file parsing, index builds, a pick, rendering and visibility,
+//!    scan preparation, ICP both metrics and both matching directions, translation, the whole
+//!    plan from the files) and records the heap peak of each, and the pose errors against the
+//!    truth; writes `bench-output/native.json`.
+//!
+//! weldpath is single-threaded: every figure here is one thread. Each measurement is repeated
+//! (15 times for the fast ones, 3 for those over 3 s, once over 20 s) and its median and
+//! minimum kept; a `cad_to_scan` ICP run still going after 20 s (the default `scan_to_cad`:
+//! 180 s) is stopped and only its per-iteration time reported.
+//! `WELDPATH_BENCH_QUICK=1` runs each measurement once and skips the 1M-point cases (a smoke
+//! test of the harness, not a measurement).
+
+// The counting allocator below needs `unsafe impl GlobalAlloc`; it is the bench's only unsafe
+// code and only forwards to the system allocator.
+#![allow(unsafe_code)]
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use glam::{DAffine3, DMat3, DMat4, DQuat, DVec3, Vec3};
+use serde_json::{json, Map, Value};
+use weldpath::io::{self, Units};
+use weldpath::job::{row_major, Click, Config, IcpConfig, IcpMethod, Matching, View};
+use weldpath::mesh::Mesh;
+use weldpath::plan::{self, Cad, Scan};
+use weldpath::registration::{Icp, Registration};
+use weldpath::sample::{self, ScanNoise, Scanner, TJointParams};
+use weldpath::spatial::{MeshIndex, PointIndex};
+use weldpath::visibility::{self, Surface};
+
+// ---------------------------------------------------------------------------------------------
+// Heap accounting
+
+/// Counts live and peak heap bytes (forwarding everything to the system allocator).
+struct Counting;
+
+static LIVE: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+fn grew(bytes: usize) {
+    let live = LIVE.fetch_add(bytes, Ordering::Relaxed) + bytes;
+    PEAK.fetch_max(live, Ordering::Relaxed);
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(layout) };
+        if !p.is_null() {
+            grew(layout.size());
+        }
+        p
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc_zeroed(layout) };
+        if !p.is_null() {
+            grew(layout.size());
+        }
+        p
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let p = unsafe { System.realloc(ptr, layout, new_size) };
+        if !p.is_null() {
+            if new_size >= layout.size() {
+                grew(new_size - layout.size());
+            } else {
+                LIVE.fetch_sub(layout.size() - new_size, Ordering::Relaxed);
+            }
+        }
+        p
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) };
+        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+const MB: f64 = 1024.0 * 1024.0;
+
+// ---------------------------------------------------------------------------------------------
+// Timing
+
+/// Median and minimum of repeated runs, and the heap peak of the first one above what was live
+/// before it.
+#[derive(Debug, Clone, Copy)]
+struct Stat {
+    median_ms: f64,
+    min_ms: f64,
+    reps: usize,
+    peak_bytes: usize,
+}
+
+impl Stat {
+    fn json(&self) -> Map<String, Value> {
+        let mut m = Map::new();
+        m.insert("median_ms".into(), json!(round(self.median_ms, 6)));
+        m.insert("min_ms".into(), json!(round(self.min_ms, 6)));
+        m.insert("reps".into(), json!(self.reps));
+        m.insert(
+            "peak_mb".into(),
+            json!(round(self.peak_bytes as f64 / MB, 2)),
+        );
+        m
+    }
+}
+
+fn round(x: f64, digits: i32) -> f64 {
+    let s = 10f64.powi(digits);
+    (x * s).round() / s
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+struct Bench {
+    quick: bool,
+    /// Upper bound on the runs of a measurement.
+    max_reps: usize,
+    out: PathBuf,
+    cases: Map<String, Value>,
+    started: Instant,
+}
+
+impl Bench {
+    /// How many runs a measurement whose first run took `first` gets.
+    fn reps(&self, first: Duration) -> usize {
+        let s = first.as_secs_f64();
+        let reps = if self.quick || s > 20.0 {
+            1
+        } else if s > 3.0 {
+            3
+        } else if s > 0.5 {
+            5
+        } else if s > 0.05 {
+            9
+        } else {
+            15
+        };
+        reps.min(self.max_reps)
+    }
+
+    /// Times `run(setup())` (the setup is not timed): a first run (kept only when it took over
+    /// 0.5 s, else a warm-up), then repeats; returns the statistics and the last output.
+    fn time_with<S, T>(
+        &self,
+        mut setup: impl FnMut() -> S,
+        mut run: impl FnMut(S) -> T,
+    ) -> (Stat, T) {
+        let input = setup();
+        let before = LIVE.load(Ordering::Relaxed);
+        PEAK.store(before, Ordering::Relaxed);
+        let t = Instant::now();
+        let mut out = Some(run(input));
+        let first = t.elapsed();
+        let peak_bytes = PEAK.load(Ordering::Relaxed).saturating_sub(before);
+        let reps = self.reps(first);
+        let mut times = Vec::with_capacity(reps);
+        if first.as_secs_f64() > 0.5 || self.quick {
+            times.push(ms(first));
+        }
+        while times.len() < reps {
+            let input = setup();
+            drop(out.take());
+            let t = Instant::now();
+            out = Some(run(input));
+            times.push(ms(t.elapsed()));
+        }
+        let min_ms = times.iter().copied().fold(f64::INFINITY, f64::min);
+        let stat = Stat {
+            median_ms: median(&mut times),
+            min_ms,
+            reps: times.len(),
+            peak_bytes,
+        };
+        (stat, out.expect("ran at least once"))
+    }
+
+    fn time<T>(&self, mut run: impl FnMut() -> T) -> (Stat, T) {
+        self.time_with(|| (), |()| run())
+    }
+
+    fn record(&mut self, key: &str, stat: &Stat, extra: Value) {
+        let mut m = stat.json();
+        if let Value::Object(e) = extra {
+            m.extend(e);
+        }
+        eprintln!(
+            "[{:6.1} s] {key:28} median {:10.3} ms  min {:10.3} ms  x{:<2}  peak {:8.1} MB",
+            self.started.elapsed().as_secs_f64(),
+            stat.median_ms,
+            stat.min_ms,
+            stat.reps,
+            stat.peak_bytes as f64 / MB
+        );
+        self.cases.insert(key.into(), Value::Object(m));
+    }
+
+    fn case_path(&self, name: &str) -> PathBuf {
+        self.out.join("cases").join(name)
+    }
+
+    fn write(&self, name: &str, bytes: &[u8]) {
+        let path = self.case_path(name);
+        std::fs::create_dir_all(path.parent().expect("a folder")).expect("create bench-output");
+        std::fs::write(&path, bytes).unwrap_or_else(|e| panic!("write {}: {e}", path.display()));
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Geometry helpers
+
+/// Splits every triangle of `mesh` into `n * n` (each edge into `n` parts): the same surface
+/// with `n²` times the triangles, same winding. Vertices are not shared between the original
+/// triangles (the STL file is a soup anyway).
+fn subdivide(mesh: &Mesh, n: usize) -> Mesh {
+    let mut out = Mesh::default();
+    out.positions
+        .reserve(mesh.triangles.len() * (n + 1) * (n + 2) / 2);
+    out.triangles.reserve(mesh.triangles.len() * n * n);
+    for i in 0..mesh.triangles.len() {
+        let [a, b, c] = mesh.triangle(i).map(|p| p.as_dvec3());
+        let base = out.positions.len() as u32;
+        // Vertex (u, v), u + v <= n, at a + (b - a) u / n + (c - a) v / n; row u holds n + 1 - u.
+        let mut row_start = Vec::with_capacity(n + 2);
+        for u in 0..=n {
+            row_start.push(out.positions.len() as u32 - base);
+            for v in 0..=(n - u) {
+                let p = a + (b - a) * (u as f64 / n as f64) + (c - a) * (v as f64 / n as f64);
+                out.positions.push(p.as_vec3());
+            }
+        }
+        let at = |u: usize, v: usize| base + row_start[u] + v as u32;
+        for u in 0..n {
+            for v in 0..(n - u) {
+                out.triangles.push([at(u, v), at(u + 1, v), at(u, v + 1)]);
+                if u + v + 1 < n {
+                    out.triangles
+                        .push([at(u + 1, v), at(u + 1, v + 1), at(u, v + 1)]);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn corners_of(mesh: &Mesh) -> [DVec3; 8] {
+    let b = mesh.aabb().expect("a non-empty mesh");
+    std::array::from_fn(|i| {
+        DVec3::new(
+            if i & 1 == 0 { b.min.x } else { b.max.x },
+            if i & 2 == 0 { b.min.y } else { b.max.y },
+            if i & 4 == 0 { b.min.z } else { b.max.z },
+        )
+    })
+}
+
+/// Rotation (deg) and translation (mm) of `estimate * inv(truth)`, and the largest distance
+/// between the two placements of the part's bounding-box corners (mm).
+fn pose_error(estimate: &DAffine3, truth: &DAffine3, corners: &[DVec3; 8]) -> Value {
+    let d = *estimate * truth.inverse();
+    let q = DQuat::from_mat3(&d.matrix3).normalize();
+    let angle_deg = (2.0 * q.w.abs().min(1.0).acos()).to_degrees();
+    let corner_mm = corners
+        .iter()
+        .map(|c| (estimate.transform_point3(*c) - truth.transform_point3(*c)).length())
+        .fold(0.0, f64::max);
+    json!({
+        "rot_err_deg": round(angle_deg, 6),
+        "trans_err_mm": round(d.translation.length(), 6),
+        "corner_err_mm": round(corner_mm, 6),
+    })
+}
+
+fn merge(a: Value, b: Value) -> Value {
+    match (a, b) {
+        (Value::Object(mut a), Value::Object(b)) => {
+            a.extend(b);
+            Value::Object(a)
+        }
+        (a, _) => a,
+    }
+}
+
+fn pose_json(m: &DAffine3) -> Value {
+    json!(row_major(&DMat4::from(*m)).to_vec())
+}
+
+fn surface_file(surface: &Surface) -> Vec<u8> {
+    io::ply::write_binary(&Mesh {
+        positions: surface.points.clone(),
+        triangles: Vec::new(),
+        normals: Some(surface.normals.clone()),
+    })
+}
+
+/// The visible samples back from their PLY file (what both sides register).
+fn read_surface(bytes: &[u8], name: &str) -> Surface {
+    let mesh = io::ply::read(bytes, name).expect("visible samples");
+    let normals = mesh.normals.expect("the visible samples have normals");
+    Surface {
+        triangles: vec![0; mesh.positions.len()],
+        points: mesh.positions,
+        normals,
+    }
+}
+
+/// The sample scanner with its image scaled by `scale` in both directions (same field of view:
+/// finer pixels, more points on the same patch).
+fn scaled_scanner(scale: f64) -> Scanner {
+    let s = sample::sample_scanner();
+    Scanner {
+        width: ((s.width as f64 * scale).round() as u32).max(2),
+        height: ((s.height as f64 * scale).round() as u32).max(2),
+        ..s
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Cases
+
+/// Seed of the T-joint cases' true misplacement.
+const TRUTH_SEED: u64 = 2025;
+const TRUTH_DEG: f64 = 3.0;
+const TRUTH_MM: f64 = 5.0;
+/// Settings shared with Open3D.
+const MAX_CORRESPONDENCE_MM: f64 = 10.0;
+const MAX_ITERATIONS: usize = 60;
+/// Triangles of the fine CAD, about.
+const FINE_TRIANGLES: usize = 1_000_000;
+/// A `cad_to_scan` ICP run still going after this long is stopped (only its per-iteration time
+/// counts): on the 1M case it needs minutes. The default `scan_to_cad` gets `ICP_CAP_DEFAULT`.
+const ICP_CAP: Duration = Duration::from_secs(20);
+const ICP_CAP_DEFAULT: Duration = Duration::from_secs(180);
+
+struct TCase {
+    size: &'static str,
+    scan_file: String,
+    visible_file: String,
+    scan_points: usize,
+}
+
+struct IcpInput<'a> {
+    key_suffix: String,
+    surface: &'a Surface,
+    scan_mesh: &'a Mesh,
+    truth: DAffine3,
+    initial: DAffine3,
+    corners: [DVec3; 8],
+}
+
+fn icp_config(method: IcpMethod, matching: Matching) -> IcpConfig {
+    IcpConfig {
+        method,
+        matching,
+        max_iterations: MAX_ITERATIONS,
+        max_correspondence_mm: MAX_CORRESPONDENCE_MM,
+        ..IcpConfig::default()
+    }
+}
+
+const VARIANTS: [(&str, IcpMethod, Matching); 4] = [
+    ("icp_p2pl", IcpMethod::PointToPlane, Matching::ScanToCad),
+    ("icp_p2pl_c2s", IcpMethod::PointToPlane, Matching::CadToScan),
+    ("icp_p2p", IcpMethod::PointToPoint, Matching::ScanToCad),
+    ("icp_p2p_c2s", IcpMethod::PointToPoint, Matching::CadToScan),
+];
+
+/// Scan preparation and the four ICP variants on one case; returns the scan and the default
+/// (point-to-plane, scan-to-CAD) registration.
+fn bench_icp(bench: &mut Bench, input: &IcpInput) -> (Scan, Registration) {
+    let sfx = &input.key_suffix;
+    let (stat, scan) = bench.time_with(
+        || input.scan_mesh.clone(),
+        |mesh| Scan::from_mesh(mesh, "scan.ply", String::new()),
+    );
+    bench.record(
+        &format!("scan_load_{sfx}"),
+        &stat,
+        json!({"points": input.scan_mesh.positions.len(), "working_points": scan.points.len(),
+               "spacing_mm": round(scan.spacing_mm, 4)}),
+    );
+    let mut default_reg = None;
+    for (name, method, matching) in VARIANTS {
+        let config = icp_config(method, matching);
+        let cap = match matching {
+            Matching::CadToScan => ICP_CAP,
+            Matching::ScanToCad => ICP_CAP_DEFAULT,
+        };
+        // `registration::register`'s loop, stopped when a run goes on past the cap.
+        let mut truncated = false;
+        let (stat, reg) = bench.time(|| {
+            let started = Instant::now();
+            let mut icp =
+                Icp::new(input.surface, scan.view(), input.initial, &config).expect("registration");
+            while !icp.is_done() {
+                icp.step().expect("registration");
+                if started.elapsed() > cap {
+                    truncated = true;
+                    break;
+                }
+            }
+            icp.finish()
+        });
+        let per_iter = stat.median_ms / reg.iterations.max(1) as f64;
+        let extra = json!({
+            "iterations": reg.iterations,
+            "converged": reg.converged,
+            "truncated": truncated,
+            "per_iter_ms": round(per_iter, 4),
+            "source_points": input.surface.len(),
+            "target_points": input.scan_mesh.positions.len(),
+            "method": method.name(),
+            "matching": match matching { Matching::ScanToCad => "scan_to_cad", Matching::CadToScan => "cad_to_scan" },
+            "threads": 1,
+        });
+        let errors = pose_error(&reg.robot_from_cad, &input.truth, &input.corners);
+        let mut stat = stat;
+        let mut extra = extra;
+        if truncated {
+            // Not a total: the time of the iterations run is kept apart (per_iter_ms divides it).
+            extra["measured_ms"] = json!(round(stat.median_ms, 3));
+            stat.median_ms = f64::NAN;
+            stat.min_ms = f64::NAN;
+        }
+        bench.record(&format!("{name}_{sfx}"), &stat, merge(extra, errors));
+        if name == "icp_p2pl" {
+            default_reg = Some(reg);
+        }
+    }
+    (scan, default_reg.expect("the default variant ran"))
+}
+
+fn main() {
+    let quick = std::env::var_os("WELDPATH_BENCH_QUICK").is_some_and(|v| v != "0");
+    let out = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../bench-output")).to_path_buf();
+    let mut bench = Bench {
+        quick,
+        max_reps: usize::MAX,
+        out: out.clone(),
+        cases: Map::new(),
+        started: Instant::now(),
+    };
+    std::fs::create_dir_all(out.join("cases")).expect("create bench-output/cases");
+    let load_start = load_average();
+    let mut manifest = Map::new();
+
+    // ---- The T-joint CADs ----
+    let coarse = sample::t_joint(&TJointParams::default());
+    let n = ((FINE_TRIANGLES as f64 / coarse.triangles.len() as f64).sqrt()).round() as usize;
+    let fine_soup = subdivide(&coarse, n);
+    bench.write(
+        "cad_coarse.stl",
+        &io::stl::write_binary(&coarse, "weldpath bench: T-joint, coarse, mm"),
+    );
+    bench.write(
+        "cad_fine.stl",
+        &io::stl::write_binary(&fine_soup, "weldpath bench: T-joint, subdivided, mm"),
+    );
+    drop(fine_soup);
+    eprintln!(
+        "CAD: coarse {} triangles, fine {} triangles (each split {n} x {n})",
+        coarse.triangles.len(),
+        coarse.triangles.len() * n * n
+    );
+
+    // ---- File parsing: STL ----
+    let mut cads = Vec::new();
+    for name in ["coarse", "fine"] {
+        let file = format!("cad_{name}.stl");
+        let path = bench.case_path(&file);
+        let (stat, mesh) = bench.time(|| {
+            let bytes = std::fs::read(&path).expect("read the STL");
+            io::read_cad(&bytes, &file, Units::Mm).expect("parse the STL")
+        });
+        let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        bench.record(
+            &format!("parse_stl_{name}"),
+            &stat,
+            json!({"file_bytes": bytes, "triangles": mesh.triangles.len(), "vertices": mesh.positions.len()}),
+        );
+        cads.push((name, file, mesh));
+    }
+    let fine_mesh = cads[1].2.clone();
+
+    // ---- Index builds and a pick on the fine CAD ----
+    let (stat, mesh_index) = bench.time(|| MeshIndex::new(&fine_mesh));
+    bench.record(
+        "index_bvh_fine",
+        &stat,
+        json!({"triangles": mesh_index.len()}),
+    );
+    let cad_fine = Cad::from_mesh(fine_mesh.clone(), "cad_fine.stl", String::new()).expect("CAD");
+    let cad_coarse =
+        Cad::from_mesh(cads[0].2.clone(), "cad_coarse.stl", String::new()).expect("CAD");
+    let sample_job = sample::sample_job(1);
+    let clicks: Vec<Click> = sample_job.job.clicks.clone();
+    let view: View = sample_job.job.view.expect("the sample job has a view");
+    {
+        let rays: Vec<(DVec3, DVec3)> = clicks
+            .iter()
+            .map(|c| (c.origin(), c.direction().normalize()))
+            .collect();
+        let picks = if quick { 100 } else { 2000 };
+        let mut times = Vec::with_capacity(picks * rays.len());
+        let mut hits = 0;
+        for _ in 0..picks {
+            for (o, d) in &rays {
+                let t = Instant::now();
+                let hit = cad_fine.index.cast_ray(*o, *d, f64::MAX);
+                times.push(ms(t.elapsed()));
+                hits += usize::from(hit.is_some());
+            }
+        }
+        let min_ms = times.iter().copied().fold(f64::INFINITY, f64::min);
+        let stat = Stat {
+            median_ms: median(&mut times),
+            min_ms,
+            reps: times.len(),
+            peak_bytes: 0,
+        };
+        assert_eq!(hits, times.len(), "every sample click hits the CAD");
+        bench.record(
+            "pick_fine",
+            &stat,
+            json!({"triangles": cad_fine.index.len()}),
+        );
+        manifest.insert(
+            "pick_rays".into(),
+            json!(rays
+                .iter()
+                .map(|(o, d)| [o.x, o.y, o.z, d.x, d.y, d.z])
+                .collect::<Vec<_>>()),
+        );
+    }
+
+    // ---- Rendering and visibility (the sample job's view, CAD at identity) ----
+    let (stat, depth_fine) = bench.time(|| plan::render_cad(&cad_fine, &view, &DAffine3::IDENTITY));
+    bench.record(
+        "render_fine",
+        &stat,
+        json!({"triangles": cad_fine.mesh.triangles.len(), "width": view.width, "height": view.height}),
+    );
+    let (stat, _) = bench.time(|| plan::render_cad(&cad_coarse, &view, &DAffine3::IDENTITY));
+    bench.record("render_coarse", &stat, json!({}));
+    {
+        let samples = visibility::sample_surface(&cad_fine.mesh, 1_000_000, 77);
+        let clip = view.clip_from_robot();
+        let tolerance = Config::default().visibility.tolerance_mm;
+        let (stat, vis) =
+            bench.time(|| visibility::visible(&depth_fine, &clip, &samples.points, tolerance));
+        let seen = vis.iter().filter(|v| **v).count();
+        bench.record(
+            "visibility_1m",
+            &stat,
+            json!({"samples": samples.len(), "visible": seen}),
+        );
+        let config = Config::default();
+        let (stat, surface) = bench.time(|| {
+            plan::visible_cad(&cad_fine, &depth_fine, &clip, &DAffine3::IDENTITY, &config)
+        });
+        bench.record(
+            "visible_cad_fine",
+            &stat,
+            json!({"samples": surface.len(), "note": "plan's visible_cad: sample the CAD, keep the visible samples (default 20k)"}),
+        );
+    }
+
+    // ---- Scans of the misplaced part ----
+    let truth = sample::misplacement(TRUTH_DEG, TRUTH_MM, TRUTH_SEED);
+    let part = coarse.transformed(&truth);
+    let hits_at_1 =
+        sample::simulate_scan(&part, &scaled_scanner(1.0), &ScanNoise::none(), 1, false)
+            .positions
+            .len();
+    // WELDPATH_BENCH_SIZES=20k,1m picks sizes (for profiling); quick runs skip 1m.
+    let picked = std::env::var("WELDPATH_BENCH_SIZES").ok();
+    let all_sizes = [("20k", 20_000), ("100k", 100_000), ("1m", 1_000_000)];
+    let sizes: Vec<(&str, usize)> = all_sizes
+        .into_iter()
+        .filter(|(s, _)| match &picked {
+            Some(list) => list.split(',').any(|x| x.trim() == *s),
+            None => !quick || *s != "1m",
+        })
+        .collect();
+    let mut tcases = Vec::new();
+    let corners = corners_of(&coarse);
+    for (k, &(size, target)) in sizes.iter().enumerate() {
+        let noise = ScanNoise::default();
+        let scale = (target as f64 / (hits_at_1 as f64 * (1.0 + noise.outlier_fraction))).sqrt();
+        let scanner = scaled_scanner(scale);
+        let scan = sample::simulate_scan(&part, &scanner, &noise, 100 + k as u64, false);
+        let scan = Mesh::from_points(scan.positions);
+        let scan_file = format!("scan_{size}.ply");
+        bench.write(&scan_file, &io::ply::write_binary(&scan));
+        // The ICP source: as many visible CAD samples as the scan has points.
+        let config = Config {
+            samples: scan.positions.len(),
+            ..Config::default()
+        };
+        let surface = plan::visible_cad(
+            &cad_fine,
+            &depth_fine,
+            &view.clip_from_robot(),
+            &DAffine3::IDENTITY,
+            &config,
+        );
+        let visible_file = format!("visible_{size}.ply");
+        bench.write(&visible_file, &surface_file(&surface));
+        eprintln!(
+            "scan {size}: {} x {} pixels, {} points; {} visible CAD samples",
+            scanner.width,
+            scanner.height,
+            scan.positions.len(),
+            surface.len()
+        );
+        tcases.push(TCase {
+            size,
+            scan_file,
+            visible_file,
+            scan_points: scan.positions.len(),
+        });
+    }
+
+    // ---- Per scan size: parsing, kd build, scan preparation, ICP, translation ----
+    let default_config = Config::default();
+    let control = plan::tag_cad(&cad_fine, &clicks, &default_config, "clicks.json").expect("tag");
+    let weld_truth: Vec<DVec3> = control
+        .iter()
+        .map(|c| truth.transform_point3(c.p2))
+        .collect();
+    let mut icp_manifest = Vec::new();
+    for tc in &tcases {
+        let path = bench.case_path(&tc.scan_file);
+        let (stat, scan_mesh) = bench.time(|| {
+            let bytes = std::fs::read(&path).expect("read the PLY");
+            io::read_scan(&bytes, &tc.scan_file, Units::Mm).expect("parse the PLY")
+        });
+        bench.record(
+            &format!("parse_ply_{}", tc.size),
+            &stat,
+            json!({"file_bytes": std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0),
+                   "points": scan_mesh.positions.len()}),
+        );
+        let (stat, index) = bench.time(|| PointIndex::new(&scan_mesh.positions));
+        bench.record(
+            &format!("index_kd_{}", tc.size),
+            &stat,
+            json!({"points": index.len()}),
+        );
+        drop(index);
+        let surface_bytes = std::fs::read(bench.case_path(&tc.visible_file)).expect("visible");
+        let surface = read_surface(&surface_bytes, &tc.visible_file);
+        let input = IcpInput {
+            key_suffix: tc.size.to_string(),
+            surface: &surface,
+            scan_mesh: &scan_mesh,
+            truth,
+            initial: DAffine3::IDENTITY,
+            corners,
+        };
+        let (scan, reg) = bench_icp(&mut bench, &input);
+        // Translation of the control points at the registered pose (evaluate's step 5).
+        let t = reg.robot_from_cad;
+        let radius = default_config
+            .translation
+            .radius_mm
+            .max(3.0 * scan.spacing_mm);
+        let (stat, moved) = bench.time(|| {
+            control
+                .iter()
+                .map(|c| {
+                    let frame = t.matrix3 * c.frame;
+                    weldpath::translation::translate(
+                        scan.view(),
+                        scan.mesh_index.as_ref(),
+                        t.transform_point3(c.p1),
+                        frame.x_axis,
+                        Some(t.matrix3 * c.surface_normal),
+                        radius,
+                    )
+                    .ok()
+                })
+                .collect::<Vec<_>>()
+        });
+        let worst = moved
+            .iter()
+            .zip(&weld_truth)
+            .map(|(m, w)| m.map_or(f64::INFINITY, |m| (m.point - *w).length()))
+            .fold(0.0, f64::max);
+        bench.record(
+            &format!("translate_{}", tc.size),
+            &stat,
+            json!({"points": control.len(), "worst_weld_err_mm": round(worst, 5)}),
+        );
+        icp_manifest.push(json!({
+            "suffix": tc.size, "group": "tjoint", "scan_points": tc.scan_points,
+            "source": format!("cases/{}", tc.visible_file), "target": format!("cases/{}", tc.scan_file),
+            "truth": pose_json(&truth), "initial": pose_json(&DAffine3::IDENTITY),
+            "corners": corners.iter().map(|c| c.to_array()).collect::<Vec<_>>(),
+        }));
+    }
+
+    // ---- The Stanford bunny range scans registered to their model ----
+    let bunny_dir = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../shared/data/stanford-bunny"
+    ));
+    // At most 3 runs per measurement on the ten real scans (WELDPATH_BENCH_BUNNY=0 skips them).
+    let bunny_wanted = std::env::var_os("WELDPATH_BENCH_BUNNY").is_none_or(|v| v != "0");
+    bench.max_reps = 3;
+    let bunny_cases = if bunny_wanted {
+        bunny(&mut bench, bunny_dir)
+    } else {
+        Some(Vec::new())
+    };
+    bench.max_reps = usize::MAX;
+    match bunny_cases {
+        Some(list) => icp_manifest.extend(list),
+        None => {
+            eprintln!(
+                "note: {} is absent: the bunny cases are skipped",
+                bunny_dir.display()
+            );
+            manifest.insert(
+                "bunny_note".into(),
+                json!(format!("{} absent: skipped", bunny_dir.display())),
+            );
+        }
+    }
+
+    // ---- The whole plan from the files (default config: 20k samples, 4 repeatability starts) ----
+    let mut plans = Vec::new();
+    for (cad_name, cad_file, cad_mesh) in &cads {
+        for tc in &tcases {
+            let cad_path = bench.case_path(cad_file);
+            let scan_path = bench.case_path(&tc.scan_file);
+            let loaded_bytes =
+                12 * (cad_mesh.positions.len() + cad_mesh.triangles.len()) + 12 * tc.scan_points;
+            let mut file_bytes = 0;
+            // The steps of `plan::plan` one by one (as `weldpath plan` runs them), each timed.
+            let mut steps: Vec<[f64; 6]> = Vec::new();
+            let (stat, outcome) = bench.time(|| {
+                let mut lap = Instant::now();
+                let mut split = || ms(std::mem::replace(&mut lap, Instant::now()).elapsed());
+                let cad_bytes = std::fs::read(&cad_path).expect("read the CAD");
+                let scan_bytes = std::fs::read(&scan_path).expect("read the scan");
+                file_bytes = cad_bytes.len() + scan_bytes.len();
+                let cad = Cad::from_bytes(&cad_bytes, cad_file, Units::Mm).expect("CAD");
+                let load_cad = split();
+                let scan = Scan::from_bytes(&scan_bytes, &tc.scan_file, Units::Mm).expect("scan");
+                let load_scan = split();
+                let control =
+                    plan::tag_cad(&cad, &clicks, &default_config, "clicks.json").expect("tag");
+                let depth = plan::render_cad(&cad, &view, &DAffine3::IDENTITY);
+                let visible = plan::visible_cad(
+                    &cad,
+                    &depth,
+                    &view.clip_from_robot(),
+                    &DAffine3::IDENTITY,
+                    &default_config,
+                );
+                let visibility = split();
+                let reg = weldpath::registration::register(
+                    &visible,
+                    scan.view(),
+                    DAffine3::IDENTITY,
+                    &default_config.icp,
+                    |_| true,
+                )
+                .expect("registration");
+                let register = split();
+                let outcome = plan::evaluate(&scan, &control, &visible, reg, &default_config);
+                let evaluate = split();
+                let total = load_cad + load_scan + visibility + register + evaluate;
+                steps.push([load_cad, load_scan, visibility, register, evaluate, total]);
+                outcome
+            });
+            let step_median = |k: usize| {
+                let mut v: Vec<f64> = steps.iter().map(|s| s[k]).collect();
+                round(median(&mut v), 3)
+            };
+            let breakdown = json!({
+                "read_parse_index_cad_ms": step_median(0), "read_parse_prepare_scan_ms": step_median(1),
+                "tag_render_visible_ms": step_median(2), "register_ms": step_median(3),
+                "evaluate_ms": step_median(4),
+            });
+            let reg = outcome.registration.as_ref().expect("offline plan");
+            let worst = outcome
+                .points
+                .iter()
+                .zip(&weld_truth)
+                .map(|(p, w)| (p.weld.position - *w).length())
+                .fold(0.0, f64::max);
+            let key = format!("plan_{cad_name}_{}", tc.size);
+            let extra = json!({
+                "go": outcome.go, "failed": outcome.failed, "iterations": reg.iterations,
+                "worst_weld_err_mm": round(worst, 5),
+                "loaded_mb": round(loaded_bytes as f64 / MB, 2),
+                "file_mb": round(file_bytes as f64 / MB, 2),
+                "peak_over_loaded": round(stat.peak_bytes as f64 / loaded_bytes as f64, 2),
+                "peak_excl_files_over_loaded": round(stat.peak_bytes.saturating_sub(file_bytes) as f64 / loaded_bytes as f64, 2),
+                "steps": breakdown,
+            });
+            let errors = pose_error(&reg.robot_from_cad, &truth, &corners);
+            bench.record(&key, &stat, merge(extra, errors));
+            plans.push(json!({"key": key, "cad": format!("cases/{cad_file}"), "scan": format!("cases/{}", tc.scan_file)}));
+        }
+    }
+
+    // ---- Outputs ----
+    manifest.insert(
+        "settings".into(),
+        json!({
+            "max_correspondence_mm": MAX_CORRESPONDENCE_MM, "max_iterations": MAX_ITERATIONS,
+            "relative_fitness": 1e-6, "relative_rmse": 1e-6, "normals_knn": 16,
+            "truth": {"rotation_deg": TRUTH_DEG, "translation_mm": TRUTH_MM, "seed": TRUTH_SEED},
+        }),
+    );
+    manifest.insert(
+        "parse".into(),
+        json!([
+            {"key": "parse_stl_coarse", "file": "cases/cad_coarse.stl", "kind": "mesh"},
+            {"key": "parse_stl_fine", "file": "cases/cad_fine.stl", "kind": "mesh"},
+        ]),
+    );
+    manifest.insert(
+        "scans".into(),
+        json!(tcases.iter().map(|t| json!({"size": t.size, "file": format!("cases/{}", t.scan_file), "points": t.scan_points})).collect::<Vec<_>>()),
+    );
+    manifest.insert("icp".into(), json!(icp_manifest));
+    manifest.insert("plans".into(), json!(plans));
+    manifest.insert("quick".into(), json!(quick));
+    std::fs::write(
+        out.join("cases/cases.json"),
+        serde_json::to_string_pretty(&Value::Object(manifest)).expect("json"),
+    )
+    .expect("write cases.json");
+    let native = json!({
+        "load_average_start": load_start,
+        "load_average_end": load_average(),
+        "implementation": "weldpath native",
+        "threads": 1,
+        "quick": quick,
+        "total_s": round(bench.started.elapsed().as_secs_f64(), 1),
+        "cases": Value::Object(bench.cases.clone()),
+    });
+    std::fs::write(
+        out.join("native.json"),
+        serde_json::to_string_pretty(&native).expect("json"),
+    )
+    .expect("write native.json");
+    eprintln!(
+        "wrote {} and {} ({:.0} s)",
+        out.join("native.json").display(),
+        out.join("cases/cases.json").display(),
+        bench.started.elapsed().as_secs_f64()
+    );
+}
+
+/// The 1, 5 and 15 minute load averages (the machine is shared), when Linux tells them.
+fn load_average() -> Value {
+    let text = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let v: Vec<f64> = text
+        .split_whitespace()
+        .take(3)
+        .filter_map(|x| x.parse().ok())
+        .collect();
+    json!(v)
+}
+
+/// `p_world = R(q)^T p_scan + t` (bun.conf's convention, see the data's README), in mm.
+fn world_from_scan(t: [f64; 3], q: [f64; 4]) -> DAffine3 {
+    let r = DMat3::from_quat(DQuat::from_xyzw(q[0], q[1], q[2], q[3]).normalize());
+    DAffine3::from_mat3_translation(r.transpose(), DVec3::from_array(t) * 1000.0)
+}
+
+/// The bunny cases: each range scan (mm, as binary PLY) and the visible samples of the model
+/// from the scanner's side; ICP from the truth perturbed by 3 deg / 5 mm about the model's
+/// centre. `None` when the data is absent.
+fn bunny(bench: &mut Bench, dir: &Path) -> Option<Vec<Value>> {
+    let conf = std::fs::read_to_string(dir.join("bun.conf")).ok()?;
+    let model_bytes = std::fs::read(dir.join("bun_zipper.ply")).ok()?;
+    let model = io::read_cad(&model_bytes, "bun_zipper.ply", Units::M).expect("bunny model");
+    let corners = corners_of(&model);
+    let centre = model.aabb().expect("model").center();
+    let cad = Cad::from_mesh(model, "bun_zipper.ply", String::new()).expect("bunny CAD");
+    let mut list = Vec::new();
+    for (k, line) in conf.lines().filter(|l| l.starts_with("bmesh")).enumerate() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        let name = f[1].trim_end_matches(".ply");
+        let v: Vec<f64> = f[2..9].iter().map(|x| x.parse().expect("number")).collect();
+        let truth = world_from_scan([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]]).inverse();
+        let path = dir.join(f[1]);
+        let original = std::fs::read(&path).ok()?;
+        if k == 0 {
+            let (stat, mesh) = bench.time(|| {
+                let bytes = std::fs::read(&path).expect("read");
+                io::read_scan(&bytes, f[1], Units::M).expect("bunny scan")
+            });
+            bench.record(
+                &format!("parse_ply_ascii_{name}"),
+                &stat,
+                json!({"file_bytes": original.len(), "points": mesh.positions.len()}),
+            );
+        }
+        let scan_mesh = io::read_scan(&original, f[1], Units::M).expect("bunny scan");
+        let scan_file = format!("bunny/{name}.ply");
+        bench.write(&scan_file, &io::ply::write_binary(&scan_mesh));
+        // The start: the truth moved by 3 deg and 5 mm about the model's centre (model frame).
+        let m = sample::misplacement(3.0, 5.0, 500 + k as u64);
+        let perturb = DAffine3::from_translation(centre + m.translation)
+            * DAffine3::from_mat3(m.matrix3)
+            * DAffine3::from_translation(-centre);
+        let initial = truth * perturb;
+        // The scanner looks down -z of the scan's frame (the Cyberware frame; the scans' normals
+        // face +z): a distant narrow camera above the scan's centre, on the model at the start.
+        let c = scan_mesh.aabb().expect("scan").center();
+        let distance = 1500.0;
+        let view = View {
+            eye: (c + DVec3::Z * distance).to_array(),
+            target: c.to_array(),
+            up: [0.0, 1.0, 0.0],
+            fov_y_deg: 2.0 * (130.0_f64 / distance).atan().to_degrees(),
+            width: 1024,
+            height: 1024,
+            near: distance - 400.0,
+            far: distance + 400.0,
+        };
+        let depth = plan::render_cad(&cad, &view, &initial);
+        let config = Config {
+            samples: scan_mesh.positions.len(),
+            ..Config::default()
+        };
+        let surface = plan::visible_cad(&cad, &depth, &view.clip_from_robot(), &initial, &config);
+        let visible_file = format!("bunny/{name}_visible.ply");
+        let bytes = surface_file(&surface);
+        bench.write(&visible_file, &bytes);
+        let surface = read_surface(&bytes, &visible_file);
+        // Sanity of the convention: scan points to the model at the truth.
+        let placed: Vec<Vec3> = cad
+            .mesh
+            .positions
+            .iter()
+            .map(|p| truth.transform_point3(p.as_dvec3()).as_vec3())
+            .collect();
+        let index = PointIndex::new(&placed);
+        let mut d: Vec<f64> = scan_mesh
+            .positions
+            .iter()
+            .step_by(20)
+            .filter_map(|p| index.nearest(*p).map(|x| x.1 as f64))
+            .collect();
+        let med = median(&mut d);
+        eprintln!(
+            "bunny {name}: {} scan points, {} visible model samples, median scan-to-model-vertex {med:.3} mm at the truth",
+            scan_mesh.positions.len(),
+            surface.len()
+        );
+        let input = IcpInput {
+            key_suffix: name.to_string(),
+            surface: &surface,
+            scan_mesh: &scan_mesh,
+            truth,
+            initial,
+            corners,
+        };
+        bench_icp(bench, &input);
+        let mut entry = json!({
+            "suffix": name, "group": "bunny", "scan_points": scan_mesh.positions.len(),
+            "source": format!("cases/{visible_file}"), "target": format!("cases/{scan_file}"),
+            "truth": pose_json(&truth), "initial": pose_json(&initial),
+            "corners": corners.iter().map(|c| c.to_array()).collect::<Vec<_>>(),
+            "truth_check_median_mm": round(med, 4),
+        });
+        if k == 0 {
+            // The original ASCII file (metres), whose parsing both sides time.
+            entry["original"] = json!(path.display().to_string());
+        }
+        list.push(entry);
+    }
+    Some(list)
+}

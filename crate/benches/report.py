@@ -1,0 +1,506 @@
+#!/usr/bin/env python3
+"""The report of `make bench`: merges the native, Open3D (1 and 2 threads) and, when present,
+wasm results, prints the side-by-side table, checks the issue's targets, and writes
+bench-output/results.json, bench-output/time_vs_size.svg and the figures section of
+BENCHMARKS.md (between its `<!-- results:begin -->` and `<!-- results:end -->` markers).
+
+Standard library only. Speed-up = Open3D's median / weldpath's median (above 1: weldpath is
+faster). bench-output/wasm.json, when the browser run wrote it, has the native case keys:
+{"cases": {"icp_p2pl_100k": {"median_ms": ...}, ...}}.
+"""
+
+import argparse
+import datetime
+import gzip
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
+
+BEGIN = "<!-- results:begin -->"
+END = "<!-- results:end -->"
+
+
+def load(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
+def num(v):
+    return v if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)) else None
+
+
+def fmt_ms(v):
+    v = num(v)
+    if v is None:
+        return "–"
+    if v < 0.1:
+        return f"{v * 1000:.1f} µs"
+    if v < 10:
+        return f"{v:.2f}"
+    if v < 1000:
+        return f"{v:.1f}"
+    return f"{v:,.0f}"
+
+
+def fmt_t(v):
+    """A time with its unit."""
+    text = fmt_ms(v)
+    return text if text.endswith("µs") or text == "–" else text + " ms"
+
+
+def fmt_x(v):
+    v = num(v)
+    return "–" if v is None else f"{v:.2f}x"
+
+
+def ratio(other, ours):
+    other, ours = num(other), num(ours)
+    if other is None or ours is None or ours <= 0:
+        return None
+    return other / ours
+
+
+class Results:
+    def __init__(self, out):
+        self.out = out
+        self.native = load(os.path.join(out, "native.json")) or {"cases": {}}
+        self.o1 = load(os.path.join(out, "open3d_1t.json")) or {"cases": {}}
+        self.o2 = load(os.path.join(out, "open3d_2t.json")) or {"cases": {}}
+        self.wasm = load(os.path.join(out, "wasm.json"))
+        self.manifest = load(os.path.join(out, "cases", "cases.json")) or {}
+
+    def n(self, key):
+        return self.native["cases"].get(key) or {}
+
+    def o(self, threads, key):
+        return ((self.o1 if threads == 1 else self.o2)["cases"]).get(key) or {}
+
+    def w(self, key):
+        if not self.wasm:
+            return {}
+        return self.wasm.get("cases", {}).get(key) or {}
+
+    def suffixes(self, group):
+        return [e["suffix"] for e in self.manifest.get("icp", []) if e.get("group") == group]
+
+    def scan_points(self, suffix):
+        for e in self.manifest.get("icp", []):
+            if e["suffix"] == suffix:
+                return e["scan_points"]
+        return None
+
+
+def err(case):
+    r, t, c = (num(case.get(k)) for k in ("rot_err_deg", "trans_err_mm", "corner_err_mm"))
+    if r is None:
+        return "–"
+    return f"{r:.4f}° {t:.4f} {c:.4f}"
+
+
+def icp_cell(case):
+    m = num(case.get("median_ms"))
+    its = case.get("iterations")
+    per = num(case.get("per_iter_ms"))
+    if m is None and per is not None:
+        return f"> {fmt_ms(case.get('measured_ms'))} (stopped at {its} it., {fmt_ms(per)}/it.)"
+    if m is None:
+        return "–"
+    return f"{fmt_ms(m)} ({its} it., {fmt_ms(per)}/it.)"
+
+
+# ---------------------------------------------------------------------------------------------
+# Tables (rows of cells; the first row is the header)
+
+
+def stage_rows(res):
+    """Non-ICP stages: ours vs Open3D where it has the stage, and wasm when present."""
+    rows = [["stage", "case", "weldpath ms", "Open3D 1t ms", "Open3D 2t ms", "speed-up 1t", "speed-up 2t", "wasm ms", "wasm/native", "peak MB", "notes"]]
+    sizes = [s for s in ("20k", "100k", "1m") if res.n(f"parse_ply_{s}")]
+    items = [
+        ("parse binary STL", "parse_stl_coarse", "coarse T-joint"),
+        ("parse binary STL", "parse_stl_fine", "1M triangles"),
+    ]
+    items += [("parse binary PLY", f"parse_ply_{s}", f"scan {s}") for s in sizes]
+    items += [("parse ASCII PLY", "parse_ply_ascii_bun000", "bun000.ply (m)")]
+    items += [("index build: BVH", "index_bvh_fine", "1M triangles")]
+    items += [("index build: k-d tree", f"index_kd_{s}", f"scan {s}") for s in sizes]
+    items += [
+        ("pick (ray to CAD)", "pick_fine", "1M triangles"),
+        ("render depth (CPU)", "render_coarse", "1024x768"),
+        ("render depth (CPU)", "render_fine", "1M triangles, 1024x768"),
+        ("visibility", "visibility_1m", "1M samples vs depth buffer"),
+        ("visible CAD (plan)", "visible_cad_fine", "20k visible samples"),
+    ]
+    items += [("scan prep", f"scan_load_{s}", f"scan {s}") for s in sizes]
+    items += [("translation", f"translate_{s}", f"5 points, scan {s}") for s in sizes]
+    for cad in ("coarse", "fine"):
+        items += [("plan (files to verdict)", f"plan_{cad}_{s}", f"{cad} CAD, scan {s}") for s in sizes]
+    for stage, key, case in items:
+        n = res.n(key)
+        if not n:
+            continue
+        okey = key.replace("scan_load_", "normals_")
+        o1, o2, w = res.o(1, okey), res.o(2, okey), res.w(key)
+        notes = []
+        if key.startswith("parse_stl") and o1.get("dedup_ms") is not None:
+            notes.append(f"Open3D keeps the soup ({o1.get('vertices'):,} vertices); its merge +{fmt_t(o1['dedup_ms'])}")
+        if key.startswith("parse_stl"):
+            notes.append(f"ours welds to {n.get('vertices', 0):,} vertices")
+        if key.startswith("scan_load"):
+            notes.append(f"ours: voxel to {n.get('working_points', 0):,}, k-d, PCA normals; Open3D: normals KNN 16")
+        if key.startswith("plan_"):
+            go = "GO" if n.get("go") else "NO-GO"
+            st = n.get("steps") or {}
+            if st:
+                notes.append("steps: CAD " + fmt_t(st.get("read_parse_index_cad_ms")) + ", scan "
+                             + fmt_t(st.get("read_parse_prepare_scan_ms")) + ", tag+render+visible "
+                             + fmt_t(st.get("tag_render_visible_ms")) + ", ICP " + fmt_t(st.get("register_ms"))
+                             + ", evaluate " + fmt_t(st.get("evaluate_ms")))
+            notes.append(f"{go}, {n.get('iterations')} it., weld err {n.get('worst_weld_err_mm', 0):.4f} mm, pose {err(n)}, peak {n.get('peak_over_loaded')}x loaded ({n.get('peak_excl_files_over_loaded')}x without the file bytes)")
+        if key.startswith("translate"):
+            notes.append(f"worst weld err {n.get('worst_weld_err_mm')} mm")
+        if key == "pick_fine" and o1:
+            notes.append("Open3D: one cast_rays call from Python")
+        if key == "index_bvh_fine" and o1:
+            notes.append("Open3D: RaycastingScene (Embree) add + first cast")
+        wm = num(w.get("median_ms"))
+        rows.append([
+            stage, case, fmt_ms(n.get("median_ms")), fmt_ms(o1.get("median_ms")), fmt_ms(o2.get("median_ms")),
+            fmt_x(ratio(o1.get("median_ms"), n.get("median_ms"))), fmt_x(ratio(o2.get("median_ms"), n.get("median_ms"))),
+            fmt_ms(wm), fmt_x(ratio(wm, n.get("median_ms"))),
+            f"{n.get('peak_mb', 0):.1f}", "; ".join(notes),
+        ])
+    return rows
+
+
+VARIANTS = [
+    ("icp_p2pl", "icp_p2pl", "point-to-plane, scan_to_cad (default)"),
+    ("icp_p2pl_c2s", "icp_p2pl", "point-to-plane, cad_to_scan"),
+    ("icp_p2p", "icp_p2p", "point-to-point, scan_to_cad"),
+    ("icp_p2p_c2s", "icp_p2p", "point-to-point, cad_to_scan"),
+]
+
+
+def icp_rows(res, group):
+    rows = [["case", "variant", "weldpath (1 thread)", "Open3D 1t", "Open3D 2t", "speed-up 1t", "speed-up 2t", "incl. prep 1t / 2t", "wasm ms", "error weldpath (rot, trans mm, corners mm)", "error Open3D 1t"]]
+    for sfx in res.suffixes(group):
+        for ours, theirs, label in VARIANTS:
+            n = res.n(f"{ours}_{sfx}")
+            if not n:
+                continue
+            o1, o2 = res.o(1, f"{theirs}_{sfx}"), res.o(2, f"{theirs}_{sfx}")
+            prep_ours = num(res.n(f"scan_load_{sfx}").get("median_ms"))
+            incl = []
+            for t, o in ((1, o1), (2, o2)):
+                prep = num(res.o(t, f"normals_{sfx}").get("median_ms")) if theirs == "icp_p2pl" else 0.0
+                a = num(o.get("median_ms"))
+                b = num(n.get("median_ms"))
+                incl.append(ratio(a + prep if a is not None and prep is not None else None,
+                                  b + prep_ours if b is not None and prep_ours is not None else None))
+            w = res.w(f"{ours}_{sfx}")
+            rows.append([
+                f"{sfx} ({n.get('source_points', 0):,} → {n.get('target_points', 0):,})", label,
+                icp_cell(n), icp_cell(o1), icp_cell(o2),
+                fmt_x(ratio(o1.get("median_ms"), n.get("median_ms"))),
+                fmt_x(ratio(o2.get("median_ms"), n.get("median_ms"))),
+                f"{fmt_x(incl[0])} / {fmt_x(incl[1])}",
+                fmt_ms(w.get("median_ms")),
+                err(n), err(o1),
+            ])
+    return rows
+
+
+def markdown(rows):
+    head = "| " + " | ".join(rows[0]) + " |"
+    sep = "|" + "|".join("---" for _ in rows[0]) + "|"
+    body = ["| " + " | ".join(str(c).replace("|", "/") for c in r) + " |" for r in rows[1:]]
+    return "\n".join([head, sep] + body)
+
+
+def plain(rows):
+    widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
+    lines = []
+    for k, r in enumerate(rows):
+        lines.append("  ".join(str(c).ljust(widths[i]) for i, c in enumerate(r)).rstrip())
+        if k == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# Targets
+
+
+def wasm_module_gzip():
+    for p in ("target/pkg/weldpath_bg.wasm", "dist/pkg/weldpath_bg.wasm"):
+        path = os.path.join(ROOT, p)
+        if os.path.exists(path):
+            with open(path, "rb") as f:
+                raw = f.read()
+            return p, len(raw), len(gzip.compress(raw, 9))
+    return None
+
+
+def targets(res):
+    """(target, measured, verdict) rows."""
+    out = [["target", "measured", "verdict"]]
+
+    def add(name, measured, ok):
+        verdict = "n/a" if ok is None else ("met" if ok else "MISSED")
+        out.append([name, measured, verdict])
+
+    for size in ("100k", "1m"):
+        for ours, theirs, label in VARIANTS[:3:2]:
+            n = res.n(f"{ours}_{size}")
+            if not n:
+                continue
+            for t in (1, 2):
+                o = res.o(t, f"{theirs}_{size}")
+                r = ratio(o.get("median_ms"), n.get("median_ms"))
+                better = all(
+                    num(n.get(k)) is not None and num(o.get(k)) is not None and n[k] <= o[k]
+                    for k in ("rot_err_deg", "trans_err_mm")
+                )
+                ok = None if r is None else (r >= 1.5 and better)
+                miss = "" if r is None or r >= 1.5 else f" (needs {1.5 / r:.2f}x more)"
+                add(f"ICP {label.split(',')[0]} {size}: ≥ 1.5x Open3D {t}t, error ≤ Open3D's",
+                    f"{fmt_x(r)}{miss}; error {err(n)} vs {err(o)}", ok)
+    k = res.n("pick_fine")
+    add("pick < 1 ms on 1M triangles", fmt_t(k.get("median_ms")), None if not k else k["median_ms"] < 1.0)
+    for key, label in (("index_bvh_fine", "BVH, 1M triangles"), ("index_kd_1m", "k-d tree, 1M points")):
+        k = res.n(key)
+        if k:
+            add(f"index build < 300 ms native ({label})", fmt_t(k["median_ms"])
+                + ("" if k["median_ms"] < 300 else f" ({k['median_ms'] / 300:.2f}x over)"), k["median_ms"] < 300)
+    k = res.n("parse_stl_fine")
+    if k:
+        add("1M-triangle binary STL parsed < 200 ms native", fmt_t(k["median_ms"])
+            + ("" if k["median_ms"] < 200 else f" ({k['median_ms'] / 200:.2f}x over)"), k["median_ms"] < 200)
+    kw = res.w("parse_stl_fine")
+    add("1M-triangle binary STL parsed < 400 ms wasm", fmt_t(kw.get("median_ms")),
+        None if num(kw.get("median_ms")) is None else kw["median_ms"] < 400)
+    k = res.n("visibility_1m")
+    if k:
+        add("visibility of 1M samples < 20 ms", fmt_t(k["median_ms"])
+            + ("" if k["median_ms"] < 20 else f" ({k['median_ms'] / 20:.2f}x over)"), k["median_ms"] < 20)
+    k = res.n("plan_fine_1m")
+    kw = res.w("plan_fine_1m")
+    if k:
+        add("end to end 1M scan + 1M-triangle CAD ≤ 1 s (headless Chromium)",
+            f"wasm {fmt_t(kw.get('median_ms'))}; native {fmt_t(k['median_ms'])}",
+            None if num(kw.get("median_ms")) is None else kw["median_ms"] <= 1000)
+        add("peak memory ≤ 3x the loaded data (plan, fine CAD + 1M scan)",
+            f"{k.get('peak_mb')} MB = {k.get('peak_over_loaded')}x the {k.get('loaded_mb')} MB loaded "
+            f"({k.get('peak_excl_files_over_loaded')}x without the {k.get('file_mb')} MB of file bytes)",
+            k.get("peak_excl_files_over_loaded", 99) <= 3.0)
+    if res.wasm:
+        worst = None
+        for key, w in res.wasm.get("cases", {}).items():
+            r = ratio(w.get("median_ms"), res.n(key).get("median_ms"))
+            if r is not None and (worst is None or r > worst[1]):
+                worst = (key, r)
+        if worst:
+            add("wasm within 2x of native", f"worst {worst[0]}: {worst[1]:.2f}x", worst[1] <= 2.0)
+    else:
+        add("wasm within 2x of native", "no bench-output/wasm.json", None)
+    m = wasm_module_gzip()
+    if m:
+        add("wasm module ≤ 1 MB gzip", f"{m[0]}: {m[1] / 1e6:.2f} MB, {m[2] / 1e6:.3f} MB gzip -9", m[2] <= 1_000_000)
+    else:
+        add("wasm module ≤ 1 MB gzip", "no wasm build found", None)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The plot: ICP time against scan size (log-log), point-to-plane and point-to-point panels
+
+
+def svg_plot(res, path):
+    sizes = [s for s in ("20k", "100k", "1m") if res.n(f"icp_p2pl_{s}")]
+    xs = {s: res.scan_points(s) or res.n(f"scan_load_{s}").get("points") for s in sizes}
+    series = [
+        ("weldpath native (scan_to_cad)", "#1f77b4", "", lambda m, s: res.n(f"{m}_{s}")),
+        ("weldpath native (cad_to_scan)", "#1f77b4", "6,4", lambda m, s: res.n(f"{m}_c2s_{s}")),
+        ("weldpath wasm (scan_to_cad)", "#2ca02c", "", lambda m, s: res.w(f"{m}_{s}")),
+        ("Open3D 0.20, 1 thread", "#d62728", "", lambda m, s: res.o(1, f"{m}_{s}")),
+        ("Open3D 0.20, 2 threads", "#ff7f0e", "", lambda m, s: res.o(2, f"{m}_{s}")),
+    ]
+    panels = [("icp_p2pl", "ICP point-to-plane"), ("icp_p2p", "ICP point-to-point")]
+    values = []
+    for m, _ in panels:
+        for _, _, _, get in series:
+            for s in sizes:
+                v = num(get(m, s).get("median_ms"))
+                if v:
+                    values.append(v)
+    if not values or not sizes:
+        return False
+    lo = 10 ** math.floor(math.log10(min(values)))
+    hi = 10 ** math.ceil(math.log10(max(values)))
+    xlo, xhi = 10 ** math.floor(math.log10(min(xs.values()))), 10 ** math.ceil(math.log10(max(xs.values())))
+    W, H, pw, ph, ml, mt = 1000, 470, 380, 300, 80, 50
+    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12">',
+             '<rect width="100%" height="100%" fill="white"/>',
+             f'<text x="{W / 2}" y="22" text-anchor="middle" font-size="15">ICP time against scan size (median of repeated runs, {datetime.date.today()})</text>']
+    for k, (m, title) in enumerate(panels):
+        x0 = ml + k * (pw + 110)
+        fx = lambda x: x0 + pw * (math.log10(x) - math.log10(xlo)) / (math.log10(xhi) - math.log10(xlo))
+        fy = lambda y: mt + ph - ph * (math.log10(y) - math.log10(lo)) / (math.log10(hi) - math.log10(lo))
+        parts.append(f'<text x="{x0 + pw / 2}" y="{mt - 10}" text-anchor="middle" font-size="13">{title}</text>')
+        parts.append(f'<rect x="{x0}" y="{mt}" width="{pw}" height="{ph}" fill="none" stroke="#444"/>')
+        e = math.floor(math.log10(lo))
+        while 10 ** e <= hi * 1.0001:
+            y = fy(10 ** e)
+            parts.append(f'<line x1="{x0}" y1="{y:.1f}" x2="{x0 + pw}" y2="{y:.1f}" stroke="#ddd"/>')
+            parts.append(f'<text x="{x0 - 6}" y="{y + 4:.1f}" text-anchor="end">{10 ** e:g} ms</text>')
+            e += 1
+        e = math.floor(math.log10(xlo))
+        while 10 ** e <= xhi * 1.0001:
+            x = fx(10 ** e)
+            parts.append(f'<line x1="{x:.1f}" y1="{mt}" x2="{x:.1f}" y2="{mt + ph}" stroke="#ddd"/>')
+            parts.append(f'<text x="{x:.1f}" y="{mt + ph + 16}" text-anchor="middle">{10 ** e:g}</text>')
+            e += 1
+        parts.append(f'<text x="{x0 + pw / 2}" y="{mt + ph + 34}" text-anchor="middle">scan points</text>')
+        for name, color, dash, get in series:
+            pts = [(fx(xs[s]), fy(v)) for s in sizes if (v := num(get(m, s).get("median_ms")))]
+            if not pts:
+                continue
+            d = f' stroke-dasharray="{dash}"' if dash else ""
+            parts.append(f'<polyline fill="none" stroke="{color}" stroke-width="2"{d} points="' + " ".join(f"{x:.1f},{y:.1f}" for x, y in pts) + '"/>')
+            for x, y in pts:
+                parts.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3.5" fill="{color}"/>')
+    ly = mt + ph + 55
+    for k, (name, color, dash, _) in enumerate(series):
+        x = ml + (k % 3) * 300
+        y = ly + (k // 3) * 18
+        d = f' stroke-dasharray="{dash}"' if dash else ""
+        parts.append(f'<line x1="{x}" y1="{y}" x2="{x + 30}" y2="{y}" stroke="{color}" stroke-width="2"{d}/>')
+        parts.append(f'<text x="{x + 36}" y="{y + 4}">{name}{"" if name.find("wasm") < 0 or res.wasm else " (no wasm run yet)"}</text>')
+    parts.append("</svg>")
+    with open(path, "w") as f:
+        f.write("\n".join(parts) + "\n")
+    return True
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def machine():
+    cpu = ""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        rustc = subprocess.run(["rustc", "--version"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        rustc = ""
+    return {"cpu": cpu, "cores": os.cpu_count(), "os": platform.platform(), "rustc": rustc,
+            "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None}
+
+
+def loads(run):
+    a, b = run.get("load_average_start"), run.get("load_average_end")
+    if not a or not b:
+        return "?"
+    return f"{a[0]:.1f} / {b[0]:.1f}"
+
+
+def main():
+    parser = argparse.ArgumentParser(description="merge and report the bench results")
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench-output"))
+    parser.add_argument("--markdown", default=os.path.join(ROOT, "BENCHMARKS.md"))
+    args = parser.parse_args()
+    res = Results(os.path.abspath(args.out))
+    if not res.native["cases"]:
+        sys.exit(f"no native results in {args.out}/native.json: run `cargo bench -p weldpath --bench pipeline` first")
+    info = machine()
+    merged = {
+        "date": datetime.datetime.now().isoformat(timespec="seconds"),
+        "machine": info,
+        "settings": res.manifest.get("settings"),
+        "native": res.native,
+        "open3d_1t": res.o1,
+        "open3d_2t": res.o2,
+        "wasm": res.wasm,
+    }
+    with open(os.path.join(args.out, "results.json"), "w") as f:
+        json.dump(merged, f, indent=1)
+    plotted = svg_plot(res, os.path.join(args.out, "time_vs_size.svg"))
+
+    stages = stage_rows(res)
+    icp_t = icp_rows(res, "tjoint")
+    icp_b = icp_rows(res, "bunny")
+    goals = targets(res)
+    print("\n== Stages (median ms; speed-up = Open3D / weldpath) ==\n" + plain(stages))
+    print("\n== ICP, T-joint (source = visible CAD samples, target = scan; 10 mm, 60 iterations) ==\n" + plain(icp_t))
+    if len(icp_b) > 1:
+        print("\n== ICP, Stanford bunny range scans to their model ==\n" + plain(icp_b))
+    print("\n== Targets ==\n" + plain(goals))
+    print(f"\nwrote {args.out}/results.json" + (f", {args.out}/time_vs_size.svg" if plotted else ""))
+
+    quick = res.native.get("quick")
+    o3d_version = res.o1.get("open3d_version") or res.o2.get("open3d_version") or "?"
+    section = [
+        BEGIN,
+        "",
+        f"_Generated by `crate/benches/report.py` on {merged['date']}"
+        + (" from a QUICK run (one repetition, no 1M cases): not a measurement" if quick else "")
+        + f"; {info['cpu']}, {info['cores']} cores (shared), load average at the end "
+        + (", ".join(f"{x:.1f}" for x in info["load_average"]) if info["load_average"] else "?")
+        + f"; {info['rustc']}; Open3D {o3d_version}; native bench {res.native.get('total_s')} s, Open3D "
+        f"{res.o1.get('total_s')} s (1 thread) and {res.o2.get('total_s')} s (2 threads); 1-minute load "
+        f"average at start / end: native {loads(res.native)}, Open3D 1t {loads(res.o1)}, 2t {loads(res.o2)}._",
+        "",
+        "Times in ms, medians; speed-up = Open3D time / weldpath time (above 1: weldpath is faster). "
+        "weldpath is single-threaded in every row. \"incl. prep\" adds each side's scan preparation "
+        "(weldpath: `Scan::from_mesh`, i.e. voxel grid, k-d tree and normals; Open3D: `estimate_normals` "
+        "KNN 16 for point-to-plane, nothing for point-to-point). Errors: rotation (deg), translation (mm) "
+        "and largest bounding-box corner distance (mm) of the result against the truth.",
+        "",
+        "### Targets",
+        "",
+        markdown(goals),
+        "",
+        "### ICP on the T-joint cases",
+        "",
+        markdown(icp_t),
+        "",
+    ]
+    if len(icp_b) > 1:
+        section += ["### ICP on the Stanford bunny range scans", "", markdown(icp_b), ""]
+    section += ["### The other stages", "", markdown(stages), ""]
+    if plotted:
+        section += ["![ICP time against scan size](bench-output/time_vs_size.svg)", "",
+                    "(`bench-output/time_vs_size.svg`, written by the run; not committed.)", ""]
+    section.append(END)
+    text = "\n".join(section)
+    try:
+        with open(args.markdown) as f:
+            doc = f.read()
+    except OSError:
+        doc = "# Benchmarks\n\n"
+    if BEGIN in doc and END in doc:
+        doc = doc[: doc.index(BEGIN)] + text + doc[doc.index(END) + len(END):]
+    else:
+        doc = doc.rstrip() + "\n\n## Figures of the last run\n\n" + text + "\n"
+    with open(args.markdown, "w") as f:
+        f.write(doc)
+    print(f"refreshed the figures in {args.markdown}")
+
+
+if __name__ == "__main__":
+    main()
