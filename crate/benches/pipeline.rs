@@ -458,7 +458,11 @@ fn bench_icp(bench: &mut Bench, input: &IcpInput) -> (Scan, Registration) {
 
 fn main() {
     let quick = std::env::var_os("WELDPATH_BENCH_QUICK").is_some_and(|v| v != "0");
-    let out = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../bench-output")).to_path_buf();
+    // WELDPATH_BENCH_OUT=DIR writes elsewhere (a profiling run that must not replace the figures).
+    let out = std::env::var_os("WELDPATH_BENCH_OUT").map_or_else(
+        || Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../bench-output")).to_path_buf(),
+        PathBuf::from,
+    );
     let mut bench = Bench {
         quick,
         max_reps: usize::MAX,
@@ -861,7 +865,12 @@ fn main() {
         serde_json::to_string_pretty(&Value::Object(manifest)).expect("json"),
     )
     .expect("write cases.json");
+    let started_unix = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+        - bench.started.elapsed().as_secs_f64();
     let native = json!({
+        "started_unix": started_unix.round(),
         "load_average_start": load_start,
         "load_average_end": load_average(),
         "implementation": "weldpath native",
