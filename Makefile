@@ -95,6 +95,20 @@ test-e2e: dist deps-browser
 	mkdir -p test-output
 	node --test --test-concurrency=1 tests/
 
+## ---- fuzzing (nightly + cargo-fuzz): every parser and writer ----
+FUZZ_SECONDS ?= 600
+
+deps-fuzz:
+	@command -v cargo-fuzz >/dev/null || cargo +nightly install cargo-fuzz --version 0.13.2
+
+# Every target for FUZZ_SECONDS each (600 by default), from the seeds in crate/fuzz/corpus.
+fuzz: deps-fuzz
+	crate/fuzz/run.sh $(FUZZ_SECONDS)
+
+# What CI runs: a short smoke of each target.
+fuzz-smoke: deps-fuzz
+	crate/fuzz/run.sh 10
+
 lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets -- -D warnings

@@ -99,6 +99,9 @@ pub enum ReferenceMark {
 /// Width of the reference stripe relative to the others (full width at half maximum).
 pub const REFERENCE_WIDTH_FACTOR: f64 = 2.0;
 
+/// Longest length a calibration may give (Ds, Dp, W), mm: 100 m.
+pub const MAX_LENGTH_MM: f64 = 1e5;
+
 /// The reference stripe: its index and how it is recognised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -175,6 +178,8 @@ impl Calibration {
     }
 
     /// Checks every value; the error names `file` and the fault.
+    ///
+    /// Regression (fuzzing, issue 6): a `w_mm` of 2.7e85 was accepted.
     pub fn check(&self, file: &str) -> Result<()> {
         let bad = |fault: String| Error::Json {
             file: file.into(),
@@ -198,6 +203,17 @@ impl Calibration {
             if !(value.is_finite() && value > 0.0) {
                 return Err(bad(format!(
                     "{name} = {value} must be a positive number: check the scanner's calibration"
+                )));
+            }
+        }
+        for (name, value) in [
+            ("ds_mm", self.ds_mm),
+            ("dp_mm", self.dp_mm),
+            ("w_mm", self.w_mm),
+        ] {
+            if value > MAX_LENGTH_MM {
+                return Err(bad(format!(
+                    "{name} = {value} mm is beyond any scanner ({MAX_LENGTH_MM} mm at most): check the units of the calibration"
                 )));
             }
         }
