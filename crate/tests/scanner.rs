@@ -523,16 +523,21 @@ fn the_command_line_simulates_reconstructs_and_plans_on_stripe_images() {
     assert!(err.contains("--calibration"), "{err}");
 }
 
-/// Issue 6 (fuzzing): a calibration with a stripe spacing of 2.7e85 mm was accepted.
+/// Issue 6 (fuzzing): calibrations with W = 2.7e85 mm and Dp = 6e-319 mm were accepted.
 #[test]
 fn absurd_lengths_in_a_calibration_are_refused() {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/fuzz/corpus/calibration/regression-huge-w.json"
-    ))
-    .expect("the regression seed");
-    let e = weldpath::scanner::Calibration::from_json(&text, "cal.json")
-        .expect_err("refused")
-        .to_string();
-    assert!(e.contains("w_mm") && e.contains("cal.json"), "{e}");
+    for (seed, field) in [
+        ("regression-huge-w.json", "w_mm"),
+        ("regression-tiny-dp.json", "dp_mm"),
+    ] {
+        let path = format!(
+            "{}/fuzz/corpus/calibration/{seed}",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let text = std::fs::read_to_string(path).expect("the regression seed");
+        let e = weldpath::scanner::Calibration::from_json(&text, "cal.json")
+            .expect_err("refused")
+            .to_string();
+        assert!(e.contains(field) && e.contains("cal.json"), "{e}");
+    }
 }

@@ -102,6 +102,9 @@ pub const REFERENCE_WIDTH_FACTOR: f64 = 2.0;
 /// Longest length a calibration may give (Ds, Dp, W), mm: 100 m.
 pub const MAX_LENGTH_MM: f64 = 1e5;
 
+/// Shortest length a calibration may give (Ds, Dp, W), mm: 1 µm.
+pub const MIN_LENGTH_MM: f64 = 1e-3;
+
 /// The reference stripe: its index and how it is recognised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -179,7 +182,8 @@ impl Calibration {
 
     /// Checks every value; the error names `file` and the fault.
     ///
-    /// Regression (fuzzing, issue 6): a `w_mm` of 2.7e85 was accepted.
+    /// Regressions (fuzzing, issue 6): a `w_mm` of 2.7e85 and a `dp_mm` of 6e-319 (stripes an
+    /// infinite number of pixels apart) were accepted.
     pub fn check(&self, file: &str) -> Result<()> {
         let bad = |fault: String| Error::Json {
             file: file.into(),
@@ -211,11 +215,17 @@ impl Calibration {
             ("dp_mm", self.dp_mm),
             ("w_mm", self.w_mm),
         ] {
-            if value > MAX_LENGTH_MM {
+            if !(MIN_LENGTH_MM..=MAX_LENGTH_MM).contains(&value) {
                 return Err(bad(format!(
-                    "{name} = {value} mm is beyond any scanner ({MAX_LENGTH_MM} mm at most): check the units of the calibration"
+                    "{name} = {value} mm is beyond any scanner ({MIN_LENGTH_MM} to {MAX_LENGTH_MM} mm): check the units of the calibration"
                 )));
             }
+        }
+        if self.p_rad_per_px < 1e-7 || self.stripe_fwhm_px < 0.1 {
+            return Err(bad(format!(
+                "p_rad_per_px = {} or stripe_fwhm_px = {} is too small to be a camera's: check the calibration",
+                self.p_rad_per_px, self.stripe_fwhm_px
+            )));
         }
         if self.p_rad_per_px > 0.1 {
             return Err(bad(format!(
@@ -242,6 +252,11 @@ impl Calibration {
             }
         }
         let spacing = self.spacing_px();
+        if !spacing.is_finite() || spacing > self.height_px as f64 {
+            return Err(bad(format!(
+                "the stripes would be {spacing:.2} pixels apart in the image (W / (P Dp)): more than the image's height, check W, P and Dp"
+            )));
+        }
         if spacing < 4.0 {
             return Err(bad(format!(
                 "the stripes are {spacing:.2} pixels apart in the image (W / (P Dp)): at least 4 are needed to tell them apart"
