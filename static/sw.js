@@ -8,7 +8,7 @@
 // SHELL lists every file the app loads; tests/offline.test.mjs fails when the app asks for a
 // file that is not in it. Bump VERSION when the list changes: older caches are deleted.
 
-const VERSION = 2;
+const VERSION = 3;
 const CACHE = `weldpath-shell-v${VERSION}`;
 
 const SHELL = [
@@ -28,6 +28,7 @@ const SHELL = [
 	'./web/signals.js',
 	'./web/storage.js',
 	'./web/strings.js',
+	'./web/stripes.js',
 	'./web/viewer.js',
 	'./web/worker.js',
 	'./pkg/weldpath.js',
@@ -39,7 +40,10 @@ const SHELL = [
 ];
 
 // The sample job: cached too, but a site without it still installs.
-const SAMPLE = [ './sample/tjoint.stl', './sample/scan.ply', './sample/job.json' ];
+const SAMPLE = [
+	'./sample/tjoint.stl', './sample/scan.ply', './sample/job.json',
+	'./sample/stripes.png', './sample/scanner-calibration.json', './sample/scanner-pose.json',
+];
 
 self.addEventListener( 'install', ( event ) => {
 	event.waitUntil( ( async () => {

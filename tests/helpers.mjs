@@ -130,13 +130,15 @@ export async function download( page, name ) {
 	return { name: file.suggestedFilename(), text: readFileSync( path, 'utf8' ) };
 }
 
-/** Runs `weldpath plan` on files; returns the XML, RAPID and report it wrote. */
-export function runCli( { cad, scans, job } ) {
+/** Runs `weldpath plan` on files (`extra`: more arguments, e.g. --calibration); returns the
+ * XML, RAPID and report it wrote. */
+export function runCli( { cad, scans, job, extra = [] } ) {
 	if ( ! existsSync( CLI ) ) throw new Error( 'the CLI is missing: run `make dist` (it builds it)' );
 	const dir = mkdtempSync( join( tmpdir(), 'weldpath-e2e-' ) );
 	const args = [ 'plan' ];
 	if ( cad ) args.push( '--cad', cad );
 	for ( const s of scans ) args.push( '--scan', s );
+	args.push( ...extra );
 	args.push( '--job', job, '--out', join( dir, 'path.xml' ), '--rapid', join( dir, 'path.mod' ), '--report', join( dir, 'report.json' ) );
 	const t0 = process.hrtime.bigint();
 	const stdout = execFileSync( CLI, args, { encoding: 'utf8', cwd: SAMPLE } );

@@ -9,6 +9,7 @@ import { Model, IDENTITY, transpose16 } from './model.js';
 import { WeldpathClient } from './client.js';
 import { Viewer } from './viewer.js';
 import { Panels } from './panels.js';
+import { StripePanel } from './stripes.js';
 import { Strings } from './strings.js';
 import { AddPointCommand, ReplacePointCommand, SetPoseCommand, commandFromJSON } from './commands.js';
 import { JobStore, Autosave } from './storage.js';
@@ -16,6 +17,8 @@ import { safeStem } from './names.js';
 
 const CAD_EXTENSIONS = [ 'stl', 'obj', 'glb', 'gltf' ];
 const SCAN_EXTENSIONS = [ 'ply', 'xyz', 'csv', 'txt', 'pts', 'asc' ];
+/** Stripe images of the structured-light scanner (with a calibration and a pose, JSON). */
+const STRIPE_EXTENSIONS = [ 'png' ];
 
 /** Scan points farther than this from the CAD are shown grey in the distance view, mm. */
 const DEVIATION_CUTOFF_MM = 10;
@@ -23,6 +26,31 @@ const DEVIATION_CUTOFF_MM = 10;
 function extension( name ) {
 	const dot = name.lastIndexOf( '.' );
 	return dot < 0 ? '' : name.slice( dot + 1 ).toLowerCase();
+}
+
+/** What a JSON file is, from its content: a scanner calibration ("weldpath_scanner"), a
+ * scanner pose (16 numbers, rows, or {matrix}) or else a job (the core checks it). */
+async function jsonKind( blob ) {
+	let value;
+	try {
+		value = JSON.parse( await blob.text() );
+	} catch {
+		return 'job';
+	}
+	if ( value && typeof value === 'object' && ! Array.isArray( value ) && 'weldpath_scanner' in value ) return 'calibration';
+	if ( Array.isArray( value ) || ( value && typeof value === 'object' && 'matrix' in value && ! ( 'clicks' in value ) ) ) return 'pose';
+	return 'job';
+}
+
+/** A scan source as the job keeps it: {blob, name} and, for a stripe image, its
+ * calibration and pose ({blob, name, text} each; `patch` is what the core read). */
+function scanSource( { blob, name, calibration = null, pose = null }, patch ) {
+	if ( ! calibration ) return { blob, name };
+	return {
+		blob, name,
+		calibration: { blob: calibration.blob, name: calibration.name, text: patch.stripe.calibration },
+		pose: { blob: pose.blob, name: pose.name, text: patch.stripe.pose },
+	};
 }
 
 function download( text, name, type ) {
@@ -47,6 +75,7 @@ export class App {
 			onPoseEdited: ( pose ) => model.history.execute( new SetPoseCommand( model, pose ) ),
 		} );
 		this.panels = new Panels( model, this );
+		this.stripes = new StripePanel( model );
 		model.signals.clicksChanged.add( () => this.retag() );
 		model.signals.configChanged.add( ( config ) => this.pushConfig( config ) );
 		this.client.addEventListener( 'fatal', ( e ) => model.message( Strings.fatal( e.detail ), 'error' ) );
@@ -76,7 +105,12 @@ export class App {
 		const m = this.model;
 		return {
 			cad: m.cad ? { name: m.cad.source.name, sha256: m.cad.sha256, blob: m.cad.source.blob } : null,
-			scans: m.scan ? { sha256: m.scan.sha256, items: m.scan.sources } : null,
+			// A stripe image's calibration and pose are part of the scan: the same image under
+			// another pose is another scan (the core's sha256 is of the image alone, as the CLI's).
+			scans: m.scan ? {
+				sha256: m.scan.sha256, items: m.scan.sources,
+				id: [ m.scan.sha256, ...m.scan.sources.flatMap( ( s ) => s.calibration ? [ s.calibration.text, s.pose.text ] : [] ) ].join( '\n' ),
+			} : null,
 			job: m.jobSource,
 		};
 	}
@@ -169,7 +203,9 @@ export class App {
 		m.setRestored( { verdict: state.verdict ?? null } );
 	}
 
-	async openSample() {
+	/** The sample job; with `stripes`, its scan is the sample stripe image of the
+	 * structured-light scanner (with its calibration and pose) instead of the point cloud. */
+	async openSample( { stripes = false } = {} ) {
 		this.model.message( Strings.loading );
 		const fetchBlob = async ( name ) => {
 			const response = await fetch( `./sample/${name}` );
@@ -177,20 +213,27 @@ export class App {
 			return { blob: await response.blob(), name };
 		};
 		await this.guard( async () => {
-			const [ cad, scan, job ] = await Promise.all( [ fetchBlob( 'tjoint.stl' ), fetchBlob( 'scan.ply' ), fetchBlob( 'job.json' ) ] );
+			const [ cad, job ] = await Promise.all( [ fetchBlob( 'tjoint.stl' ), fetchBlob( 'job.json' ) ] );
+			let scan;
+			if ( stripes ) {
+				const [ image, calibration, pose ] = await Promise.all( [ fetchBlob( 'stripes.png' ), fetchBlob( 'scanner-calibration.json' ), fetchBlob( 'scanner-pose.json' ) ] );
+				scan = { ...image, calibration, pose };
+			} else {
+				scan = await fetchBlob( 'scan.ply' );
+			}
 			await this.openSet( { cad, scans: [ scan ], job } );
 			await this.tagged;
 			this.timings.sampleShownMs = performance.now();
 			performance.mark( 'weldpath:sample-shown' );
-			document.documentElement.dataset.sample = 'shown';
-			this.model.message( Strings.sampleShown );
+			document.documentElement.dataset.sample = stripes ? 'stripes' : 'shown';
+			this.model.message( stripes ? Strings.sampleStripesShown : Strings.sampleShown );
 		} );
 	}
 
 	/** "Open sample" (the sample job replaces the open one; asked first if it has points). */
-	async openSampleAction() {
+	async openSampleAction( options ) {
 		if ( this.model.clicks.length && ! confirm( Strings.confirmReplace ) ) return;
-		await this.openSample();
+		await this.openSample( options );
 	}
 
 	/** "New job": no files, no points, default settings; the saved job is forgotten. */
@@ -225,7 +268,7 @@ export class App {
 		if ( m.cad ) await core.loadCad( await m.cad.source.blob.arrayBuffer(), m.cad.source.name, m.config.units.cad );
 		else await core.clearCad();
 		if ( m.scan ) {
-			const patches = await Promise.all( m.scan.sources.map( async ( s ) => ( { bytes: await s.blob.arrayBuffer(), name: s.name } ) ) );
+			const patches = await Promise.all( m.scan.sources.map( ( s ) => this.patchOf( s, { progress: false } ) ) );
 			await core.replaceScans( patches, m.config.units.scan );
 		} else {
 			await core.clearScan();
@@ -248,27 +291,72 @@ export class App {
 		return this.guard( () => this.openSet( { cad: { blob, name } } ) );
 	}
 
-	openScans( scans ) {
-		return this.guard( () => this.openSet( { scans } ) );
+	/** Files chosen with the Scan input: scan patches, or stripe images with their scanner
+	 * calibration and pose. */
+	openScans( files ) {
+		return this.guard( async () => {
+			const set = await this.sortFiles( files, { jobs: false } );
+			if ( set ) await this.openSet( set );
+		} );
 	}
 
 	openJob( blob, name ) {
 		return this.guard( () => this.openSet( { job: { blob, name } } ) );
 	}
 
-	/** Dropped files, sorted by extension: JSON is a job, STL/OBJ/glTF a CAD model, the rest
-	 * scan patches. */
+	/** Dropped files, sorted by extension (STL/OBJ/glTF a CAD model, PLY/XYZ/... scan
+	 * patches, PNG stripe images) and, for JSON, by content (a scanner calibration, a scanner
+	 * pose, else a job). */
 	openDropped( files ) {
+		return this.guard( async () => {
+			const set = await this.sortFiles( files, { jobs: true } );
+			if ( set ) await this.openSet( set );
+		} );
+	}
+
+	/** Sorts files into {cad, scans, job} for openSet. A stripe image takes the one
+	 * calibration among the files and a pose: one for all images, or one per image (both
+	 * sorted by name). Missing or extra scanner files are an error, and nothing opens. */
+	async sortFiles( files, { jobs } ) {
 		const set = { scans: [] };
+		const images = [];
+		const calibrations = [];
+		const poses = [];
 		for ( const file of files ) {
 			const ext = extension( file.name );
 			const item = { blob: file, name: file.name };
-			if ( ext === 'json' ) set.job = item;
-			else if ( CAD_EXTENSIONS.includes( ext ) ) set.cad = item;
-			else if ( SCAN_EXTENSIONS.includes( ext ) ) set.scans.push( item );
+			if ( ext === 'json' ) {
+				const kind = await jsonKind( file );
+				if ( kind === 'calibration' ) calibrations.push( item );
+				else if ( kind === 'pose' ) poses.push( item );
+				else if ( jobs ) set.job = item;
+				else throw new Error( Strings.unknownJson( file.name ) );
+			} else if ( CAD_EXTENSIONS.includes( ext ) && jobs ) set.cad = item;
+			else if ( SCAN_EXTENSIONS.includes( ext ) || ( ! jobs && CAD_EXTENSIONS.includes( ext ) ) ) set.scans.push( item );
+			else if ( STRIPE_EXTENSIONS.includes( ext ) ) images.push( item );
 			else this.model.message( Strings.unknownFile( file.name ), 'error' );
 		}
-		return this.guard( () => this.openSet( set ) );
+		if ( ! images.length ) {
+			if ( calibrations.length || poses.length ) throw new Error( Strings.strayScannerFiles( [ ...calibrations, ...poses ].map( ( f ) => f.name ) ) );
+			return set;
+		}
+		const byName = ( a, b ) => a.name.localeCompare( b.name, undefined, { numeric: true } );
+		images.sort( byName );
+		poses.sort( byName );
+		if ( calibrations.length === 0 ) throw new Error( Strings.stripeNeedsCalibration( images.map( ( f ) => f.name ) ) );
+		if ( calibrations.length > 1 ) throw new Error( Strings.stripeCalibrations( calibrations.map( ( f ) => f.name ) ) );
+		if ( poses.length !== 1 && poses.length !== images.length ) throw new Error( Strings.stripeNeedsPose( images.map( ( f ) => f.name ), poses.map( ( f ) => f.name ) ) );
+		images.forEach( ( image, i ) => set.scans.push( { ...image, calibration: calibrations[ 0 ], pose: poses[ poses.length === 1 ? 0 : i ] } ) );
+		return set;
+	}
+
+	/** A scan source's bytes for the core (with its calibration and pose texts for a stripe
+	 * image). */
+	async patchOf( source, { progress = true } = {} ) {
+		const bytes = progress ? await this.readFile( source.blob, source.name ) : await source.blob.arrayBuffer();
+		if ( ! source.calibration ) return { bytes, name: source.name };
+		const [ calibration, pose ] = await Promise.all( [ source.calibration.blob.text(), source.pose.blob.text() ] );
+		return { bytes, name: source.name, stripe: { calibration, calibrationName: source.calibration.name, pose, poseName: source.pose.name } };
 	}
 
 	/** Opens a job, a CAD model and scan patches (any of them), the job's settings first so the
@@ -304,7 +392,7 @@ export class App {
 			let scanInfo = null;
 			if ( scans.length ) {
 				const patches = [];
-				for ( const { blob, name } of scans ) patches.push( { bytes: await this.readFile( blob, name ), name } );
+				for ( const source of scans ) patches.push( await this.patchOf( source ) );
 				// With a verdict to lose, the new patches are read in a scratch session first.
 				const check = Boolean( m.scan && ( m.verdict || m.visibility ) && ! touched.files );
 				try {
@@ -314,7 +402,7 @@ export class App {
 					throw error;
 				}
 				touched.files = true;
-				scanInfo.sources = scans.map( ( { blob, name } ) => ( { blob, name } ) );
+				scanInfo.sources = scans.map( ( source, i ) => scanSource( source, patches[ i ] ) );
 				m.setProgress( null );
 			}
 

@@ -181,12 +181,14 @@ export class WeldpathClient extends EventTarget {
 	clearCad() { return this.call( 'clearCad' ); }
 	addScan( bytes, name, units ) { return this.call( 'addScan', [ new Uint8Array( bytes ), name, units ], [ bytes ] ); }
 	clearScan() { return this.call( 'clearScan' ); }
-	/** Replaces the scan by patches [{bytes: ArrayBuffer, name}] (transferred), merged in order.
-	 * With `check` they are read in a scratch session first, so that a bad file leaves the
-	 * scan and the verdict as they were (then error.sessionChanged is false). Resolves to the
-	 * merged scan, as addScan. */
+	/** Replaces the scan by patches [{bytes: ArrayBuffer, name, stripe?}] (transferred), merged
+	 * in order; a patch with `stripe: {calibration, calibrationName, pose, poseName}` (texts) is
+	 * a stripe image of the structured-light scanner. With `check` they are read in a scratch
+	 * session first, so that a bad file leaves the scan and the verdict as they were (then
+	 * error.sessionChanged is false). Resolves to the merged scan, as addScan, with
+	 * `detections`: per stripe image, the stripes found (see Session.addStripeScan). */
 	replaceScans( patches, units, { check = false } = {} ) {
-		const args = patches.map( ( { bytes, name } ) => ( { bytes: new Uint8Array( bytes ), name } ) );
+		const args = patches.map( ( { bytes, name, stripe } ) => ( { bytes: new Uint8Array( bytes ), name, stripe: stripe ?? null } ) );
 		return this.call( 'replaceScans', [ args, units, check ], patches.map( ( p ) => p.bytes ) );
 	}
 

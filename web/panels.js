@@ -48,6 +48,7 @@ export class Panels {
 		s.restoredChanged.add( () => this.showVerdict() );
 		s.storageChanged.add( () => this.showStorage() );
 		$( 'drop-hint' ).textContent = Strings.dropHint;
+		$( 'stripe-key' ).textContent = Strings.stripeKey;
 		this.showFiles();
 		this.showPoints();
 		this.showPose();
@@ -109,6 +110,7 @@ export class Panels {
 		set( 'export-rapid', go && ! busy );
 		set( 'save-job', loaded && ! busy );
 		set( 'open-sample', ! busy );
+		set( 'open-sample-stripes', ! busy );
 		set( 'new-job', ! busy );
 		set( 'delete-point', m.selected >= 0 && ! busy );
 		set( 'point-up', m.selected > 0 && ! busy );
@@ -126,7 +128,7 @@ export class Panels {
 		} );
 		$( 'scan-file' ).addEventListener( 'change', ( e ) => {
 			const files = [ ...e.target.files ];
-			if ( files.length ) this.actions.openScans( files.map( ( f ) => ( { blob: f, name: f.name } ) ) );
+			if ( files.length ) this.actions.openScans( files );
 			e.target.value = '';
 		} );
 		$( 'job-file' ).addEventListener( 'change', ( e ) => {
@@ -135,6 +137,7 @@ export class Panels {
 			e.target.value = '';
 		} );
 		$( 'open-sample' ).addEventListener( 'click', () => this.actions.openSampleAction() );
+		$( 'open-sample-stripes' ).addEventListener( 'click', () => this.actions.openSampleAction( { stripes: true } ) );
 		$( 'new-job' ).addEventListener( 'click', () => this.actions.newJob() );
 		$( 'cad-units' ).addEventListener( 'change', ( e ) => this.actions.setUnits( 'cad', e.target.value ) );
 		$( 'scan-units' ).addEventListener( 'change', ( e ) => this.actions.setUnits( 'scan', e.target.value ) );

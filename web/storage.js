@@ -1,7 +1,8 @@
 // Autosave (the three.js editor's Storage): the open job is kept on this device in IndexedDB,
 // database "weldpath", so that a reload, a closed tab or a crashed browser loses nothing.
 //
-//   store "files": "cad" {name, sha256, blob}, "scans" {sha256, items: [{name, blob}]},
+//   store "files": "cad" {name, sha256, blob}, "scans" {sha256, items: [{name, blob}]} (a
+//                  stripe image's item also {calibration: {name, blob}, pose: {name, blob}}),
 //                  "job" {name, blob} (the job file last opened), the loaded files themselves
 //   store "state": "current", the model's toJSON() (clicks, pose, view, settings, history,
 //                  a verdict summary) and which files it was made with
@@ -16,6 +17,13 @@ const DB_NAME = 'weldpath';
 const DB_VERSION = 1;
 const STATE_KEY = 'current';
 const DEBOUNCE_MS = 200;
+
+/** A scan patch as kept: {name, blob}, and for a stripe image its scanner calibration and
+ * pose, {name, blob} each. */
+function scanItem( { name, blob, calibration, pose } ) {
+	if ( ! calibration ) return { name, blob };
+	return { name, blob, calibration: { name: calibration.name, blob: calibration.blob }, pose: { name: pose.name, blob: pose.blob } };
+}
 
 /** A request's or transaction's outcome as a promise. */
 function done( request ) {
@@ -102,7 +110,7 @@ export class JobStore extends EventTarget {
 		return {
 			state,
 			cad: want.cad && cad && cad.sha256 === want.cad.sha256 ? { blob: cad.blob, name: cad.name } : null,
-			scans: want.scan && scans && scans.sha256 === want.scan.sha256 ? scans.items.map( ( s ) => ( { blob: s.blob, name: s.name } ) ) : [],
+			scans: want.scan && scans && scans.sha256 === want.scan.sha256 ? scans.items.map( scanItem ) : [],
 			job: job ? { blob: job.blob, name: job.name } : null,
 		};
 	}
@@ -296,7 +304,7 @@ export class Autosave {
 		};
 		const { cad, scans, job } = files;
 		await sync( 'cad', cad?.sha256 ?? null, cad && { name: cad.name, sha256: cad.sha256, blob: cad.blob }, cad && { name: cad.name, bytes: cad.blob.size } );
-		await sync( 'scans', scans?.sha256 ?? null, scans && { sha256: scans.sha256, items: scans.items.map( ( i ) => ( { name: i.name, blob: i.blob } ) ) },
+		await sync( 'scans', scans?.id ?? scans?.sha256 ?? null, scans && { sha256: scans.sha256, items: scans.items.map( scanItem ) },
 			scans && { name: scans.items.map( ( i ) => i.name ).join( ', ' ), bytes: scans.items.reduce( ( n, i ) => n + i.blob.size, 0 ) } );
 		await sync( 'job', job?.blob ?? null, job && { name: job.name, blob: job.blob }, job && { name: job.name, bytes: job.blob.size } );
 		if ( await store.putState( this.withFiles( state, files ) ) ) this.saves ++;

@@ -34,6 +34,7 @@ const en = {
 	cancel: 'Cancel',
 	movePoint: 'Move point',
 	showBefore: 'Show before',
+	showStripes: 'Show stripe image',
 
 	// file reading
 	reading: ( name, done, total ) => `Reading ${name}: ${( done / 1e6 ).toFixed( 1 )} of ${( total / 1e6 ).toFixed( 1 )} MB`,
@@ -105,6 +106,25 @@ const en = {
 	exported: ( name ) => `Saved ${name}.`,
 	fatal: ( m ) => `${m} Reload the page to go on.`,
 	unknownFile: ( name ) => `Cannot tell what ${name} is: use the file inputs.`,
+	unknownJson: ( name ) => `${name} is neither a scanner calibration ("weldpath_scanner") nor a scanner pose (16 numbers): open it as a job with the Job input.`,
+	stripeNeedsCalibration: ( names ) => `${names.join( ', ' )} ${names.length > 1 ? 'are stripe images' : 'is a stripe image'} of the structured-light scanner: open ${names.length > 1 ? 'them' : 'it'} together with the scanner's calibration file (JSON with "weldpath_scanner") and ${names.length > 1 ? 'their poses' : 'its pose'} (robot_from_scanner, JSON).`,
+	stripeCalibrations: ( names ) => `Several scanner calibrations were opened (${names.join( ', ' )}): open one calibration with the stripe images it belongs to.`,
+	stripeNeedsPose: ( images, poses ) => `${images.length} stripe image${images.length > 1 ? 's' : ''} (${images.join( ', ' )}) came with ${poses.length} scanner pose file${poses.length === 1 ? '' : 's'}${poses.length ? ` (${poses.join( ', ' )})` : ''}: open one pose (robot_from_scanner) for all, or one per image (paired in name order).`,
+	strayScannerFiles: ( names ) => `${names.join( ', ' )}: scanner calibration or pose files belong with stripe images (PNG); open them together.`,
+	sampleStripesShown: 'Sample job loaded with a stripe image of the structured-light scanner as its scan.',
+	openSampleStripes: 'Open sample stripe image',
+
+	// the stripe image panel (the paper's Fig. 3)
+	stripePanel: 'Stripe image',
+	stripeSelect: 'Stripe image shown',
+	stripeImageAlt: ( name ) => `Stripe image ${name} with the detected stripes drawn over it`,
+	stripeCaption: ( d ) => {
+		const s = d.stats;
+		const left = s.groups_without_reference + s.groups_with_disagreeing_references;
+		return `${d.name}: ${s.centres.toLocaleString()} stripe centres in ${s.segments.toLocaleString()} segments; ${s.indexed_segments.toLocaleString()} indexed from the reference stripe ${d.referenceIndex}, ${s.indexed_centres.toLocaleString()} points, ${s.triangles.toLocaleString()} triangles` +
+			( left ? `; ${left} group${left > 1 ? 's' : ''} of stripes left unindexed (beyond an occlusion, no reference)` : '' ) + '.';
+	},
+	stripeKey: 'Colours: one per stripe index (the number); orange: the reference stripe; grey dashes: not indexed, left out of the scan.',
 	sampleMissing: ( name, status ) => `The sample file ${name} is missing from this site (HTTP ${status}): open your own files instead.`,
 
 	// starting over (accessible names)

@@ -8,8 +8,9 @@
 //        {id, result} | {id, error: {message, fatal, sessionChanged}} | {id, progress}
 // Typed arrays in results are transferred, not copied.
 //
-// Besides the Session's methods: replaceScans (the scan patches replaced as one step, checked
-// first in a scratch session when asked, so a bad file leaves the session as it was) and
+// Besides the Session's methods: replaceScans (the scan patches, geometry files or stripe images,
+// replaced as one step, checked first in a scratch session when asked, so a bad file leaves the
+// session as it was) and
 // crashForTest (the recovery test's hook: the next call of the named method panics in wasm, or
 // with 'uncaught' the worker throws an error nothing catches).
 
@@ -44,13 +45,21 @@ function stepper( id ) {
 	};
 }
 
+/** Adds one patch: a geometry file, or a stripe image with its scanner calibration and pose
+ * (texts). */
+function addPatch( target, { bytes, name, stripe }, units ) {
+	if ( ! stripe ) return target.addScan( bytes, name, units );
+	return target.addStripeScan( bytes, name, stripe.calibration, stripe.calibrationName, stripe.pose, stripe.poseName );
+}
+
 /** Replaces every scan patch. With `check`, the patches are read into a scratch session first:
- * if one is bad, the error comes before the session's scan (and verdict) is touched. */
+ * if one is bad, the error comes before the session's scan (and verdict) is touched. The
+ * merged scan comes back with `detections`: the stripes found in each stripe image. */
 function replaceScans( patches, units, check ) {
 	if ( check ) {
 		const probe = new Session();
 		try {
-			for ( const { bytes, name } of patches ) probe.addScan( bytes, name, units );
+			for ( const patch of patches ) addPatch( probe, patch, units );
 		} finally {
 			probe.free();
 		}
@@ -58,7 +67,13 @@ function replaceScans( patches, units, check ) {
 	try {
 		session.clearScan();
 		let info = null;
-		for ( const { bytes, name } of patches ) info = session.addScan( bytes, name, units );
+		const detections = [];
+		for ( const patch of patches ) {
+			info = addPatch( session, patch, units );
+			if ( info.detection ) detections.push( info.detection );
+			delete info.detection;
+		}
+		if ( info ) info.detections = detections;
 		return info;
 	} catch ( error ) {
 		if ( error && typeof error === 'object' ) error.sessionChanged = true;

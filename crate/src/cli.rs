@@ -625,36 +625,10 @@ fn run_reconstruct(args: &ReconstructArgs) -> Result<i32, Failure> {
 fn run_scan_sample(out: &Path, seed: u64) -> Result<i32, Failure> {
     std::fs::create_dir_all(out)
         .map_err(|e| input(format!("cannot create the folder: {e} — {}", display(out))))?;
-    let calibration = scanner::sample_calibration();
-    let pose = scanner::sample_pose();
     let job = weldpath::sample::sample_job(seed);
-    let part = job.cad.transformed(&job.robot_from_cad_true);
-    let sim = scanner::simulate(&part, &calibration, &pose, &ImageModel::realistic(), seed);
-    let pose_json = serde_json::json!({
-        "matrix": job::row_major(&glam::DMat4::from(pose)),
-        "note": "robot_from_scanner, row-major: the scanner frame of the calibration (x towards the scanner, z from projector to camera) in robot coordinates, mm",
-    });
-    let files: Vec<(&str, Vec<u8>)> = vec![
-        (
-            "scanner-calibration.json",
-            calibration.to_json().into_bytes(),
-        ),
-        (
-            "scanner-pose.json",
-            format!(
-                "{}\n",
-                serde_json::to_string_pretty(&pose_json).unwrap_or_default()
-            )
-            .into_bytes(),
-        ),
-        ("stripes.png", weldpath::io::image::write_png(&sim.image)),
-        (
-            "stripes-truth.ply",
-            weldpath::io::ply::write_binary(&sim.truth_mesh(&calibration)),
-        ),
-    ];
+    let files = weldpath::sample::stripe_files(&job);
     for (name, bytes) in files {
-        write_file(&out.join(name), &bytes)?;
+        write_file(&out.join(&name), &bytes)?;
     }
     println!(
         "wrote the sample scanner and a stripe image of the sample part (misplaced as in `weldpath sample --seed {seed}`) to {}",

@@ -437,6 +437,8 @@ pub struct SampleJob {
     pub job: Job,
     /// The true weld points in the robot frame, one per click.
     pub expected_weld_points: Vec<DVec3>,
+    /// The seed of the scan noise (and of the stripe image's sensor noise).
+    pub seed: u64,
 }
 
 /// x positions of the sample clicks along the +y fillet bead, mm (within the scanned middle
@@ -528,12 +530,54 @@ pub fn sample_job(seed: u64) -> SampleJob {
         robot_from_cad_true,
         job,
         expected_weld_points,
+        seed,
     }
+}
+
+/// The structured-light side of the demo job, as (file name, bytes): the demo scanner's
+/// `scanner-calibration.json` ([`crate::scanner::sample_calibration`]), its
+/// `scanner-pose.json` (`robot_from_scanner`, [`crate::scanner::sample_pose`]), the 1280 x 1024
+/// 8-bit `stripes.png` it takes of the misplaced part (realistic image model, the job's seed)
+/// and `stripes-truth.ply`, the simulator's truth (the stripe samples the camera sees, robot
+/// frame). `weldpath scan sample` writes these; `weldpath sample` writes them with the rest.
+pub fn stripe_files(job: &SampleJob) -> Vec<(String, Vec<u8>)> {
+    use crate::scanner::{self, ImageModel};
+    let calibration = scanner::sample_calibration();
+    let pose = scanner::sample_pose();
+    let part = job.cad.transformed(&job.robot_from_cad_true);
+    let sim = scanner::simulate(
+        &part,
+        &calibration,
+        &pose,
+        &ImageModel::realistic(),
+        job.seed,
+    );
+    let pose_json = serde_json::json!({
+        "matrix": row_major(&DMat4::from(pose)),
+        "note": "robot_from_scanner, row-major: the scanner frame of the calibration (x towards the scanner, z from projector to camera) in robot coordinates, mm",
+    });
+    let mut pose_text = serde_json::to_string_pretty(&pose_json).unwrap_or_default();
+    pose_text.push('\n');
+    vec![
+        (
+            "scanner-calibration.json".into(),
+            calibration.to_json().into_bytes(),
+        ),
+        ("scanner-pose.json".into(), pose_text.into_bytes()),
+        (
+            "stripes.png".into(),
+            crate::io::image::write_png(&sim.image),
+        ),
+        (
+            "stripes-truth.ply".into(),
+            crate::io::ply::write_binary(&sim.truth_mesh(&calibration)),
+        ),
+    ]
 }
 
 /// The file set of `weldpath sample --out DIR`, as (file name, bytes): `tjoint.stl`,
 /// `tjoint.glb`, `scan.ply`, `scan-meshed.ply`, `clicks.json`, `view.json`, `job.json`,
-/// `expected.json` and `README.txt`.
+/// `expected.json`, the [`stripe_files`] and `README.txt`.
 pub fn files(job: &SampleJob) -> Vec<(String, Vec<u8>)> {
     let pretty = |value: &serde_json::Value| {
         let mut text = serde_json::to_string_pretty(value).unwrap_or_default();
@@ -569,14 +613,21 @@ pub fn files(job: &SampleJob) -> Vec<(String, Vec<u8>)> {
          view.json               the camera the clicks were made in (robot frame, CAD at identity).\n\
          job.json                clicks + view + default config, the input of `weldpath plan`.\n\
          expected.json           the true robot_from_cad and the true weld points (robot frame).\n\
+         stripes.png             one image of the structured-light scanner (1280 x 1024, 8 bits) of\n\
+         \x20                       the same misplaced part, from another side (scanner-pose.json).\n\
+         scanner-calibration.json  the scanner: Ds, Dp, W, P (pixel pitch / focal length), image size,\n\
+         \x20                       principal point, stripe width, reference stripe (eq. 7).\n\
+         scanner-pose.json       robot_from_scanner when stripes.png was taken (row-major 4x4).\n\
+         stripes-truth.ply       the simulator's truth: the stripe samples the camera sees (robot frame).\n\
          \n\
          Run:\n\
          \x20 weldpath plan --cad tjoint.stl --scan scan.ply --job job.json --out path.xml --rapid path.mod --report report.json\n\
          \n\
-         Then compare the weld points in path.xml with expected.json.\n",
+         Then compare the weld points in path.xml with expected.json. The same job on the stripe image:\n\
+         \x20 weldpath plan --cad tjoint.stl --scan stripes.png --calibration scanner-calibration.json --scan-pose scanner-pose.json --job job.json --out path.xml\n",
         job.scan.positions.len()
     );
-    vec![
+    let mut files: Vec<(String, Vec<u8>)> = vec![
         (
             "tjoint.stl".into(),
             crate::io::stl::write_binary(&job.cad, "weldpath sample T-joint, mm"),
@@ -591,6 +642,8 @@ pub fn files(job: &SampleJob) -> Vec<(String, Vec<u8>)> {
         ("view.json".into(), pretty(&view_json)),
         ("job.json".into(), job_json.into_bytes()),
         ("expected.json".into(), pretty(&expected)),
-        ("README.txt".into(), readme.into_bytes()),
-    ]
+    ];
+    files.extend(stripe_files(job));
+    files.push(("README.txt".into(), readme.into_bytes()));
+    files
 }

@@ -15,7 +15,8 @@
 //!   is loaded, in robot (scan) coordinates in online mode;
 //! - lengths are mm.
 //!
-//! Entry points: [`Session::load_cad`], [`Session::add_scan`], [`Session::set_config`],
+//! Entry points: [`Session::load_cad`], [`Session::add_scan`], [`Session::add_stripe_scan`]
+//! (a stripe image of the structured-light scanner), [`Session::set_config`],
 //! [`Session::tag`], [`Session::compute_visibility`], [`Session::visibility_agreement`],
 //! [`Session::register`], [`Session::plan_online`], [`Session::export_xml`],
 //! [`Session::export_rapid`], [`Session::make_job`].
@@ -24,7 +25,7 @@ use std::cell::RefCell;
 use std::rc::Rc;
 
 use glam::{DAffine3, DMat4, DVec3};
-use js_sys::{Float32Array, Object, Promise, Reflect, Uint32Array};
+use js_sys::{Float32Array, Int32Array, Object, Promise, Reflect, Uint32Array, Uint8Array};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 use wasm_bindgen::prelude::*;
@@ -37,6 +38,7 @@ use crate::job::{Click, Config, Job, Thresholds, View};
 use crate::mesh::Mesh;
 use crate::plan::{self, Cad, Outcome, Scan};
 use crate::registration::{Icp, Registration};
+use crate::scanner::{self, Calibration};
 use crate::tagging::ControlPoint;
 use crate::visibility::{self, DepthBuffer, Surface};
 
@@ -349,6 +351,38 @@ impl Default for Session {
     }
 }
 
+impl Session {
+    /// Merges a patch read from `bytes` into the scan; the merged scan for the page.
+    fn add_patch(&self, patch: Mesh, bytes: &[u8], name: &str) -> Result<Object, JsValue> {
+        let mut s = self.state.borrow_mut();
+        s.invalidate();
+        s.patches.mesh.merge(&patch);
+        s.patches.hasher.update(bytes);
+        s.patches.names.push(name.to_string());
+        let sha = s
+            .patches
+            .hasher
+            .clone()
+            .finalize()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        let scan = Scan::from_mesh(s.patches.mesh.clone(), &s.patches.names.join(" + "), sha);
+        let out = Object::new();
+        set(&out, "name", &JsValue::from_str(&scan.name))?;
+        set(&out, "sha256", &JsValue::from_str(&scan.sha256))?;
+        set(&out, "points", &JsValue::from(scan.mesh.positions.len()))?;
+        set(&out, "patches", &JsValue::from(s.patches.names.len()))?;
+        if let Some(b) = scan.mesh.aabb() {
+            set(&out, "aabbMin", &to_js(&b.min.to_array())?)?;
+            set(&out, "aabbMax", &to_js(&b.max.to_array())?)?;
+        }
+        set(&out, "positions", &flat(&scan.mesh.positions))?;
+        s.scan = Some(Rc::new(scan));
+        Ok(out)
+    }
+}
+
 #[wasm_bindgen]
 impl Session {
     /// A session with default settings and no files.
@@ -444,31 +478,74 @@ impl Session {
     #[wasm_bindgen(js_name = addScan)]
     pub fn add_scan(&self, bytes: &[u8], name: &str, units_text: &str) -> Result<JsValue, JsValue> {
         let patch = io::read_scan(bytes, name, units(units_text)?)?;
-        let mut s = self.state.borrow_mut();
-        s.invalidate();
-        s.patches.mesh.merge(&patch);
-        s.patches.hasher.update(bytes);
-        s.patches.names.push(name.to_string());
-        let sha = s
-            .patches
-            .hasher
-            .clone()
-            .finalize()
+        Ok(self.add_patch(patch, bytes, name)?.into())
+    }
+
+    /// Adds a scan patch from a PNG stripe image of the structured-light scanner (eq. 7): the
+    /// image is reconstructed with the scanner's calibration (JSON text, `"weldpath_scanner"`)
+    /// at its pose (`robot_from_scanner`, JSON text as `--scan-pose` takes it), exactly as
+    /// `weldpath plan --scan image.png --calibration ... --scan-pose ...` does, and merged like
+    /// [`Session::add_scan`]. Returns the merged scan as `addScan` does, plus `detection`: the
+    /// stripes found, for drawing over the image (`{name, width, height, stats, stripes:
+    /// Int32Array (index per segment, -2147483648 when unindexed), reference: Uint8Array (1 for
+    /// the reference stripe's segments), offsets: Uint32Array (segment starts, one more at the
+    /// end), points: Float32Array (x, y pixel pairs, by segment)}`).
+    #[wasm_bindgen(js_name = addStripeScan)]
+    pub fn add_stripe_scan(
+        &self,
+        bytes: &[u8],
+        name: &str,
+        calibration_text: &str,
+        calibration_name: &str,
+        pose_text: &str,
+        pose_name: &str,
+    ) -> Result<JsValue, JsValue> {
+        let calibration = Calibration::from_json(calibration_text, calibration_name)?;
+        let robot_from_scanner = DAffine3::from_mat4(crate::job::parse_pose(pose_text, pose_name)?);
+        let image = io::image::read(bytes, name)?;
+        let reconstruction = scanner::reconstruct(&image, &calibration, &robot_from_scanner, name)?;
+        let traces = reconstruction.traces();
+        let stats = reconstruction.stats;
+        let patch = scanner::patch(reconstruction, name)?;
+        let out = self.add_patch(patch, bytes, name)?;
+        let detection = Object::new();
+        set(&detection, "name", &JsValue::from_str(name))?;
+        set(&detection, "width", &JsValue::from(image.width))?;
+        set(&detection, "height", &JsValue::from(image.height))?;
+        set(
+            &detection,
+            "referenceIndex",
+            &JsValue::from(calibration.reference.index),
+        )?;
+        set(&detection, "stats", &to_js(&stats)?)?;
+        let stripes: Vec<i32> = traces
+            .stripes
             .iter()
-            .map(|b| format!("{b:02x}"))
+            .map(|s| s.unwrap_or(i32::MIN))
             .collect();
-        let scan = Scan::from_mesh(s.patches.mesh.clone(), &s.patches.names.join(" + "), sha);
-        let out = Object::new();
-        set(&out, "name", &JsValue::from_str(&scan.name))?;
-        set(&out, "sha256", &JsValue::from_str(&scan.sha256))?;
-        set(&out, "points", &JsValue::from(scan.mesh.positions.len()))?;
-        set(&out, "patches", &JsValue::from(s.patches.names.len()))?;
-        if let Some(b) = scan.mesh.aabb() {
-            set(&out, "aabbMin", &to_js(&b.min.to_array())?)?;
-            set(&out, "aabbMax", &to_js(&b.max.to_array())?)?;
-        }
-        set(&out, "positions", &flat(&scan.mesh.positions))?;
-        s.scan = Some(Rc::new(scan));
+        set(
+            &detection,
+            "stripes",
+            &Int32Array::from(stripes.as_slice()).into(),
+        )?;
+        let reference: Vec<u8> = traces.reference.iter().map(|&r| u8::from(r)).collect();
+        set(
+            &detection,
+            "reference",
+            &Uint8Array::from(reference.as_slice()).into(),
+        )?;
+        set(
+            &detection,
+            "offsets",
+            &Uint32Array::from(traces.offsets.as_slice()).into(),
+        )?;
+        let points: Vec<f32> = traces.points.iter().flatten().copied().collect();
+        set(
+            &detection,
+            "points",
+            &Float32Array::from(points.as_slice()).into(),
+        )?;
+        set(&out, "detection", &detection.into())?;
         Ok(out.into())
     }
 

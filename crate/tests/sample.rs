@@ -423,6 +423,10 @@ fn sample_files_read_back() {
             "view.json",
             "job.json",
             "expected.json",
+            "scanner-calibration.json",
+            "scanner-pose.json",
+            "stripes.png",
+            "stripes-truth.ply",
             "README.txt"
         ]
     );
@@ -479,5 +483,40 @@ fn sample_files_read_back() {
     assert!((m.transform_point3(p) - job.robot_from_cad_true.transform_point3(p)).length() < 1e-9);
     assert!(text("README.txt").contains(
         "weldpath plan --cad tjoint.stl --scan scan.ply --job job.json --out path.xml --rapid path.mod --report report.json"
+    ));
+    // The structured-light files: the demo scanner, its pose, and an image of the misplaced
+    // part that reconstructs onto it.
+    use weldpath::scanner::{self, Calibration};
+    let calibration =
+        Calibration::from_json(&text("scanner-calibration.json"), "c.json").expect("calibration");
+    assert_eq!(calibration, scanner::sample_calibration());
+    let robot_from_scanner = glam::DAffine3::from_mat4(
+        weldpath::job::parse_pose(&text("scanner-pose.json"), "p.json").expect("pose"),
+    );
+    assert!(robot_from_scanner.abs_diff_eq(scanner::sample_pose(), 1e-12));
+    let patch = scanner::scan_png(
+        get("stripes.png"),
+        "stripes.png",
+        &calibration,
+        &robot_from_scanner,
+    )
+    .expect("the stripe image reconstructs");
+    assert!(patch.positions.len() > 20_000, "{}", patch.positions.len());
+    let truth = read(get("stripes-truth.ply"), "t.ply", Units::Mm).expect("truth reads");
+    let index = weldpath::spatial::PointIndex::new(&truth.positions);
+    let mut d: Vec<f32> = patch
+        .positions
+        .iter()
+        .filter_map(|&p| index.nearest(p).map(|(_, d)| d))
+        .collect();
+    d.sort_by(f32::total_cmp);
+    let median = d[d.len() / 2];
+    let p99 = d[d.len() * 99 / 100];
+    assert!(
+        median < 0.1 && p99 < 0.5,
+        "patch to truth: median {median} mm, 99 % {p99} mm"
+    );
+    assert!(text("README.txt").contains(
+        "--scan stripes.png --calibration scanner-calibration.json --scan-pose scanner-pose.json"
     ));
 }

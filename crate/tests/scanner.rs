@@ -541,3 +541,63 @@ fn absurd_lengths_in_a_calibration_are_refused() {
         assert!(e.contains(field) && e.contains("cal.json"), "{e}");
     }
 }
+
+#[test]
+fn traces_draw_each_segment_on_its_truth_stripe() {
+    // What the page draws over the image: each indexed segment's polyline must lie on the
+    // truth stripe of its index (the points are pixel corners + 0.5, so minus 0.5 is the row).
+    let (calibration, sim, _) = run(
+        &part(&sample_misplacement()),
+        &scanner::sample_pose(),
+        &ImageModel::realistic(),
+        4,
+    );
+    let rec =
+        scanner::reconstruct(&sim.image, &calibration, &scanner::sample_pose(), "s.png").unwrap();
+    let traces = rec.traces();
+    let n = rec.segments.len();
+    assert_eq!(traces.stripes.len(), n);
+    assert_eq!(traces.offsets.len(), n + 1);
+    assert!(traces.offsets.windows(2).all(|w| w[0] <= w[1]));
+    let in_segments = rec.centres.iter().filter(|c| c.segment.is_some()).count();
+    assert_eq!(traces.points.len(), in_segments);
+    let (w, h) = (calibration.width_px as f32, calibration.height_px as f32);
+    assert!(traces
+        .points
+        .iter()
+        .all(|p| p[0] > 0.0 && p[0] < w && p[1] >= 0.0 && p[1] <= h));
+    let reference = calibration.reference.index;
+    let mut references = 0;
+    for (s, &is_ref) in traces.reference.iter().enumerate() {
+        if is_ref && traces.stripes[s].is_some() {
+            references += 1;
+            assert_eq!(traces.stripes[s], Some(reference));
+        }
+    }
+    assert!(references > 0, "the reference stripe is drawn");
+    // Truth rows by (column, stripe).
+    let truth: std::collections::HashMap<(u32, i32), f64> = sim
+        .visible_samples()
+        .map(|s| ((s.column, s.stripe), s.row))
+        .collect();
+    let (mut on, mut off) = (0usize, 0usize);
+    for s in 0..n {
+        let Some(stripe) = traces.stripes[s] else {
+            continue;
+        };
+        let range = traces.offsets[s] as usize..traces.offsets[s + 1] as usize;
+        for p in &traces.points[range] {
+            let column = (p[0] - 0.5) as u32;
+            match truth.get(&(column, stripe)) {
+                Some(&row) if (row - f64::from(p[1] - 0.5)).abs() <= 1.0 => on += 1,
+                _ => off += 1,
+            }
+        }
+    }
+    eprintln!("traces: {n} segments, {on} indexed points on their truth stripe, {off} not");
+    assert!(on > 20_000);
+    assert!(
+        (off as f64) < 0.01 * on as f64,
+        "{off} of {on} off their stripe"
+    );
+}

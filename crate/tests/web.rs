@@ -330,3 +330,76 @@ fn scan_patches_merge_like_the_cli() {
         scan.mesh.positions.len() as f64
     );
 }
+
+#[wasm_bindgen_test]
+fn a_stripe_image_becomes_the_cores_patch_with_its_detection() {
+    let s = sample();
+    let text = |name: &str| String::from_utf8(s.files[name].clone()).unwrap();
+    let (calibration, pose) = (text("scanner-calibration.json"), text("scanner-pose.json"));
+    let image = &s.files["stripes.png"];
+    let session = Session::new();
+    let info = session
+        .add_stripe_scan(
+            image,
+            "stripes.png",
+            &calibration,
+            "scanner-calibration.json",
+            &pose,
+            "scanner-pose.json",
+        )
+        .unwrap();
+    // The patch the core (and the CLI) makes of the same files.
+    let c = weldpath::scanner::Calibration::from_json(&calibration, "c").unwrap();
+    let p = DAffine3::from_mat4(weldpath::job::parse_pose(&pose, "p").unwrap());
+    let patch = weldpath::scanner::scan_png(image, "stripes.png", &c, &p).unwrap();
+    let scan = Scan::from_mesh(patch, "stripes.png", plan::sha256_hex(image));
+    assert_eq!(get(&info, "name").as_string().unwrap(), "stripes.png");
+    assert_eq!(get(&info, "sha256").as_string().unwrap(), scan.sha256);
+    assert_eq!(
+        get(&info, "points").as_f64().unwrap(),
+        scan.mesh.positions.len() as f64
+    );
+    let positions: js_sys::Float32Array = get(&info, "positions").dyn_into().unwrap();
+    let flat: Vec<f32> = scan
+        .mesh
+        .positions
+        .iter()
+        .flat_map(|v| v.to_array())
+        .collect();
+    assert_eq!(positions.to_vec(), flat);
+    // The detection drawn over the image.
+    let d = get(&info, "detection");
+    assert_eq!(get(&d, "width").as_f64(), Some(1280.0));
+    assert_eq!(get(&d, "referenceIndex").as_f64(), Some(45.0));
+    let stripes: js_sys::Int32Array = get(&d, "stripes").dyn_into().unwrap();
+    let offsets: js_sys::Uint32Array = get(&d, "offsets").dyn_into().unwrap();
+    let points: js_sys::Float32Array = get(&d, "points").dyn_into().unwrap();
+    assert_eq!(offsets.length(), stripes.length() + 1);
+    assert_eq!(2 * offsets.get_index(stripes.length()), points.length());
+    assert!(stripes.to_vec().contains(&45));
+    let stats = get(&d, "stats");
+    assert!(get(&stats, "indexed_centres").as_f64().unwrap() > 20_000.0);
+    // A bad calibration names its file; the session's scan is untouched.
+    let error = session
+        .add_stripe_scan(
+            image,
+            "stripes.png",
+            "{\"weldpath_scanner\": 1}",
+            "bad.json",
+            &pose,
+            "p.json",
+        )
+        .unwrap_err();
+    assert!(message(error).contains("bad.json"));
+    let again = session
+        .add_stripe_scan(
+            image,
+            "x.png",
+            &calibration,
+            "c.json",
+            "[1, 2, 3]",
+            "pose.json",
+        )
+        .unwrap_err();
+    assert!(message(again).contains("pose.json"));
+}

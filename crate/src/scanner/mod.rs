@@ -82,7 +82,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 
-pub use reconstruct::{reconstruct, Centre, Detection, Reconstruction, Segment, Stats};
+pub use reconstruct::{reconstruct, Centre, Detection, Reconstruction, Segment, Stats, Traces};
 pub use simulate::{
     simulate, BitDepth, ImageModel, Score, Simulation, TruthSample, MATCH_PX, NO_STRIPE,
 };

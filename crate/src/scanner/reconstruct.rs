@@ -267,6 +267,54 @@ pub struct Reconstruction {
     pub stats: Stats,
 }
 
+/// The detected stripes as the page draws them over the image (the paper's Fig. 3, middle and
+/// right): one polyline of centres per segment, in image pixels (x = column, y = row, the
+/// image's top-left corner at (0, 0), so a pixel's centre is at +0.5), with its index.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Traces {
+    /// Per segment: its stripe index, `None` when unindexed.
+    pub stripes: Vec<Option<i32>>,
+    /// Per segment: recognised as the reference stripe.
+    pub reference: Vec<bool>,
+    /// Per segment: where its points start in [`Traces::points`]; one more entry at the end.
+    pub offsets: Vec<u32>,
+    /// The segments' centres, by segment, then by column.
+    pub points: Vec<[f32; 2]>,
+}
+
+impl Reconstruction {
+    /// Every segment's centres as a polyline, with its index ([`Traces`]).
+    pub fn traces(&self) -> Traces {
+        let n = self.segments.len();
+        let mut counts = vec![0u32; n + 1];
+        for c in &self.centres {
+            if let Some(s) = c.segment.filter(|&s| (s as usize) < n) {
+                counts[s as usize + 1] += 1;
+            }
+        }
+        for i in 1..=n {
+            counts[i] += counts[i - 1];
+        }
+        let offsets = counts.clone();
+        let mut next = counts;
+        let mut points = vec![[0.0f32; 2]; offsets[n] as usize];
+        // Centres come by column, so each segment's points come out in column order.
+        for c in &self.centres {
+            if let Some(s) = c.segment.filter(|&s| (s as usize) < n) {
+                let slot = &mut next[s as usize];
+                points[*slot as usize] = [c.column as f32 + 0.5, (c.row + 0.5) as f32];
+                *slot += 1;
+            }
+        }
+        Traces {
+            stripes: self.segments.iter().map(|s| s.stripe).collect(),
+            reference: self.segments.iter().map(|s| s.reference).collect(),
+            offsets,
+            points,
+        }
+    }
+}
+
 /// A centre during detection.
 #[derive(Debug, Clone, Copy)]
 struct Peak {
