@@ -105,14 +105,56 @@ pub struct Icp<'a> {
     converged: bool,
     eigen: ([f64; 6], [f64; 6]),
     /// Each model sample's nearest other samples, for walking to a scan point's new nearest
-    /// sample from its last one (scan-to-CAD matching), built on first use.
-    model_graph: Vec<[u32; GRAPH_NEIGHBOURS]>,
+    /// sample from its last one (scan-to-CAD matching), each row built when first walked.
+    model_graph: SampleGraph,
     /// The nearest model sample of each subset point at the last iteration (u32::MAX: none).
     last_nearest: Vec<u32>,
 }
 
 /// Neighbours per model sample in the walking graph.
 const GRAPH_NEIGHBOURS: usize = 8;
+
+/// The model samples' nearest neighbours, a row per sample, each built on its first visit:
+/// the walks of at most `max_points` scan points visit a small part of a large model (at 1.18M
+/// samples, building every row was a fifth of the ICP's time).
+#[derive(Default)]
+struct SampleGraph {
+    /// Row `i`: the `GRAPH_NEIGHBOURS` samples nearest sample `i` (padded with `i`); valid
+    /// once `built` has bit `i`. Zeroed memory, so rows never visited cost no page.
+    rows: Vec<[u32; GRAPH_NEIGHBOURS]>,
+    built: Vec<u64>,
+}
+
+impl SampleGraph {
+    fn new(samples: usize) -> SampleGraph {
+        SampleGraph {
+            rows: vec![[0; GRAPH_NEIGHBOURS]; samples],
+            built: vec![0; samples.div_ceil(64)],
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// Sample `i`'s neighbours, from `index` over `points` on the first call.
+    fn row(&mut self, i: usize, index: &PointIndex, points: &[Vec3]) -> [u32; GRAPH_NEIGHBOURS] {
+        let (word, bit) = (i / 64, 1u64 << (i % 64));
+        if self.built[word] & bit == 0 {
+            let mut row = [i as u32; GRAPH_NEIGHBOURS];
+            let near = index.k_nearest(points[i], GRAPH_NEIGHBOURS + 1);
+            for (slot, (j, _)) in row
+                .iter_mut()
+                .zip(near.into_iter().filter(|(j, _)| *j != i))
+            {
+                *slot = j as u32;
+            }
+            self.rows[i] = row;
+            self.built[word] |= bit;
+        }
+        self.rows[i]
+    }
+}
 
 /// cos 45°: correspondences whose normals differ more are rejected.
 const NORMAL_AGREEMENT: f64 = std::f64::consts::FRAC_1_SQRT_2;
@@ -167,7 +209,7 @@ impl<'a> Icp<'a> {
             history: Vec::new(),
             converged: false,
             eigen: ([0.0; 6], [0.0; 6]),
-            model_graph: Vec::new(),
+            model_graph: SampleGraph::default(),
             last_nearest: Vec::new(),
         })
     }
@@ -276,8 +318,8 @@ impl<'a> Icp<'a> {
     /// The nearest model sample to `q` (CAD frame): by walking the sample graph from `start`
     /// when the fit moved little since the last iteration (the nearest sample is then the last
     /// one or one of its neighbours), else from the k-d tree.
-    fn nearest_model(&self, q: Vec3, start: u32) -> Option<(usize, f32)> {
-        if start == u32::MAX || self.model_graph.is_empty() {
+    fn nearest_model(&self, graph: &mut SampleGraph, q: Vec3, start: u32) -> Option<(usize, f32)> {
+        if start == u32::MAX || graph.is_empty() {
             return self.model_index.nearest(q);
         }
         let points = &self.model.points;
@@ -285,7 +327,7 @@ impl<'a> Icp<'a> {
         let mut best_d = points[best].distance_squared(q);
         for _step in 0..64 {
             let here = best;
-            for &k in &self.model_graph[here] {
+            for k in graph.row(here, &self.model_index, points) {
                 let d = points[k as usize].distance_squared(q);
                 if d < best_d {
                     best_d = d;
@@ -299,25 +341,6 @@ impl<'a> Icp<'a> {
         Some((best, best_d.sqrt()))
     }
 
-    fn build_graph(&mut self) {
-        let n = self.model.points.len();
-        self.model_graph = (0..n)
-            .map(|i| {
-                let near = self
-                    .model_index
-                    .k_nearest(self.model.points[i], GRAPH_NEIGHBOURS + 1);
-                let mut row = [i as u32; GRAPH_NEIGHBOURS];
-                for (slot, (j, _)) in row
-                    .iter_mut()
-                    .zip(near.into_iter().filter(|(j, _)| *j != i))
-                {
-                    *slot = j as u32;
-                }
-                row
-            })
-            .collect();
-    }
-
     fn correspondences(&mut self) -> Vec<Pair> {
         // Walk from the last nearest samples once the fit moves by less than a sample spacing.
         let walk = self
@@ -325,7 +348,7 @@ impl<'a> Icp<'a> {
             .last()
             .is_some_and(|h| h.motion_mm < 0.5 * self.model_spacing_mm);
         if walk && self.model_graph.is_empty() && self.config.matching == Matching::ScanToCad {
-            self.build_graph();
+            self.model_graph = SampleGraph::new(self.model.points.len());
         }
         if self.last_nearest.len() != self.subset.len() || !walk {
             self.last_nearest = vec![u32::MAX; self.subset.len()];
@@ -339,10 +362,13 @@ impl<'a> Icp<'a> {
             Matching::ScanToCad => {
                 let slack = 2.0 * self.model_spacing_mm;
                 let mut last = std::mem::take(&mut self.last_nearest);
+                let mut graph = std::mem::take(&mut self.model_graph);
                 for (slot, &i) in self.subset.iter().enumerate() {
                     let s = self.scan.points[i as usize].as_dvec3();
                     let s_cad = cad_from_robot.transform_point3(s);
-                    let Some((j, dist)) = self.nearest_model(s_cad.as_vec3(), last[slot]) else {
+                    let Some((j, dist)) =
+                        self.nearest_model(&mut graph, s_cad.as_vec3(), last[slot])
+                    else {
                         continue;
                     };
                     last[slot] = j as u32;
@@ -369,6 +395,7 @@ impl<'a> Icp<'a> {
                     });
                 }
                 self.last_nearest = last;
+                self.model_graph = graph;
             }
             Matching::CadToScan => {
                 for (j, m) in self.model.points.iter().enumerate() {
