@@ -96,6 +96,22 @@ impl Format {
     }
 }
 
+/// The lines of a text file (OBJ, point lists), numbered from 1, after a UTF-8 byte-order mark.
+fn numbered_lines(bytes: &[u8]) -> impl Iterator<Item = (usize, &[u8])> {
+    let bytes = bytes
+        .strip_prefix(b"\xEF\xBB\xBF".as_slice())
+        .unwrap_or(bytes);
+    bytes
+        .split(|&b| b == b'\n')
+        .enumerate()
+        .map(|(index, line)| (index + 1, line))
+}
+
+/// The error at a line of the text file `file` of kind `what`.
+fn line_error<'a>(what: &'static str, file: &'a str) -> impl Fn(usize, String) -> Error + 'a {
+    move |line, fault| Error::parse(what, file, Some(crate::error::Location::Line(line)), fault)
+}
+
 /// Reads a geometry file of any supported format, chosen by `file_name`'s extension, and converts
 /// it to mm. The result is validated (finite coordinates, indices in range) but may be empty.
 pub fn read(bytes: &[u8], file_name: &str, units: Units) -> Result<Mesh> {

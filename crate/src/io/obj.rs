@@ -7,26 +7,21 @@
 
 use glam::Vec3;
 
-use crate::error::{Error, Location, Result};
+use crate::error::Result;
 use crate::mesh::Mesh;
 
 const WHAT: &str = "OBJ file";
 
 /// Reads an OBJ file.
 pub fn read(bytes: &[u8], file: &str) -> Result<Mesh> {
-    let bytes = bytes
-        .strip_prefix(b"\xEF\xBB\xBF".as_slice())
-        .unwrap_or(bytes);
-    let err =
-        |line: usize, fault: String| Error::parse(WHAT, file, Some(Location::Line(line)), fault);
+    let err = super::line_error(WHAT, file);
     let mut positions: Vec<Vec3> = Vec::new();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
     let mut polygon: Vec<u32> = Vec::new();
     // Faces that refer to vertices not defined yet (allowed by most readers): checked at the end.
     let mut forward: Vec<(usize, u64)> = Vec::new();
 
-    for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
-        let line = index + 1;
+    for (line, raw) in super::numbered_lines(bytes) {
         let mut words = raw
             .split(|b| b.is_ascii_whitespace())
             .filter(|w| !w.is_empty());

@@ -9,23 +9,18 @@
 
 use glam::Vec3;
 
-use crate::error::{Error, Location, Result};
+use crate::error::Result;
 use crate::mesh::Mesh;
 
 const WHAT: &str = "point list";
 
 /// Reads a point list. An empty file gives an empty mesh.
 pub fn read(bytes: &[u8], file: &str) -> Result<Mesh> {
-    let bytes = bytes
-        .strip_prefix(b"\xEF\xBB\xBF".as_slice())
-        .unwrap_or(bytes);
-    let err =
-        |line: usize, fault: String| Error::parse(WHAT, file, Some(Location::Line(line)), fault);
+    let err = super::line_error(WHAT, file);
     let mut positions: Vec<Vec3> = Vec::new();
     let mut started = false;
 
-    for (index, raw) in bytes.split(|&b| b == b'\n').enumerate() {
-        let line = index + 1;
+    for (line, raw) in super::numbered_lines(bytes) {
         let text = String::from_utf8_lossy(raw);
         let text = text.trim();
         if text.is_empty()
