@@ -200,28 +200,19 @@ impl Mesh {
 
     /// Merges vertices closer than `tolerance_mm` (STL files repeat every corner per facet) and
     /// drops triangles that become degenerate. Vertex normals are dropped.
+    ///
+    /// Two vertices merge when they round to the same cell of a `tolerance_mm` grid; the merged
+    /// vertex keeps the position of the first of them, and vertices keep the order of their first
+    /// occurrence.
     pub fn weld(&self, tolerance_mm: f64) -> Mesh {
-        use std::collections::HashMap;
-        let inv = 1.0 / tolerance_mm.max(1e-9);
-        let mut map: HashMap<[i64; 3], u32> = HashMap::new();
-        let mut positions = Vec::new();
-        let mut remap = Vec::with_capacity(self.positions.len());
-        for p in &self.positions {
-            let key = [
-                (p.x as f64 * inv).round() as i64,
-                (p.y as f64 * inv).round() as i64,
-                (p.z as f64 * inv).round() as i64,
-            ];
-            let idx = *map.entry(key).or_insert_with(|| {
-                positions.push(*p);
-                (positions.len() - 1) as u32
-            });
-            remap.push(idx);
-        }
+        // About six soup corners per shared vertex; the welder grows when that is too few.
+        let mut welder = Welder::new(tolerance_mm, self.positions.len() / 6 + 16);
+        let provisional: Vec<u32> = self.positions.iter().map(|p| welder.insert(*p)).collect();
+        let (positions, welded) = welder.finish();
         let triangles = self
             .triangles
             .iter()
-            .map(|t| t.map(|i| remap[i as usize]))
+            .map(|t| t.map(|i| welded[provisional[i as usize] as usize]))
             .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
             .collect();
         Mesh {
@@ -277,6 +268,179 @@ impl Mesh {
     }
 }
 
+/// Welds positions one at a time into shared vertices (what [`Mesh::weld`] does, usable while a
+/// file is being read, without the soup).
+///
+/// A position's cell is `round(coordinate / tolerance)` per axis (in f64); positions in the same
+/// cell become one vertex, at the first one's position, and vertices keep the order of their
+/// first occurrence. Two steps, both without random trips to memory:
+/// 1. [`Welder::insert`]: a small direct-mapped cache of recent cells catches the repeats of
+///    neighbouring facets (a file lists them close together); a cell not in it becomes a
+///    provisional vertex (a cell evicted and seen again becomes a second one).
+/// 2. [`Welder::finish`]: the provisional vertices sorted by the hash of their cell (a radix
+///    sort) show the duplicates; each maps to the first vertex of its cell.
+#[derive(Debug, Clone)]
+pub(crate) struct Welder {
+    /// 1 / tolerance, mm⁻¹.
+    inv: f64,
+    /// Recently seen cells and their provisional vertices (`u32::MAX`: none), by a hash.
+    recent: Vec<([i64; 3], u32)>,
+    /// Provisional vertices, in the order they were inserted.
+    positions: Vec<Vec3>,
+}
+
+impl Welder {
+    /// Entries of the recent-cell cache (a power of two; 128 KiB, about an L2 cache).
+    const RECENT: usize = 4096;
+
+    /// A welder merging within `tolerance_mm` (at least 1e-9 mm), with room for about
+    /// `expected_vertices` vertices (it grows past that).
+    pub(crate) fn new(tolerance_mm: f64, expected_vertices: usize) -> Welder {
+        Welder {
+            inv: 1.0 / tolerance_mm.max(1e-9),
+            recent: vec![([0; 3], u32::MAX); Self::RECENT],
+            positions: Vec::with_capacity(expected_vertices),
+        }
+    }
+
+    /// The grid cell of `p`.
+    fn cell(&self, p: Vec3) -> [i64; 3] {
+        [
+            round_to_i64(p.x as f64 * self.inv),
+            round_to_i64(p.y as f64 * self.inv),
+            round_to_i64(p.z as f64 * self.inv),
+        ]
+    }
+
+    /// The provisional vertex of `p` (map it through [`Welder::finish`]'s remap).
+    pub(crate) fn insert(&mut self, p: Vec3) -> u32 {
+        let cell = self.cell(p);
+        // A cheap hash is enough here (the cells of a file's neighbourhood differ in their low
+        // bits); the top bits of the product are the best mixed.
+        let mixed = (cell[0] as u64)
+            .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            .wrapping_add((cell[1] as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f))
+            .wrapping_add((cell[2] as u64).wrapping_mul(0x1656_67b1_9e37_79f9));
+        let slot = (mixed >> (64 - Self::RECENT.trailing_zeros())) as usize;
+        let (recent_cell, recent_index) = self.recent[slot];
+        if recent_index != u32::MAX && recent_cell == cell {
+            return recent_index;
+        }
+        let index = self.positions.len() as u32;
+        self.positions.push(p);
+        self.recent[slot] = (cell, index);
+        index
+    }
+
+    /// The welded vertices (in the order of first occurrence) and, for each provisional vertex,
+    /// its welded one.
+    pub(crate) fn finish(self) -> (Vec<Vec3>, Vec<u32>) {
+        let n = self.positions.len();
+        // The hash's high half above the provisional index: sorted stably by the hash, the
+        // vertices of a cell are next to each other, first one first.
+        let mut keys: Vec<u64> = self
+            .positions
+            .iter()
+            .enumerate()
+            .map(|(i, p)| hash_cell(self.cell(*p)) & 0xffff_ffff_0000_0000 | i as u64)
+            .collect();
+        sort_by_high_half(&mut keys);
+        // `first[i]`: the first provisional vertex in i's cell.
+        let mut first: Vec<u32> = (0..n as u32).collect();
+        let mut start = 0;
+        while start < n {
+            let high = keys[start] >> 32;
+            let mut end = start + 1;
+            while end < n && keys[end] >> 32 == high {
+                end += 1;
+            }
+            // Usually one vertex, a few when a cell was evicted from the cache (or hashes
+            // collide): compare the cells themselves.
+            let run = &keys[start..end];
+            for (j, kj) in run.iter().enumerate().skip(1) {
+                let vj = *kj as u32 as usize;
+                let cj = self.cell(self.positions[vj]);
+                if let Some(ki) = run[..j]
+                    .iter()
+                    .find(|ki| self.cell(self.positions[**ki as u32 as usize]) == cj)
+                {
+                    first[vj] = *ki as u32;
+                }
+            }
+            start = end;
+        }
+        drop(keys);
+        // Number the first vertices in order; the others take their first's number (already
+        // set: it comes earlier).
+        let mut positions = Vec::with_capacity(n);
+        for i in 0..n {
+            let f = first[i] as usize;
+            if f == i {
+                first[i] = positions.len() as u32;
+                positions.push(self.positions[i]);
+            } else {
+                first[i] = first[f];
+            }
+        }
+        (positions, first)
+    }
+}
+
+/// Sorts `keys` by their high 32 bits, stably (LSD radix sort, a byte per pass; passes where
+/// every key has the same byte are skipped). Shared by the welder and the BVH of
+/// [`crate::spatial::MeshIndex`].
+pub(crate) fn sort_by_high_half(keys: &mut Vec<u64>) {
+    let mut other = vec![0u64; keys.len()];
+    for shift in [32u32, 40, 48, 56] {
+        let mut counts = [0usize; 256];
+        for k in keys.iter() {
+            counts[(k >> shift) as usize & 0xff] += 1;
+        }
+        if counts.contains(&keys.len()) {
+            continue;
+        }
+        let mut offsets = [0usize; 256];
+        let mut sum = 0;
+        for (offset, count) in offsets.iter_mut().zip(counts) {
+            *offset = sum;
+            sum += count;
+        }
+        for k in keys.iter() {
+            let bucket = (k >> shift) as usize & 0xff;
+            other[offsets[bucket]] = *k;
+            offsets[bucket] += 1;
+        }
+        std::mem::swap(keys, &mut other);
+    }
+}
+
+/// `v.round() as i64` (halves away from zero; saturating; NaN to 0) without a call to libm's
+/// `round`, which is what `f64::round` becomes on x86-64 without SSE4.1.
+fn round_to_i64(v: f64) -> i64 {
+    /// From 2^52 on every f64 is an integer.
+    const INTEGRAL: f64 = 4_503_599_627_370_496.0;
+    if v.is_nan() || v.abs() >= INTEGRAL {
+        // Integral already, infinite or NaN: the cast saturates (NaN to 0) like `round` does.
+        return v as i64;
+    }
+    let truncated = v as i64;
+    // Exact: the fractional part of an f64 below 2^52 is representable.
+    let fraction = v - truncated as f64;
+    // Without branches: the fraction is as good as random.
+    truncated + i64::from(fraction >= 0.5) - i64::from(fraction <= -0.5)
+}
+
+/// A well-mixed 64-bit hash of a weld cell (multiply-xor, then murmur3's finaliser).
+fn hash_cell(cell: [i64; 3]) -> u64 {
+    let mut h = (cell[0] as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ cell[1] as u64;
+    h = h.wrapping_mul(0xc2b2_ae3d_27d4_eb4f) ^ cell[2] as u64;
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+    h ^ (h >> 33)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -317,6 +481,143 @@ mod tests {
         let w = soup.weld(1e-4);
         assert_eq!(w.positions.len(), 4);
         assert_eq!(w.triangles.len(), 2);
+    }
+
+    /// The weld as it was before the welder: a `HashMap` of cells, first occurrence wins.
+    fn weld_with_hash_map(soup: &Mesh, tolerance_mm: f64) -> Mesh {
+        use std::collections::HashMap;
+        let inv = 1.0 / tolerance_mm.max(1e-9);
+        let mut map: HashMap<[i64; 3], u32> = HashMap::new();
+        let mut positions = Vec::new();
+        let remap: Vec<u32> = soup
+            .positions
+            .iter()
+            .map(|p| {
+                let key = [p.x, p.y, p.z].map(|c| (c as f64 * inv).round() as i64);
+                *map.entry(key).or_insert_with(|| {
+                    positions.push(*p);
+                    (positions.len() - 1) as u32
+                })
+            })
+            .collect();
+        let triangles = soup
+            .triangles
+            .iter()
+            .map(|t| t.map(|i| remap[i as usize]))
+            .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+            .collect();
+        Mesh {
+            positions,
+            triangles,
+            normals: None,
+        }
+    }
+
+    #[test]
+    fn weld_matches_the_hash_map_weld_on_random_soups() {
+        let mut rng = crate::rng::Rng::new(7);
+        for case in 0..20 {
+            // Corners on a coarse lattice (many exact repeats), jittered around the weld
+            // tolerance (near-misses and cells split by rounding), some far from the origin.
+            let lattice = 1.0 + case as f64;
+            let offset = if case % 3 == 0 { 1.0e6 } else { 0.0 };
+            let tolerance = 10f64.powi(-(case % 5));
+            let n = 3 * (200 + 300 * case);
+            let positions: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    let mut c = [0.0f32; 3];
+                    for x in &mut c {
+                        let base = (rng.uniform(0.0, 8.0).floor() * lattice) as f32;
+                        let jitter = match rng.uniform(0.0, 4.0) as u32 {
+                            0 => 0.0,
+                            1 => rng.uniform(-0.5, 0.5) * tolerance,
+                            2 => rng.uniform(-2.0, 2.0) * tolerance,
+                            _ => 0.5 * tolerance,
+                        };
+                        *x = (offset + base as f64 + jitter) as f32;
+                    }
+                    Vec3::from_array(c)
+                })
+                .collect();
+            let triangles = (0..n as u32 / 3)
+                .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+                .collect();
+            let soup = Mesh {
+                positions,
+                triangles,
+                normals: None,
+            };
+            let expected = weld_with_hash_map(&soup, tolerance);
+            let welded = soup.weld(tolerance);
+            assert_eq!(welded, expected, "case {case}");
+            assert!(welded.positions.len() < soup.positions.len(), "case {case}");
+        }
+    }
+
+    #[test]
+    fn welder_merges_cells_evicted_from_its_cache() {
+        let mut welder = Welder::new(0.5, 1);
+        let first: Vec<u32> = (0..10_000u32)
+            .map(|i| welder.insert(Vec3::new(i as f32, 0.0, 0.0)))
+            .collect();
+        let again: Vec<u32> = (0..10_000u32)
+            .rev()
+            .map(|i| welder.insert(Vec3::new(i as f32 + 0.1, 0.0, 0.0)))
+            .collect();
+        let (positions, welded) = welder.finish();
+        assert_eq!(positions.len(), 10_000);
+        for i in 0..10_000usize {
+            assert_eq!(welded[first[i] as usize], i as u32);
+            assert_eq!(welded[again[9_999 - i] as usize], i as u32);
+            assert_eq!(positions[i].x, i as f32, "the first position is kept");
+        }
+    }
+
+    #[test]
+    fn sort_by_high_half_is_stable() {
+        let mut rng = crate::rng::Rng::new(1);
+        let mut keys: Vec<u64> = (0..5000u64)
+            .map(|i| ((rng.uniform(0.0, 2e9) as u64) % 300 * 0x0101_0101) << 32 | i)
+            .collect();
+        let mut expected = keys.clone();
+        expected.sort_by_key(|k| (k >> 32, *k as u32));
+        sort_by_high_half(&mut keys);
+        assert_eq!(keys, expected);
+    }
+
+    #[test]
+    fn round_to_i64_is_round() {
+        let special = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            2.5,
+            -2.5,
+            0.499_999_999_999_999_94,
+            -0.499_999_999_999_999_94,
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            4_503_599_627_370_496.0,
+            9.3e18,
+            -9.3e18,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+        ];
+        for v in special {
+            assert_eq!(round_to_i64(v), v.round() as i64, "{v}");
+        }
+        let mut rng = crate::rng::Rng::new(3);
+        for _ in 0..100_000 {
+            let v = rng.uniform(-1.0, 1.0) * 10f64.powf(rng.uniform(-3.0, 17.0));
+            assert_eq!(round_to_i64(v), v.round() as i64, "{v}");
+            let half = v.trunc() + 0.5;
+            assert_eq!(round_to_i64(half), half.round() as i64, "{half}");
+        }
     }
 
     #[test]

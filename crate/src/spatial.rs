@@ -1,18 +1,19 @@
 //! Spatial indices: a k-d tree over points (nearest neighbours) and a BVH over triangles (rays).
 //!
-//! Entry points: [`PointIndex`] (kiddo's immutable k-d tree), [`MeshIndex`] (parry's TriMesh
-//! BVH, exact ray-triangle hits), [`estimate_normals`] (PCA over the k nearest points).
+//! Entry points: [`PointIndex`] (kiddo's immutable k-d tree), [`MeshIndex`] (a linear BVH of
+//! our own in `spatial/bvh.rs`, exact ray-triangle hits), [`estimate_normals`] (PCA over the k nearest points).
 
 use std::num::NonZeroUsize;
 
 use glam::{DVec3, Vec3};
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
-use parry3d::query::{Ray, RayCast};
-use parry3d::shape::TriMesh;
+
+mod bvh;
 
 use crate::linalg::fit_plane;
 use crate::mesh::Mesh;
+use bvh::TriangleBvh;
 
 /// Nearest-neighbour index over a fixed set of points.
 pub struct PointIndex {
@@ -27,7 +28,7 @@ impl std::fmt::Debug for PointIndex {
 }
 
 impl PointIndex {
-    /// Builds the index over `points` (item i = points[i]).
+    /// Builds the index over `points` (item `i` is `points[i]`).
     pub fn new(points: &[Vec3]) -> PointIndex {
         let raw: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
         PointIndex {
@@ -112,79 +113,65 @@ pub struct RayHit {
     pub normal: DVec3,
 }
 
-/// Exact ray casting on a triangle mesh through parry's BVH.
+/// Exact ray casting on a triangle mesh through a linear BVH of its own (Morton order, f32
+/// boxes, ray-triangle tests in f64; about 45 bytes per triangle).
 pub struct MeshIndex {
-    trimesh: Option<TriMesh>,
-    /// parry triangle id to original triangle index (zero-area triangles are left out).
-    original: Vec<u32>,
+    bvh: TriangleBvh,
 }
 
 impl std::fmt::Debug for MeshIndex {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "MeshIndex({} triangles)", self.original.len())
+        write!(f, "MeshIndex({} triangles)", self.bvh.len())
     }
 }
 
 impl MeshIndex {
-    /// Builds the BVH over the mesh's triangles of non-zero area.
+    /// Builds the BVH over the mesh's triangles of non-zero area (more than 1e-12 mm²).
     pub fn new(mesh: &Mesh) -> MeshIndex {
-        let mut original = Vec::with_capacity(mesh.triangles.len());
-        let mut indices = Vec::with_capacity(mesh.triangles.len());
-        for (i, t) in mesh.triangles.iter().enumerate() {
-            if mesh.face_area(i) > 1e-12 {
-                original.push(i as u32);
-                indices.push(*t);
-            }
+        let n = mesh.positions.len();
+        let kept = mesh.triangles.iter().enumerate().filter_map(|(i, t)| {
+            let in_range = t.iter().all(|&v| (v as usize) < n);
+            (in_range && mesh.face_area(i) > 1e-12).then_some((*t, i as u32))
+        });
+        MeshIndex {
+            bvh: TriangleBvh::new(&mesh.positions, kept),
         }
-        let trimesh = if indices.is_empty() {
-            None
-        } else {
-            TriMesh::new(mesh.positions.clone(), indices).ok()
-        };
-        if trimesh.is_none() {
-            original.clear();
-        }
-        MeshIndex { trimesh, original }
     }
 
     /// Number of indexed triangles.
     pub fn len(&self) -> usize {
-        self.original.len()
+        self.bvh.len()
     }
 
     /// True when no triangle is indexed.
     pub fn is_empty(&self) -> bool {
-        self.original.is_empty()
+        self.bvh.len() == 0
     }
 
     /// The first hit of the ray `origin + t * direction`, t in [0, max_t]. Both faces of a
-    /// triangle count. `direction` does NOT need to be normalized; `t` is in its units.
+    /// triangle count, and so do its edges and corners; of hits at the same `t` the triangle
+    /// with the smallest index wins. `direction` does NOT need to be normalized; `t` is in its
+    /// units. `None` for a miss, and for a ray that is not finite or has no direction.
     pub fn cast_ray(&self, origin: DVec3, direction: DVec3, max_t: f64) -> Option<RayHit> {
-        let trimesh = self.trimesh.as_ref()?;
-        let ray = Ray::new(origin.as_vec3(), direction.as_vec3());
-        let hit = trimesh.cast_local_ray_and_get_normal(&ray, max_t as f32, false)?;
-        let part = hit.subshape as usize;
-        let triangle = *self.original.get(part)? as usize;
-        let tri = trimesh.triangle(hit.subshape);
-        let mut normal = (tri.b - tri.a)
-            .as_dvec3()
-            .cross((tri.c - tri.a).as_dvec3())
-            .try_normalize()?;
+        let (t_hit, leaf) = self.bvh.cast(origin, direction, max_t)?;
+        let (corners, triangle) = self.bvh.triangle(leaf)?;
+        let [a, b, c] = corners.map(|p| p.as_dvec3());
+        let mut normal = (b - a).cross(c - a).try_normalize()?;
         if normal.dot(direction) > 0.0 {
             normal = -normal;
         }
-        // Refine t in f64 against the triangle's plane (parry works in f32).
-        let a = tri.a.as_dvec3();
+        // t against the triangle's plane through its unit normal, as before (parry's f32 hit
+        // refined in f64); the same as `t_hit` up to rounding.
         let denom = direction.dot(normal);
         let t = if denom.abs() > 1e-300 {
             (a - origin).dot(normal) / denom
         } else {
-            hit.time_of_impact as f64
+            t_hit
         };
         Some(RayHit {
             t,
             point: origin + direction * t,
-            triangle,
+            triangle: triangle as usize,
             normal,
         })
     }
@@ -267,6 +254,97 @@ mod tests {
         assert!(index
             .cast_ray(DVec3::new(20.0, 7.5, 20.0), -DVec3::Z, 1e9)
             .is_none());
+    }
+
+    /// The cast as it was with parry's TriMesh BVH (f32 ray, t refined in f64).
+    fn parry_cast(
+        trimesh: &parry3d::shape::TriMesh,
+        origin: DVec3,
+        direction: DVec3,
+    ) -> Option<(f64, usize)> {
+        use parry3d::query::{Ray, RayCast};
+        let ray = Ray::new(origin.as_vec3(), direction.as_vec3());
+        let hit = trimesh.cast_local_ray_and_get_normal(&ray, f32::MAX, false)?;
+        let tri = trimesh.triangle(hit.subshape);
+        let n = (tri.b - tri.a).as_dvec3().cross((tri.c - tri.a).as_dvec3());
+        let t = (tri.a.as_dvec3() - origin).dot(n) / direction.dot(n);
+        Some((t, hit.subshape as usize))
+    }
+
+    #[test]
+    fn hits_match_parry_trimesh() {
+        let mut rng = crate::rng::Rng::new(9);
+        let coarse = crate::sample::t_joint(&crate::sample::TJointParams::default());
+        // A soup of random small triangles in a box, and the T-joint.
+        let mut soup = Mesh::default();
+        for _ in 0..3000 {
+            let c = Vec3::new(
+                rng.uniform(-50.0, 50.0) as f32,
+                rng.uniform(-50.0, 50.0) as f32,
+                rng.uniform(-50.0, 50.0) as f32,
+            );
+            let base = soup.positions.len() as u32;
+            for _ in 0..3 {
+                let mut jitter = || rng.uniform(-4.0, 4.0) as f32;
+                let mut j = [0.0f32; 3];
+                j.iter_mut().for_each(|x| *x = jitter());
+                soup.positions.push(c + Vec3::from_array(j));
+            }
+            soup.triangles.push([base, base + 1, base + 2]);
+        }
+        let mut compared = 0;
+        for mesh in [coarse, soup] {
+            let index = MeshIndex::new(&mesh);
+            let trimesh =
+                parry3d::shape::TriMesh::new(mesh.positions.clone(), mesh.triangles.clone())
+                    .expect("trimesh");
+            let bounds = mesh.aabb().expect("a mesh");
+            for _ in 0..3000 {
+                let target = DVec3::new(
+                    rng.uniform(bounds.min.x, bounds.max.x),
+                    rng.uniform(bounds.min.y, bounds.max.y),
+                    rng.uniform(bounds.min.z, bounds.max.z),
+                );
+                let origin = bounds.center()
+                    + DVec3::new(
+                        rng.uniform(-1.0, 1.0),
+                        rng.uniform(-1.0, 1.0),
+                        rng.uniform(-1.0, 1.0),
+                    ) * bounds.diagonal();
+                let direction = (target - origin).normalize();
+                let ours = index.cast_ray(origin, direction, f64::MAX);
+                let theirs = parry_cast(&trimesh, origin, direction);
+                match (ours, theirs) {
+                    (None, None) => {}
+                    (Some(hit), Some((t, triangle))) => {
+                        let scale = bounds.diagonal();
+                        assert!((hit.t - t).abs() < 1e-5 * scale, "{} vs {t}", hit.t);
+                        if hit.triangle != triangle {
+                            // A tie: both triangles are hit at the same distance (an edge).
+                            let [a, b, c] = mesh.triangle(triangle).map(|p| p.as_dvec3());
+                            let t_other = super::bvh::ray_triangle(a, b, c, origin, direction);
+                            assert!(t_other.is_some_and(|x| (x - hit.t).abs() < 1e-5 * scale));
+                        }
+                        compared += 1;
+                    }
+                    (ours, theirs) => {
+                        // A graze of an edge that one of f32 / f64 still counts.
+                        let t = ours.map(|h| h.t).or(theirs.map(|h| h.0)).unwrap_or(0.0);
+                        let p = origin + direction * t;
+                        let near_edge = mesh.triangles.iter().any(|tri| {
+                            let [a, b, c] = tri.map(|i| mesh.positions[i as usize].as_dvec3());
+                            [(a, b), (b, c), (c, a)].iter().any(|(u, v)| {
+                                let s = ((p - *u).dot(*v - *u) / (*v - *u).length_squared())
+                                    .clamp(0.0, 1.0);
+                                (*u + (*v - *u) * s - p).length() < 1e-4
+                            })
+                        });
+                        assert!(near_edge, "{ours:?} vs {theirs:?}");
+                    }
+                }
+            }
+        }
+        assert!(compared > 2000, "{compared}");
     }
 
     #[test]

@@ -140,8 +140,10 @@ fn fill_triangle(buffer: &mut DepthBuffer, a: DVec3, b: DVec3, c: DVec3) {
 /// `tolerance_mm` behind the surface recorded at its pixel.
 ///
 /// `clip_from_points` maps the points' frame to clip space (view-projection times the points'
-/// placement). The comparison is made in mm along the viewing ray, by unprojecting the buffer's
-/// depth through the inverse matrix, so the tolerance means the same near and far.
+/// placement). The comparison is made in mm along the viewing ray in the points' frame, so the
+/// tolerance means the same near and far. For a perspective projection the distance comes in
+/// closed form from clip `w` (proportional to the distance from the eye along each ray); other
+/// projections unproject the buffer's depth through the inverse matrix.
 pub fn visible(
     depth: &DepthBuffer,
     clip_from_points: &DMat4,
@@ -149,42 +151,151 @@ pub fn visible(
     tolerance_mm: f64,
 ) -> Vec<bool> {
     let points_from_clip = clip_from_points.inverse();
-    let (w, h) = (depth.width as f64, depth.height as f64);
     let expected = depth.width as usize * depth.height as usize;
     if depth.depth.len() != expected || !points_from_clip.is_finite() {
         return vec![false; points.len()];
     }
+    let window = Window::new(depth, clip_from_points);
+    match Perspective::of(clip_from_points, &points_from_clip) {
+        Some(perspective) => visible_in_perspective(&window, &perspective, points, tolerance_mm),
+        None => visible_by_unprojection(&window, &points_from_clip, points, tolerance_mm),
+    }
+}
+
+/// [`visible`] for a perspective projection: distance from the eye along each ray is
+/// proportional to clip w, so (p - surface) . ray = (1 - w_surface / w_p) |p - eye|.
+fn visible_in_perspective(
+    window: &Window,
+    perspective: &Perspective,
+    points: &[Vec3],
+    tolerance_mm: f64,
+) -> Vec<bool> {
+    points
+        .iter()
+        .map(|p| {
+            window.test(*p, |p, c, d| {
+                let w_surface = perspective.w_at_depth(d);
+                let from_eye = (p - perspective.eye_in_points).length();
+                (c.w - w_surface) * from_eye <= tolerance_mm * c.w
+            })
+        })
+        .collect()
+}
+
+/// [`visible`] for any projection: the surface point on each point's ray comes from
+/// unprojecting the buffer's depth through the inverse matrix.
+fn visible_by_unprojection(
+    window: &Window,
+    points_from_clip: &DMat4,
+    points: &[Vec3],
+    tolerance_mm: f64,
+) -> Vec<bool> {
     let unproject = |x: f64, y: f64, z: f64| {
-        let p = points_from_clip * DVec4::new(x, y, z, 1.0);
+        let p = *points_from_clip * DVec4::new(x, y, z, 1.0);
         p.truncate() / p.w
     };
     points
         .iter()
         .map(|p| {
-            let c = *clip_from_points * p.as_dvec3().extend(1.0);
-            if c.w <= 0.0 {
-                return false;
-            }
-            let n = c.truncate() / c.w;
-            if n.x.abs() > 1.0 || n.y.abs() > 1.0 || n.z.abs() > 1.0 {
-                return false;
-            }
-            let px = ((n.x + 1.0) * 0.5 * w).floor().clamp(0.0, w - 1.0) as usize;
-            let py = ((n.y + 1.0) * 0.5 * h).floor().clamp(0.0, h - 1.0) as usize;
-            let d = depth.depth[py * depth.width as usize + px] as f64;
-            if d >= 1.0 {
-                return true;
-            }
-            // The surface point on this point's own viewing ray at the recorded depth.
-            let surface = unproject(n.x, n.y, 2.0 * d - 1.0);
-            let near = unproject(n.x, n.y, -1.0);
-            let far = unproject(n.x, n.y, 1.0);
-            let Some(ray) = (far - near).try_normalize() else {
-                return false;
-            };
-            (p.as_dvec3() - surface).dot(ray) <= tolerance_mm
+            window.test(*p, |p, c, d| {
+                let n = c.truncate() / c.w;
+                // The surface point on this point's own viewing ray at the recorded depth.
+                let surface = unproject(n.x, n.y, 2.0 * d - 1.0);
+                let near = unproject(n.x, n.y, -1.0);
+                let far = unproject(n.x, n.y, 1.0);
+                let Some(ray) = (far - near).try_normalize() else {
+                    return false;
+                };
+                (p - surface).dot(ray) <= tolerance_mm
+            })
         })
         .collect()
+}
+
+/// The projection of points into the depth buffer's pixels, shared by both depth comparisons.
+struct Window<'a> {
+    depth: &'a DepthBuffer,
+    clip_from_points: DMat4,
+    /// Half the buffer's width and height, pixels.
+    half_width: f64,
+    half_height: f64,
+}
+
+impl Window<'_> {
+    fn new<'a>(depth: &'a DepthBuffer, clip_from_points: &DMat4) -> Window<'a> {
+        Window {
+            depth,
+            clip_from_points: *clip_from_points,
+            half_width: 0.5 * depth.width as f64,
+            half_height: 0.5 * depth.height as f64,
+        }
+    }
+
+    /// False outside the image, behind the eye or beyond the clipping planes; true where the
+    /// buffer is empty (depth 1); else `behind(point, clip, window depth)` decides.
+    fn test(&self, p: Vec3, behind: impl Fn(DVec3, DVec4, f64) -> bool) -> bool {
+        let p = p.as_dvec3();
+        let c = self.clip_from_points * p.extend(1.0);
+        if c.w <= 0.0 {
+            return false;
+        }
+        let n = c.truncate() / c.w;
+        if n.x.abs() > 1.0 || n.y.abs() > 1.0 || n.z.abs() > 1.0 {
+            return false;
+        }
+        // Non-negative here, so the cast is the floor (without libm's `floor`).
+        let width = self.depth.width as usize;
+        let px = (((n.x + 1.0) * self.half_width) as usize).min(width.saturating_sub(1));
+        let py = (((n.y + 1.0) * self.half_height) as usize)
+            .min((self.depth.height as usize).saturating_sub(1));
+        let Some(&d) = self.depth.depth.get(py * width + px) else {
+            return false;
+        };
+        let d = d as f64;
+        if d >= 1.0 {
+            return true;
+        }
+        behind(p, c, d)
+    }
+}
+
+/// A perspective `clip_from_points`: clip z = alpha w + beta, and w vanishes at the eye.
+#[derive(Debug, Clone, Copy)]
+struct Perspective {
+    alpha: f64,
+    beta: f64,
+    eye_in_points: DVec3,
+}
+
+impl Perspective {
+    /// `None` when the matrix is not a perspective projection (an orthographic one, say) or
+    /// its clipping planes are not both in front of or both behind the eye.
+    fn of(clip_from_points: &DMat4, points_from_clip: &DMat4) -> Option<Perspective> {
+        let (row_z, row_w) = (clip_from_points.row(2), clip_from_points.row(3));
+        let (z, w) = (row_z.truncate(), row_w.truncate());
+        let alpha = z.dot(w) / w.length_squared();
+        let beta = row_z.w - alpha * row_w.w;
+        let residual = (z - w * alpha).length();
+        // The eye: clip (0, 0, beta, 0).
+        let eye = *points_from_clip * DVec4::Z;
+        let eye_in_points = eye.truncate() / eye.w;
+        let usable = alpha.is_finite()
+            && alpha.abs() >= 1.0
+            && residual <= 1e-9 * z.length()
+            && beta != 0.0
+            && beta.is_finite()
+            && eye_in_points.is_finite();
+        usable.then_some(Perspective {
+            alpha,
+            beta,
+            eye_in_points,
+        })
+    }
+
+    /// Clip w of the point at window depth `d` (NDC z = 2d - 1 = alpha + beta / w).
+    fn w_at_depth(&self, d: f64) -> f64 {
+        self.beta / (2.0 * d - 1.0 - self.alpha)
+    }
 }
 
 /// Points on a surface with their unit normals (and the triangle each came from).
@@ -392,6 +503,95 @@ mod tests {
             s.normals.iter().all(|n| n.z > 0.99),
             "normals face the camera"
         );
+    }
+
+    /// The (p - surface) . ray of the unprojecting comparison, for the test below.
+    fn distance_behind(depth: &DepthBuffer, m: &DMat4, p: Vec3) -> Option<f64> {
+        let c = *m * p.as_dvec3().extend(1.0);
+        let n = c.truncate() / c.w;
+        let px = ((n.x + 1.0) * 0.5 * depth.width as f64) as usize;
+        let py = ((n.y + 1.0) * 0.5 * depth.height as f64) as usize;
+        let d = *depth.depth.get(py * depth.width as usize + px)? as f64;
+        let inv = m.inverse();
+        let unproject = |z: f64| {
+            let q = inv * DVec4::new(n.x, n.y, z, 1.0);
+            q.truncate() / q.w
+        };
+        let ray = (unproject(1.0) - unproject(-1.0)).normalize();
+        Some((p.as_dvec3() - unproject(2.0 * d - 1.0)).dot(ray))
+    }
+
+    #[test]
+    fn closed_form_depth_agrees_with_unprojection() {
+        let mesh = two_squares();
+        let mut rng = crate::rng::Rng::new(5);
+        let mut compared = 0;
+        for case in 0..12 {
+            let view = View {
+                eye: [
+                    rng.uniform(-200.0, 200.0),
+                    rng.uniform(-200.0, 200.0),
+                    rng.uniform(150.0, 600.0),
+                ],
+                target: [rng.uniform(-20.0, 20.0), rng.uniform(-20.0, 20.0), 0.0],
+                fov_y_deg: rng.uniform(20.0, 70.0),
+                near: rng.uniform(1.0, 100.0),
+                far: rng.uniform(700.0, 5000.0),
+                ..camera()
+            };
+            // A placement of the points (rotation, translation) on top of the view.
+            let placement = DMat4::from_rotation_translation(
+                glam::DQuat::from_rotation_z(0.1 * case as f64),
+                DVec3::new(3.0, -2.0, 1.0),
+            );
+            let m = view.clip_from_robot() * placement;
+            let inverse = m.inverse();
+            let perspective = Perspective::of(&m, &inverse).expect("a perspective view");
+            let buf = rasterize(&mesh, &m, view.width, view.height);
+            let window = Window::new(&buf, &m);
+            let points: Vec<Vec3> = (0..4000)
+                .map(|_| {
+                    let x = rng.uniform(-60.0, 110.0);
+                    let y = rng.uniform(-60.0, 60.0);
+                    let z = rng.uniform(-30.0, 80.0);
+                    Vec3::new(x as f32, y as f32, z as f32)
+                })
+                .collect();
+            for tolerance in [-5.0, 0.0, 1.0, 20.0] {
+                let fast = visible_in_perspective(&window, &perspective, &points, tolerance);
+                let slow = visible_by_unprojection(&window, &inverse, &points, tolerance);
+                assert_eq!(fast, visible(&buf, &m, &points, tolerance));
+                for (k, p) in points.iter().enumerate() {
+                    if fast[k] != slow[k] {
+                        // Only at a tie with the tolerance.
+                        let behind = distance_behind(&buf, &m, *p).expect("a pixel");
+                        assert!((behind - tolerance).abs() < 1e-9, "case {case}: {behind}");
+                    }
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 12 * 4 * 4000);
+    }
+
+    #[test]
+    fn orthographic_views_unproject() {
+        let mesh = two_squares();
+        let m =
+            glam::dcamera::rh::proj::opengl::orthographic(-100.0, 100.0, -75.0, 75.0, 10.0, 1000.0)
+                * glam::dcamera::rh::view::look_at_mat4(
+                    DVec3::new(0.0, 0.0, 400.0),
+                    DVec3::ZERO,
+                    DVec3::Y,
+                );
+        assert!(Perspective::of(&m, &m.inverse()).is_none());
+        let buf = rasterize(&mesh, &m, 320, 240);
+        let pts = [
+            Vec3::new(-25.0, 0.0, 0.0),
+            Vec3::new(25.0, 0.0, 0.0),
+            Vec3::new(25.0, 0.0, 50.0),
+        ];
+        assert_eq!(visible(&buf, &m, &pts, 1.0), vec![true, false, true]);
     }
 
     #[test]

@@ -12,7 +12,7 @@
 use glam::Vec3;
 
 use crate::error::{Error, Location, Result};
-use crate::mesh::Mesh;
+use crate::mesh::{Aabb, Mesh, Welder};
 
 const WHAT: &str = "STL file";
 /// Bytes before the first binary facet: 80-byte header and the u32 count.
@@ -26,12 +26,15 @@ const WELD_FRACTION: f64 = 1e-5;
 pub fn read(bytes: &[u8], file: &str) -> Result<Mesh> {
     // ASCII STL never holds a NUL byte; binary facets nearly always do (0.0, attribute bytes).
     let ascii = !binary_size_matches(bytes) && looks_ascii(bytes) && !bytes.contains(&0);
-    let soup = if !ascii {
-        read_binary(bytes, file)?
-    } else {
-        read_ascii(bytes, file)?
-    };
-    Ok(weld(soup))
+    if ascii {
+        return Ok(weld(read_ascii(bytes, file)?));
+    }
+    let facets = binary_facets(bytes, file)?;
+    match corner_bounds(facets) {
+        Some(diagonal) => Ok(read_binary_welded(facets, diagonal * WELD_FRACTION)),
+        // A coordinate is not finite: the soup as it is, for validation to report.
+        None => Ok(read_binary(facets)),
+    }
 }
 
 /// Whether the file length is exactly what a binary STL with the header's count needs.
@@ -69,7 +72,9 @@ fn contains(haystack: &[u8], needle: &[u8]) -> bool {
     haystack.windows(needle.len()).any(|w| w == needle)
 }
 
-fn read_binary(bytes: &[u8], file: &str) -> Result<Mesh> {
+/// The facet records of a binary STL (50 bytes each, as many as the header says), or the error
+/// for a file too short to hold them.
+fn binary_facets<'a>(bytes: &'a [u8], file: &str) -> Result<&'a [u8]> {
     let Some(count) = claimed_count(bytes) else {
         return Err(Error::parse(
             WHAT,
@@ -93,29 +98,87 @@ fn read_binary(bytes: &[u8], file: &str) -> Result<Mesh> {
             ),
         ));
     }
-    // `count` is now bounded by the file length.
-    let count = count as usize;
-    let mut positions = Vec::with_capacity(count * 3);
-    let mut triangles = Vec::with_capacity(count);
-    let body = &bytes[HEADER_BYTES..];
-    for (i, facet) in body.chunks_exact(FACET_BYTES).take(count).enumerate() {
-        // Skip the 12-byte facet normal; it is recomputed from the corners when needed.
-        for corner in 0..3 {
-            let at = 12 + corner * 12;
-            positions.push(Vec3::new(
-                f32_le(facet, at),
-                f32_le(facet, at + 4),
-                f32_le(facet, at + 8),
-            ));
+    // `needed` is now bounded by the file length.
+    Ok(&bytes[HEADER_BYTES..needed as usize])
+}
+
+/// The three corners of a 50-byte facet record (its normal is skipped: it is recomputed from
+/// the corners when needed).
+fn corners(facet: &[u8]) -> [Vec3; 3] {
+    [12, 24, 36].map(|at| {
+        Vec3::new(
+            f32_le(facet, at),
+            f32_le(facet, at + 4),
+            f32_le(facet, at + 8),
+        )
+    })
+}
+
+/// The diagonal of the corners' bounding box (0 without facets), `None` when a coordinate is
+/// not finite.
+fn corner_bounds(facets: &[u8]) -> Option<f64> {
+    let mut min = Vec3::INFINITY;
+    let mut max = Vec3::NEG_INFINITY;
+    let mut finite = true;
+    for facet in facets.chunks_exact(FACET_BYTES) {
+        for p in corners(facet) {
+            finite &= p.is_finite();
+            min = min.min(p);
+            max = max.max(p);
         }
-        let base = (i * 3) as u32;
-        triangles.push([base, base + 1, base + 2]);
     }
-    Ok(Mesh {
+    if !finite {
+        return None;
+    }
+    // The same box as `Mesh::aabb` of the soup: min and max are exact in f32.
+    let bounds = Aabb {
+        min: min.as_dvec3(),
+        max: max.as_dvec3(),
+    };
+    Some(if facets.is_empty() {
+        0.0
+    } else {
+        bounds.diagonal()
+    })
+}
+
+/// Reads the facets and welds their corners as they come (no soup): the same mesh as
+/// `read_binary(facets).weld(tolerance_mm)`.
+fn read_binary_welded(facets: &[u8], tolerance_mm: f64) -> Mesh {
+    let count = facets.len() / FACET_BYTES;
+    // A closed mesh has about half as many vertices as triangles.
+    let mut welder = Welder::new(tolerance_mm, count / 2 + 16);
+    let mut triangles: Vec<[u32; 3]> = facets
+        .chunks_exact(FACET_BYTES)
+        .map(|facet| corners(facet).map(|p| welder.insert(p)))
+        .collect();
+    let (positions, welded) = welder.finish();
+    for t in &mut triangles {
+        *t = t.map(|i| welded[i as usize]);
+    }
+    triangles.retain(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]);
+    Mesh {
         positions,
         triangles,
         normals: None,
-    })
+    }
+}
+
+/// The facets as a soup: every corner its own vertex.
+fn read_binary(facets: &[u8]) -> Mesh {
+    let count = facets.len() / FACET_BYTES;
+    let mut positions = Vec::with_capacity(count * 3);
+    let mut triangles = Vec::with_capacity(count);
+    for (i, facet) in facets.chunks_exact(FACET_BYTES).enumerate() {
+        positions.extend_from_slice(&corners(facet));
+        let base = (i * 3) as u32;
+        triangles.push([base, base + 1, base + 2]);
+    }
+    Mesh {
+        positions,
+        triangles,
+        normals: None,
+    }
 }
 
 /// The little-endian f32 at `at` in `chunk` (NaN when out of range, which cannot happen for a
@@ -300,6 +363,40 @@ mod tests {
         let m = read(&bytes, "t.stl").expect("read");
         assert_eq!(m.triangles.len(), 4);
         assert_eq!(m.positions.len(), 4);
+    }
+
+    #[test]
+    fn welding_while_reading_equals_welding_the_soup() {
+        let mut rng = crate::rng::Rng::new(11);
+        // Shared corners (welded), near-duplicates and degenerate facets.
+        let base: Vec<Vec3> = (0..500)
+            .map(|_| {
+                Vec3::new(
+                    rng.uniform(-50.0, 50.0) as f32,
+                    rng.uniform(0.0, 5.0) as f32,
+                    3.0,
+                )
+            })
+            .collect();
+        let mut mesh = Mesh::from_points(base.clone());
+        for p in &base {
+            mesh.positions.push(*p + Vec3::splat(1e-5));
+        }
+        let n = mesh.positions.len() as u32;
+        for _ in 0..3000 {
+            let t = [0, 1, 2].map(|_| rng.uniform(0.0, n as f64) as u32 % n);
+            mesh.triangles.push(t);
+        }
+        let bytes = write_binary(&mesh, "test");
+        let facets = binary_facets(&bytes, "t.stl").expect("facets");
+        let expected = weld(read_binary(facets));
+        let welded = read(&bytes, "t.stl").expect("read");
+        assert_eq!(welded, expected);
+        assert!(welded.positions.len() < 1000 && welded.triangles.len() < 3000);
+        // A non-finite corner: the soup, unwelded, for validation to report.
+        mesh.positions[0].x = f32::NAN;
+        let soup = read(&write_binary(&mesh, "nan"), "n.stl").expect("read");
+        assert_eq!(soup.positions.len(), 3 * 3000);
     }
 
     #[test]
