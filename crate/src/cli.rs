@@ -342,6 +342,8 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
             let t = Instant::now();
             let bytes = read_bytes(cad_path)?;
             let mut cad = Cad::from_bytes(&bytes, &display(cad_path), config.units.cad)?;
+            // The file's bytes are not needed past here: not held through the plan.
+            drop(bytes);
             cad.name = export::base_name(&display(cad_path)).to_string();
             let load_cad_s = t.elapsed().as_secs_f64();
             let (view, view_file) = inputs.view.clone().ok_or_else(|| {

@@ -2,7 +2,7 @@
 #![allow(clippy::needless_range_loop)] // Index loops read like the maths here.
 //!
 //! Entry points: [`sym_eigen`] (Jacobi, any N up to 6), [`solve_spd`] (Cholesky),
-//! [`rigid_fit`] (closed-form least-squares rigid transform, Horn's quaternion method: the step
+//! [`RigidAccumulator::solve`] (closed-form least-squares rigid transform, Horn's quaternion method: the step
 //! of eq. 10), [`fit_plane`] (total least squares).
 
 use glam::{DAffine3, DMat3, DQuat, DVec3};
@@ -107,7 +107,7 @@ pub fn solve_spd<const N: usize>(a: &[[f64; N]; N], b: &[f64; N]) -> Option<[f64
     Some(x)
 }
 
-/// Accumulates weighted point pairs for [`rigid_fit`].
+/// Accumulates weighted point pairs for [`RigidAccumulator::solve`].
 #[derive(Debug, Clone, Default)]
 pub struct RigidAccumulator {
     weight: f64,

@@ -5,7 +5,7 @@
 //! nearest vertices); the approach point p1 is the ray's entry into the model's axis-aligned
 //! bounding box (the paper's rule) or a fixed standoff back along the ray.
 //!
-//! The tool frame (eq. 4): x along u = p2 - p1, y along q = p1[k+1] - p1[k] made orthogonal to
+//! The tool frame (eq. 4): x along u = p2 - p1, y along q = p1(k+1) - p1(k) made orthogonal to
 //! x, z = x × y. The last point reuses the previous q; a degenerate q falls back to the previous
 //! point's y, else to a stable perpendicular.
 //!
