@@ -9,7 +9,7 @@ WASM_RAW := target/$(WASM_TARGET)/release/weldpath.wasm
 PKG := target/pkg
 CARGO ?= cargo
 
-.PHONY: all serve dist wasm test test-native test-wasm test-e2e deps deps-rust deps-npm deps-browser lint bench deps-bench clean cli sample fuzz fuzz-smoke deps-fuzz
+.PHONY: all serve dist wasm test test-native test-wasm test-e2e deps deps-rust deps-npm deps-browser lint bench bench-wasm bench-wasm-pkg deps-bench clean cli sample fuzz fuzz-smoke deps-fuzz
 
 all: dist
 
@@ -123,6 +123,7 @@ OPEN3D_VERSION := 0.20.0
 
 bench: deps-bench
 	$(CARGO) bench -p weldpath --bench pipeline
+	$(MAKE) bench-wasm
 	OMP_NUM_THREADS=1 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py
 	OMP_NUM_THREADS=2 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py --groups tjoint
 	python3 crate/benches/report.py
@@ -138,6 +139,26 @@ $(BENCH_VENV)/.open3d-$(OPEN3D_VERSION):
 	  rm -rf $(BENCH_VENV) && python3 -m venv $(BENCH_VENV) && \
 	  $(BENCH_VENV)/bin/pip install --quiet --disable-pip-version-check open3d-cpu==$(OPEN3D_VERSION); fi
 	@touch $@
+
+# The wasm side: the same stages in headless Chromium (crate/benches/wasm_bench.mjs drives
+# crate/benches/wasm/, a page that is not part of dist/) on the cases the native bench wrote ->
+# bench-output/wasm.json. The module is built as `wasm` builds the shipped one, plus the `bench`
+# feature, in a target dir and package of its own (target/wasm-bench, target/pkg-bench), so the
+# shipped module never carries the bench.
+BENCH_PKG := target/pkg-bench
+BENCH_TARGET_DIR := target/wasm-bench
+BENCH_WASM_RAW := $(BENCH_TARGET_DIR)/$(WASM_TARGET)/release/weldpath.wasm
+
+bench-wasm-pkg: $(BENCH_PKG)/weldpath_bg.wasm
+
+$(BENCH_PKG)/weldpath_bg.wasm: $(WASM_SOURCES) | deps
+	CARGO_TARGET_DIR=$(BENCH_TARGET_DIR) RUSTFLAGS="-C target-feature=+simd128" $(CARGO) rustc -p weldpath --lib --release --target $(WASM_TARGET) --crate-type cdylib --features bench
+	rm -rf $(BENCH_PKG).tmp && wasm-bindgen --target web --no-typescript --out-dir $(BENCH_PKG).tmp $(BENCH_WASM_RAW)
+	npx --no-install wasm-opt -O3 --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext --enable-mutable-globals $(BENCH_PKG).tmp/weldpath_bg.wasm -o $(BENCH_PKG).tmp/weldpath_bg.wasm
+	rm -rf $(BENCH_PKG) && mv $(BENCH_PKG).tmp $(BENCH_PKG)
+
+bench-wasm: bench-wasm-pkg deps-npm deps-browser
+	node crate/benches/wasm_bench.mjs
 
 clean:
 	rm -rf dist target/pkg test-output

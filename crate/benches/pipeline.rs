@@ -8,15 +8,17 @@
 //!    settings) for `open3d_bench.py`.
 //! 2. Times every stage on them (file parsing, index builds, a pick, rendering and visibility,
 //!    scan preparation, ICP both metrics and both matching directions, translation, the whole
-//!    plan from the files) and records the heap peak of each, and the pose errors against the
-//!    truth; writes `bench-output/native.json`.
+//!    plan from the files, one structured-light stripe image to a meshed patch) and records the
+//!    heap peak of each, and the pose errors against the truth; writes
+//!    `bench-output/native.json`.
 //!
 //! weldpath is single-threaded: every figure here is one thread. Each measurement is repeated
 //! (15 times for the fast ones, 3 for those over 3 s, once over 20 s) and its median and
 //! minimum kept; a `cad_to_scan` ICP run still going after 20 s (the default `scan_to_cad`:
 //! 180 s) is stopped and only its per-iteration time reported.
 //! `WELDPATH_BENCH_QUICK=1` runs each measurement once and skips the 1M-point cases (a smoke
-//! test of the harness, not a measurement).
+//! test of the harness, not a measurement). `WELDPATH_BENCH_ONLY=cad` stops after the CAD stages
+//! (STL parsing, the BVH, a pick, rendering, visibility) and writes only `native.json`.
 
 // The counting allocator below needs `unsafe impl GlobalAlloc`; it is the bench's only unsafe
 // code and only forwards to the system allocator.
@@ -595,6 +597,13 @@ fn main() {
         );
     }
 
+    // WELDPATH_BENCH_ONLY=cad stops here: parsing, the BVH, a pick, rendering and visibility
+    // (about a minute; for profiling and before/after comparisons of those stages).
+    if std::env::var("WELDPATH_BENCH_ONLY").is_ok_and(|v| v.trim() == "cad") {
+        write_native(&bench, &out, load_start, quick);
+        return;
+    }
+
     // ---- Scans of the misplaced part ----
     let truth = sample::misplacement(TRUTH_DEG, TRUTH_MM, TRUTH_SEED);
     let part = coarse.transformed(&truth);
@@ -767,17 +776,25 @@ fn main() {
             let loaded_bytes =
                 12 * (cad_mesh.positions.len() + cad_mesh.triangles.len()) + 12 * tc.scan_points;
             let mut file_bytes = 0;
+            // At most one file's bytes are live at a time.
+            let mut largest_file = 0;
             // The steps of `plan::plan` one by one (as `weldpath plan` runs them), each timed.
             let mut steps: Vec<[f64; 6]> = Vec::new();
             let (stat, outcome) = bench.time(|| {
                 let mut lap = Instant::now();
                 let mut split = || ms(std::mem::replace(&mut lap, Instant::now()).elapsed());
+                // Each file's bytes are dropped once parsed, as `weldpath plan` does.
                 let cad_bytes = std::fs::read(&cad_path).expect("read the CAD");
-                let scan_bytes = std::fs::read(&scan_path).expect("read the scan");
-                file_bytes = cad_bytes.len() + scan_bytes.len();
                 let cad = Cad::from_bytes(&cad_bytes, cad_file, Units::Mm).expect("CAD");
+                file_bytes = cad_bytes.len();
+                largest_file = cad_bytes.len();
+                drop(cad_bytes);
                 let load_cad = split();
+                let scan_bytes = std::fs::read(&scan_path).expect("read the scan");
                 let scan = Scan::from_bytes(&scan_bytes, &tc.scan_file, Units::Mm).expect("scan");
+                file_bytes += scan_bytes.len();
+                largest_file = largest_file.max(scan_bytes.len());
+                drop(scan_bytes);
                 let load_scan = split();
                 let control =
                     plan::tag_cad(&cad, &clicks, &default_config, "clicks.json").expect("tag");
@@ -828,13 +845,48 @@ fn main() {
                 "loaded_mb": round(loaded_bytes as f64 / MB, 2),
                 "file_mb": round(file_bytes as f64 / MB, 2),
                 "peak_over_loaded": round(stat.peak_bytes as f64 / loaded_bytes as f64, 2),
-                "peak_excl_files_over_loaded": round(stat.peak_bytes.saturating_sub(file_bytes) as f64 / loaded_bytes as f64, 2),
+                "peak_excl_files_over_loaded": round(stat.peak_bytes.saturating_sub(largest_file) as f64 / loaded_bytes as f64, 2),
                 "steps": breakdown,
             });
             let errors = pose_error(&reg.robot_from_cad, &truth, &corners);
             bench.record(&key, &stat, merge(extra, errors));
             plans.push(json!({"key": key, "cad": format!("cases/{cad_file}"), "scan": format!("cases/{}", tc.scan_file)}));
         }
+    }
+
+    // ---- The structured-light scanner: one 1280 x 1024 stripe image to a meshed patch ----
+    // The image of the sample part as crate/benches/scanner.rs simulates it (seed 1); timed from
+    // the decoded image (reconstruct + patch) and from the PNG's bytes (scan_png).
+    {
+        use weldpath::scanner::{self as stripes, ImageModel};
+        let calibration = stripes::sample_calibration();
+        let pose = stripes::sample_pose();
+        let robot_from_cad = sample::misplacement(
+            sample::SAMPLE_ROTATION_DEG,
+            sample::SAMPLE_TRANSLATION_MM,
+            sample::SAMPLE_MISPLACEMENT_SEED,
+        );
+        let part = coarse.transformed(&robot_from_cad);
+        let sim = stripes::simulate(&part, &calibration, &pose, &ImageModel::realistic(), 1);
+        let png = io::image::write_png(&sim.image);
+        let (stat, patch) = bench.time(|| {
+            stripes::reconstruct(&sim.image, &calibration, &pose, "bench.png")
+                .and_then(|r| stripes::patch(r, "bench.png"))
+                .expect("a patch")
+        });
+        bench.record(
+            "scanner_reconstruct_1280x1024",
+            &stat,
+            json!({"width": sim.image.width, "height": sim.image.height,
+                   "vertices": patch.positions.len(), "triangles": patch.triangles.len()}),
+        );
+        let (stat, patch) = bench
+            .time(|| stripes::scan_png(&png, "bench.png", &calibration, &pose).expect("a patch"));
+        bench.record(
+            "scanner_png_1280x1024",
+            &stat,
+            json!({"png_bytes": png.len(), "vertices": patch.positions.len()}),
+        );
     }
 
     // ---- Outputs ----
@@ -865,6 +917,11 @@ fn main() {
         serde_json::to_string_pretty(&Value::Object(manifest)).expect("json"),
     )
     .expect("write cases.json");
+    write_native(&bench, &out, load_start, quick);
+}
+
+/// Writes `native.json` (every measurement so far) under `out`.
+fn write_native(bench: &Bench, out: &Path, load_start: Value, quick: bool) {
     let started_unix = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64())
@@ -885,9 +942,8 @@ fn main() {
     )
     .expect("write native.json");
     eprintln!(
-        "wrote {} and {} ({:.0} s)",
+        "wrote {} ({:.0} s)",
         out.join("native.json").display(),
-        out.join("cases/cases.json").display(),
         bench.started.elapsed().as_secs_f64()
     );
 }

@@ -144,6 +144,10 @@ def stage_rows(res):
     items += [("translation", f"translate_{s}", f"5 points, scan {s}") for s in sizes]
     for cad in ("coarse", "fine"):
         items += [("plan (files to verdict)", f"plan_{cad}_{s}", f"{cad} CAD, scan {s}") for s in sizes]
+    items += [
+        ("stripe image to patch", "scanner_reconstruct_1280x1024", "1280x1024 decoded image"),
+        ("stripe image to patch", "scanner_png_1280x1024", "1280x1024 PNG bytes (decode + reconstruct)"),
+    ]
     for stage, key, case in items:
         n = res.n(key)
         if not n:
@@ -165,9 +169,19 @@ def stage_rows(res):
                              + fmt_t(st.get("read_parse_prepare_scan_ms")) + ", tag+render+visible "
                              + fmt_t(st.get("tag_render_visible_ms")) + ", ICP " + fmt_t(st.get("register_ms"))
                              + ", evaluate " + fmt_t(st.get("evaluate_ms")))
-            notes.append(f"{go}, {n.get('iterations')} it., weld err {n.get('worst_weld_err_mm', 0):.4f} mm, pose {err(n)}, peak {n.get('peak_over_loaded')}x loaded ({n.get('peak_excl_files_over_loaded')}x without the file bytes)")
+            notes.append(f"{go}, {n.get('iterations')} it., weld err {n.get('worst_weld_err_mm', 0):.4f} mm, pose {err(n)}, peak {n.get('peak_over_loaded')}x loaded ({n.get('peak_excl_files_over_loaded')}x without the bytes of the file being read)")
         if key.startswith("translate"):
             notes.append(f"worst weld err {n.get('worst_weld_err_mm')} mm")
+        if key.startswith("scanner_reconstruct"):
+            notes.append(f"{n.get('vertices', 0):,} vertices, {n.get('triangles', 0):,} triangles")
+        if key == "pick_fine" and w.get("batch"):
+            notes.append(f"wasm: mean of batches of {w['batch']} picks (the browser's clock is too coarse for one)")
+        if key.startswith("plan_") and (w.get("steps") or {}):
+            st = w["steps"]
+            notes.append("wasm steps: CAD " + fmt_t(st.get("read_parse_index_cad_ms")) + ", scan "
+                         + fmt_t(st.get("read_parse_prepare_scan_ms")) + ", tag+render+visible "
+                         + fmt_t(st.get("tag_render_visible_ms")) + ", ICP " + fmt_t(st.get("register_ms"))
+                         + ", evaluate " + fmt_t(st.get("evaluate_ms")))
         if key == "pick_fine" and o1:
             notes.append("Open3D: one cast_rays call from Python")
         if key == "index_bvh_fine" and o1:
@@ -191,7 +205,7 @@ VARIANTS = [
 
 
 def icp_rows(res, group):
-    rows = [["case", "variant", "weldpath (1 thread)", "Open3D 1t", "Open3D 2t", "speed-up 1t", "speed-up 2t", "incl. prep 1t / 2t", "wasm ms", "error weldpath (rot, trans mm, corners mm)", "error Open3D 1t"]]
+    rows = [["case", "variant", "weldpath (1 thread)", "Open3D 1t", "Open3D 2t", "speed-up 1t", "speed-up 2t", "incl. prep 1t / 2t", "wasm ms (x native)", "error weldpath (rot, trans mm, corners mm)", "error Open3D 1t"]]
     for sfx in res.suffixes(group):
         for ours, theirs, label in VARIANTS:
             n = res.n(f"{ours}_{sfx}")
@@ -213,10 +227,21 @@ def icp_rows(res, group):
                 fmt_x(ratio(o1.get("median_ms"), n.get("median_ms"))),
                 fmt_x(ratio(o2.get("median_ms"), n.get("median_ms"))),
                 f"{fmt_x(incl[0])} / {fmt_x(incl[1])}",
-                fmt_ms(w.get("median_ms")),
+                wasm_icp_cell(w, n),
                 err(n), err(o1),
             ])
     return rows
+
+
+def wasm_icp_cell(w, n):
+    """The wasm time of an ICP variant and its ratio to native (above 1: wasm is slower)."""
+    if not w:
+        return "–"
+    m = num(w.get("median_ms"))
+    if m is None and num(w.get("measured_ms")) is not None:
+        return f"> {fmt_ms(w['measured_ms'])} (stopped at {w.get('iterations')} it.)"
+    r = ratio(m, n.get("median_ms"))
+    return f"{fmt_ms(m)} ({fmt_x(r)})" if r is not None else fmt_ms(m)
 
 
 def markdown(rows):
@@ -286,8 +311,10 @@ def targets(res):
         add("1M-triangle binary STL parsed < 200 ms native", fmt_t(k["median_ms"])
             + ("" if k["median_ms"] < 200 else f" ({k['median_ms'] / 200:.2f}x over)"), k["median_ms"] < 200)
     kw = res.w("parse_stl_fine")
-    add("1M-triangle binary STL parsed < 400 ms wasm", fmt_t(kw.get("median_ms")),
-        None if num(kw.get("median_ms")) is None else kw["median_ms"] < 400)
+    wm = num(kw.get("median_ms"))
+    add("1M-triangle binary STL parsed < 400 ms wasm",
+        fmt_t(wm) + ("" if wm is None or wm < 400 else f" ({wm / 400:.2f}x over)"),
+        None if wm is None else wm < 400)
     k = res.n("visibility_1m")
     if k:
         add("visibility of 1M samples < 20 ms", fmt_t(k["median_ms"])
@@ -295,21 +322,36 @@ def targets(res):
     k = res.n("plan_fine_1m")
     kw = res.w("plan_fine_1m")
     if k:
+        wm = num(kw.get("median_ms"))
         add("end to end 1M scan + 1M-triangle CAD ≤ 1 s (headless Chromium)",
-            f"wasm {fmt_t(kw.get('median_ms'))}; native {fmt_t(k['median_ms'])}",
+            f"wasm {fmt_t(wm)}" + ("" if wm is None or wm <= 1000 else f" ({wm / 1000:.2f}x over)")
+            + f"; native {fmt_t(k['median_ms'])}",
             None if num(kw.get("median_ms")) is None else kw["median_ms"] <= 1000)
         add("peak memory ≤ 3x the loaded data (plan, fine CAD + 1M scan)",
             f"{k.get('peak_mb')} MB = {k.get('peak_over_loaded')}x the {k.get('loaded_mb')} MB loaded "
-            f"({k.get('peak_excl_files_over_loaded')}x without the {k.get('file_mb')} MB of file bytes)",
+            f"({k.get('peak_excl_files_over_loaded')}x without the bytes of the file being read; each file's bytes are dropped once parsed)",
             k.get("peak_excl_files_over_loaded", 99) <= 3.0)
+    k, kw = res.n("scanner_reconstruct_1280x1024"), res.w("scanner_reconstruct_1280x1024")
+    kp = res.w("scanner_png_1280x1024")
+    if k or kw:
+        add("one 1280x1024 stripe image to a meshed patch ≤ 40 ms (wasm)",
+            f"wasm {fmt_t(kw.get('median_ms'))} (from PNG bytes {fmt_t(kp.get('median_ms'))}); "
+            f"native {fmt_t(k.get('median_ms'))} (from PNG bytes {fmt_t(res.n('scanner_png_1280x1024').get('median_ms'))})",
+            None if num(kw.get("median_ms")) is None else kw["median_ms"] <= 40)
     if res.wasm:
-        worst = None
+        ratios = []
         for key, w in res.wasm.get("cases", {}).items():
             r = ratio(w.get("median_ms"), res.n(key).get("median_ms"))
-            if r is not None and (worst is None or r > worst[1]):
-                worst = (key, r)
-        if worst:
-            add("wasm within 2x of native", f"worst {worst[0]}: {worst[1]:.2f}x", worst[1] <= 2.0)
+            if r is not None:
+                ratios.append((r, key))
+        if ratios:
+            ratios.sort(reverse=True)
+            within = sum(1 for r, _ in ratios if r <= 2.0)
+            worst = ", ".join(f"{key} {r:.2f}x" for r, key in ratios[:3])
+            median_r = sorted(r for r, _ in ratios)[len(ratios) // 2]
+            add("wasm within 2x of native",
+                f"{within} of {len(ratios)} cases within 2x (median {median_r:.2f}x); worst: {worst}",
+                ratios[0][0] <= 2.0)
     else:
         add("wasm within 2x of native", "no bench-output/wasm.json", None)
     m = wasm_module_gzip()
@@ -464,7 +506,10 @@ def main():
         + (", ".join(f"{x:.1f}" for x in info["load_average"]) if info["load_average"] else "?")
         + f"; {info['rustc']}; Open3D {o3d_version}; native bench {res.native.get('total_s')} s, Open3D "
         f"{res.o1.get('total_s')} s (1 thread) and {res.o2.get('total_s')} s (2 threads); 1-minute load "
-        f"average at start / end: native {loads(res.native)}, Open3D 1t {loads(res.o1)}, 2t {loads(res.o2)}._",
+        f"average at start / end: native {loads(res.native)}, Open3D 1t {loads(res.o1)}, 2t {loads(res.o2)}"
+        + (f"; wasm: Chromium {res.wasm.get('chromium')}, {res.wasm.get('total_s')} s, load {loads(res.wasm)}"
+           + (", QUICK (not a measurement)" if res.wasm.get("quick") else "") if res.wasm else "; no wasm run")
+        + "._",
         "",
         "Times in ms, medians; speed-up = Open3D time / weldpath time (above 1: weldpath is faster). "
         "weldpath is single-threaded in every row. \"incl. prep\" adds each side's scan preparation "

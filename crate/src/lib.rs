@@ -3,7 +3,7 @@
 //! The method of Rodrigues et al., "Robot trajectory planning using OLP and structured light 3D
 //! machine vision" (LNCS 8034, 2013), as a pure library: no file system, no threads, no browser.
 //! Every stage takes bytes, points and matrices and returns values, so the same code runs in the
-//! native `weldpath` command and, through [`web`], in the browser.
+//! native `weldpath` command and, through `web` (wasm only), in the browser.
 //!
 //! The pipeline, one module per stage:
 //! - [`io`]: bytes of STL / PLY / OBJ / glTF / XYZ files to a [`mesh::Mesh`] in mm.
@@ -16,7 +16,9 @@
 //! - [`translation`]: each control point moved along its approach direction onto the scan.
 //! - [`export`]: the path as XML and ABB RAPID.
 //! - [`plan`]: the whole chain with a verdict; [`job`] holds its inputs.
-//! - [`sample`]: the demo job (a welded T-joint and a simulated partial scan).
+//! - [`scanner`]: the structured-light scanner (eq. 7): a stripe image to a meshed patch, and
+//!   its simulator.
+//! - [`sample`]: the demo job (a welded T-joint, a simulated partial scan and stripe image).
 //!
 //! Frames: `cad` is the CAD file's frame, `robot` the scan's (the scanner rides on the robot).
 //! Registration yields `robot_from_cad`. Lengths are millimetres everywhere inside.
@@ -42,6 +44,9 @@ pub mod visibility;
 
 #[cfg(target_arch = "wasm32")]
 pub mod web;
+
+#[cfg(all(target_arch = "wasm32", feature = "bench"))]
+pub mod web_bench;
 
 pub use error::{Error, Result};
 pub use mesh::Mesh;

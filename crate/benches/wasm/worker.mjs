@@ -1,0 +1,93 @@
+// The bench worker: loads the bench build of the module (target/pkg-bench, served as /pkg/), fetches
+// the case files (served as /cases/) into the `Bench` handle and runs the measurements it is asked
+// for. Every answer carries the wasm memory's size after the call.
+
+import init, { Bench } from '/pkg/weldpath.js';
+
+let wasm = null;
+let bench = null;
+
+/** The smallest step of performance.now() seen in a short busy loop, ms. */
+function timerResolution() {
+	let best = Infinity;
+	let last = performance.now();
+	const end = last + 50;
+	while ( last < end ) {
+		const now = performance.now();
+		if ( now > last ) {
+			best = Math.min( best, now - last );
+			last = now;
+		}
+	}
+	return best;
+}
+
+async function fetchCase( name ) {
+	const response = await fetch( `/cases/${name}` );
+	if ( ! response.ok ) throw new Error( `${name}: HTTP ${response.status} (run the native bench first: it writes the cases)` );
+	return new Uint8Array( await response.arrayBuffer() );
+}
+
+async function load( files ) {
+	let bytes = 0;
+	for ( const name of files ) {
+		const data = await fetchCase( name );
+		bytes += data.length;
+		bench.addFile( name, data );
+	}
+	return { bytes };
+}
+
+/** Every measurement once on the small cases (the coarse CAD standing in for the fine one), in a
+ * bench of its own whose results are dropped: V8 first runs wasm code from its baseline compiler
+ * and tiers hot functions up as they run (a call that is running does not switch), so without
+ * this the first run of a long measurement would time baseline code. */
+async function warmup( { size } ) {
+	const t = performance.now();
+	const warm = new Bench( true );
+	const coarse = await fetchCase( 'cad_coarse.stl' );
+	warm.addFile( 'cad_coarse.stl', coarse );
+	warm.addFile( 'cad_fine.stl', coarse );
+	for ( const name of [ `scan_${size}.ply`, `visible_${size}.ply` ] ) warm.addFile( name, await fetchCase( name ) );
+	warm.scanner();
+	warm.cad();
+	warm.scan( size, true );
+	warm.plan( 'coarse', size );
+	warm.free();
+	return { warmup_ms: performance.now() - t };
+}
+
+const ops = {
+	async init( { quick } ) {
+		wasm = await init();
+		bench = new Bench( Boolean( quick ) );
+		return {
+			crossOriginIsolated: self.crossOriginIsolated,
+			timerResolutionMs: timerResolution(),
+			userAgent: navigator.userAgent,
+			hardwareConcurrency: navigator.hardwareConcurrency,
+		};
+	},
+	load: ( { files } ) => load( files ),
+	warmup,
+	drop( { files } ) {
+		for ( const name of files ) bench.dropFile( name );
+		return {};
+	},
+	cad: () => JSON.parse( bench.cad() ),
+	scan: ( { size, cadToScan } ) => JSON.parse( bench.scan( size, Boolean( cadToScan ) ) ),
+	plan: ( { cad, size } ) => JSON.parse( bench.plan( cad, size ) ),
+	scanner: () => JSON.parse( bench.scanner() ),
+};
+
+self.onmessage = async ( { data } ) => {
+	const { id, op, args } = data;
+	try {
+		if ( ! ops[ op ] ) throw new Error( `unknown bench operation ${op}` );
+		if ( op !== 'init' && ! bench ) throw new Error( 'init first' );
+		const result = await ops[ op ]( args ?? {} );
+		postMessage( { id, ok: true, result, memoryBytes: wasm.memory.buffer.byteLength } );
+	} catch ( error ) {
+		postMessage( { id, ok: false, error: String( error?.message ?? error ) } );
+	}
+};

@@ -1,0 +1,740 @@
+//! The wasm side of `make bench` (only with the `bench` feature, never in the shipped module):
+//! the stages that `crate/benches/pipeline.rs` times natively, run on the same case files in the
+//! browser and timed with `performance.now()`.
+//!
+//! One [`Bench`] handle holds the case files' bytes (as the page's `Uint8Array`s, outside wasm
+//! memory) and what the stages share (the CADs, the depth buffer, the control points). Each
+//! method runs one group of measurements and returns a JSON text `{"<key>": {"median_ms": ..,
+//! "min_ms": .., "reps": .., ...}, ...}` with the native bench's keys:
+//! - [`Bench::cad`]: `parse_stl_{coarse,fine}`, `index_bvh_fine`, `pick_fine`,
+//!   `render_{fine,coarse}`, `visibility_1m`, `visible_cad_fine`;
+//! - [`Bench::scan`]: `parse_ply_*`, `index_kd_*`, `scan_load_*`, the ICP variants, `translate_*`;
+//! - [`Bench::plan`]: `plan_{coarse,fine}_*`, the whole plan from the files' bytes;
+//! - [`Bench::scanner`]: `scanner_reconstruct_1280x1024`, `scanner_png_1280x1024`.
+//!
+//! "Reading a file" is copying its bytes from the JS `Uint8Array` into wasm memory (what the app's
+//! worker does with a dropped file), inside the timed region as `std::fs::read` is natively.
+//! Repetitions follow pipeline.rs: a first run (kept when over 0.5 s, else a warm-up), then 15
+//! runs under 50 ms, 9 under 0.5 s, 5 under 3 s, 3 under 20 s, one over; median and minimum.
+//! A run under 1 ms is timed as a batch of runs lasting about 1 ms (the mean of the batch is one
+//! repetition), as the browser's clock has a resolution of 5 µs (100 µs when the page is not
+//! cross-origin isolated).
+
+use glam::{DAffine3, DVec3};
+use js_sys::Uint8Array;
+use serde_json::{json, Map, Value};
+use std::collections::BTreeMap;
+use wasm_bindgen::prelude::*;
+use wasm_bindgen::JsCast;
+
+use crate::io::{self, Units};
+use crate::job::{Click, Config, IcpConfig, IcpMethod, Matching, View};
+use crate::mesh::Mesh;
+use crate::plan::{self, Cad, Scan};
+use crate::registration::{Icp, Registration};
+use crate::sample::{self, TJointParams};
+use crate::scanner::{self, ImageModel};
+use crate::spatial::{MeshIndex, PointIndex};
+use crate::tagging::ControlPoint;
+use crate::visibility::{self, DepthBuffer, Surface};
+
+/// Settings shared with the native bench and Open3D.
+const MAX_CORRESPONDENCE_MM: f64 = 10.0;
+const MAX_ITERATIONS: usize = 60;
+/// A `cad_to_scan` ICP run still going after this long is stopped (pipeline.rs's `ICP_CAP`);
+/// the default `scan_to_cad` gets `ICP_CAP_DEFAULT_MS`.
+const ICP_CAP_MS: f64 = 20_000.0;
+const ICP_CAP_DEFAULT_MS: f64 = 180_000.0;
+/// Shortest timed stretch: faster runs are batched up to this (the clock's resolution).
+const MIN_BATCH_MS: f64 = 1.0;
+/// The true misplacement of the T-joint cases (pipeline.rs: 3 deg, 5 mm, seed 2025).
+const TRUTH_DEG: f64 = 3.0;
+const TRUTH_MM: f64 = 5.0;
+const TRUTH_SEED: u64 = 2025;
+
+fn js_error(e: impl std::fmt::Display) -> JsError {
+    JsError::new(&e.to_string())
+}
+
+fn round(x: f64, digits: i32) -> f64 {
+    let s = 10f64.powi(digits);
+    (x * s).round() / s
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Median, minimum and count of repeated runs.
+#[derive(Debug, Clone, Copy)]
+struct Stat {
+    median_ms: f64,
+    min_ms: f64,
+    reps: usize,
+    batch: usize,
+}
+
+impl Stat {
+    fn of(mut times: Vec<f64>, batch: usize) -> Stat {
+        let min_ms = times.iter().copied().fold(f64::INFINITY, f64::min);
+        Stat {
+            median_ms: median(&mut times),
+            min_ms,
+            reps: times.len(),
+            batch,
+        }
+    }
+
+    /// The JSON entry: the statistics, then `extra`'s fields.
+    fn json(&self, extra: Value) -> Value {
+        let number = |x: f64| {
+            if x.is_finite() {
+                json!(round(x, 6))
+            } else {
+                Value::Null
+            }
+        };
+        let mut m = Map::new();
+        m.insert("median_ms".into(), number(self.median_ms));
+        m.insert("min_ms".into(), number(self.min_ms));
+        m.insert("reps".into(), json!(self.reps));
+        if self.batch > 1 {
+            m.insert("batch".into(), json!(self.batch));
+        }
+        if let Value::Object(e) = extra {
+            m.extend(e);
+        }
+        Value::Object(m)
+    }
+}
+
+/// How many runs a measurement whose first run took `first_ms` gets (pipeline.rs's rule).
+fn reps(first_ms: f64, quick: bool) -> usize {
+    if quick || first_ms > 20_000.0 {
+        1
+    } else if first_ms > 3_000.0 {
+        3
+    } else if first_ms > 500.0 {
+        5
+    } else if first_ms > 50.0 {
+        9
+    } else {
+        15
+    }
+}
+
+/// `performance.now()` of the global scope (a window or a worker).
+struct Clock {
+    performance: web_sys::Performance,
+}
+
+impl Clock {
+    fn new() -> Result<Clock, JsError> {
+        let performance =
+            js_sys::Reflect::get(&js_sys::global(), &JsValue::from_str("performance"))
+                .ok()
+                .and_then(|p| p.dyn_into::<web_sys::Performance>().ok())
+                .ok_or_else(|| JsError::new("this global scope has no performance clock"))?;
+        Ok(Clock { performance })
+    }
+
+    fn now(&self) -> f64 {
+        self.performance.now()
+    }
+
+    /// Times `run(setup())` (the setup is not timed) with the repetition rule of the module
+    /// docs; returns the statistics and the last output.
+    fn time_with<S, T>(
+        &self,
+        quick: bool,
+        mut setup: impl FnMut() -> S,
+        mut run: impl FnMut(S) -> T,
+    ) -> (Stat, T) {
+        let input = setup();
+        let t = self.now();
+        let mut out = run(input);
+        let first = self.now() - t;
+        let n = reps(first, quick);
+        let batch = if first < MIN_BATCH_MS && !quick {
+            ((MIN_BATCH_MS / first.max(1e-4)).ceil() as usize).clamp(1, 10_000)
+        } else {
+            1
+        };
+        let mut times = Vec::with_capacity(n);
+        if first > 500.0 || quick {
+            times.push(first);
+        }
+        while times.len() < n {
+            let inputs: Vec<S> = (0..batch).map(|_| setup()).collect();
+            let mut outs = Vec::with_capacity(batch);
+            drop(out);
+            let t = self.now();
+            for input in inputs {
+                outs.push(run(input));
+            }
+            times.push((self.now() - t) / batch as f64);
+            let last = outs.pop();
+            drop(outs);
+            match last {
+                Some(o) => out = o,
+                // `batch` is at least 1: unreachable, but a fresh run is a safe answer.
+                None => out = run(setup()),
+            }
+        }
+        (Stat::of(times, batch), out)
+    }
+
+    fn time<T>(&self, quick: bool, mut run: impl FnMut() -> T) -> (Stat, T) {
+        self.time_with(quick, || (), |()| run())
+    }
+}
+
+/// Rotation (deg) and translation (mm) of `estimate * inv(truth)` and the largest distance
+/// between the two placements of the box corners (mm), as pipeline.rs reports them.
+fn pose_error(estimate: &DAffine3, truth: &DAffine3, corners: &[DVec3; 8]) -> Value {
+    let d = *estimate * truth.inverse();
+    let q = glam::DQuat::from_mat3(&d.matrix3).normalize();
+    let angle_deg = (2.0 * q.w.abs().min(1.0).acos()).to_degrees();
+    let corner_mm = corners
+        .iter()
+        .map(|c| (estimate.transform_point3(*c) - truth.transform_point3(*c)).length())
+        .fold(0.0, f64::max);
+    json!({
+        "rot_err_deg": round(angle_deg, 6),
+        "trans_err_mm": round(d.translation.length(), 6),
+        "corner_err_mm": round(corner_mm, 6),
+    })
+}
+
+fn merge(a: Value, b: Value) -> Value {
+    match (a, b) {
+        (Value::Object(mut a), Value::Object(b)) => {
+            a.extend(b);
+            Value::Object(a)
+        }
+        (a, _) => a,
+    }
+}
+
+/// What [`Bench::cad`] leaves for the scan and plan measurements.
+struct Shared {
+    control: Vec<ControlPoint>,
+}
+
+/// The bench handle: the case files and the state the measurements share.
+#[wasm_bindgen]
+pub struct Bench {
+    clock: Clock,
+    quick: bool,
+    files: BTreeMap<String, Uint8Array>,
+    clicks: Vec<Click>,
+    view: View,
+    truth: DAffine3,
+    corners: [DVec3; 8],
+    shared: Option<Shared>,
+}
+
+#[wasm_bindgen]
+impl Bench {
+    /// A bench; `quick` runs every measurement once (a smoke test of the harness, not a
+    /// measurement).
+    #[wasm_bindgen(constructor)]
+    pub fn new(quick: bool) -> Result<Bench, JsError> {
+        let sample_job = sample::sample_job(1);
+        let view = sample_job
+            .job
+            .view
+            .ok_or_else(|| JsError::new("the sample job has no view"))?;
+        let coarse = sample::t_joint(&TJointParams::default());
+        let b = coarse
+            .aabb()
+            .ok_or_else(|| JsError::new("the sample part is empty"))?;
+        let corners = std::array::from_fn(|i| {
+            DVec3::new(
+                if i & 1 == 0 { b.min.x } else { b.max.x },
+                if i & 2 == 0 { b.min.y } else { b.max.y },
+                if i & 4 == 0 { b.min.z } else { b.max.z },
+            )
+        });
+        Ok(Bench {
+            clock: Clock::new()?,
+            quick,
+            files: BTreeMap::new(),
+            clicks: sample_job.job.clicks.clone(),
+            view,
+            truth: sample::misplacement(TRUTH_DEG, TRUTH_MM, TRUTH_SEED),
+            corners,
+            shared: None,
+        })
+    }
+
+    /// Keeps a case file's bytes under `name` (its name in `bench-output/cases/`, e.g.
+    /// `cad_fine.stl`). The bytes stay in JS memory until a measurement copies them in.
+    #[wasm_bindgen(js_name = addFile)]
+    pub fn add_file(&mut self, name: String, bytes: Uint8Array) {
+        self.files.insert(name, bytes);
+    }
+
+    /// Forgets a case file.
+    #[wasm_bindgen(js_name = dropFile)]
+    pub fn drop_file(&mut self, name: &str) {
+        self.files.remove(name);
+    }
+
+    fn file(&self, name: &str) -> Result<&Uint8Array, JsError> {
+        self.files
+            .get(name)
+            .ok_or_else(|| JsError::new(&format!("the bench was not given {name}")))
+    }
+
+    /// The CAD stages on `cad_coarse.stl` and `cad_fine.stl`: parsing, the BVH build, a pick,
+    /// rendering, visibility of 1M samples and the plan's visible samples. Returns the results'
+    /// JSON text.
+    pub fn cad(&mut self) -> Result<String, JsError> {
+        let (clock, quick) = (&self.clock, self.quick);
+        let mut out = Map::new();
+        let mut meshes = Vec::new();
+        for name in ["coarse", "fine"] {
+            let file = format!("cad_{name}.stl");
+            let bytes = self.file(&file)?;
+            let mut failure = None;
+            let (stat, mesh) = clock.time(quick, || {
+                let data = bytes.to_vec();
+                io::read_cad(&data, &file, Units::Mm).unwrap_or_else(|e| {
+                    failure = Some(e.to_string());
+                    Mesh::default()
+                })
+            });
+            if let Some(e) = failure {
+                return Err(JsError::new(&e));
+            }
+            out.insert(
+                format!("parse_stl_{name}"),
+                stat.json(
+                    json!({"file_bytes": bytes.length(), "triangles": mesh.triangles.len(),
+                                 "vertices": mesh.positions.len()}),
+                ),
+            );
+            meshes.push(mesh);
+        }
+        let fine_mesh = meshes.pop().unwrap_or_default();
+        let coarse_mesh = meshes.pop().unwrap_or_default();
+
+        let (stat, index) = clock.time(quick, || MeshIndex::new(&fine_mesh));
+        out.insert(
+            "index_bvh_fine".into(),
+            stat.json(json!({"triangles": index.len()})),
+        );
+        drop(index);
+        let cad_fine =
+            Cad::from_mesh(fine_mesh, "cad_fine.stl", String::new()).map_err(js_error)?;
+        let cad_coarse =
+            Cad::from_mesh(coarse_mesh, "cad_coarse.stl", String::new()).map_err(js_error)?;
+
+        // The sample job's five clicks, in batches (one pick is under the clock's resolution).
+        let rays: Vec<(DVec3, DVec3)> = self
+            .clicks
+            .iter()
+            .map(|c| (c.origin(), c.direction().normalize()))
+            .collect();
+        let (batches, rounds) = if quick { (1, 20) } else { (20, 100) };
+        let mut times = Vec::with_capacity(batches);
+        let mut hits = 0;
+        for _ in 0..batches {
+            let t = clock.now();
+            for _ in 0..rounds {
+                for (o, d) in &rays {
+                    hits += usize::from(cad_fine.index.cast_ray(*o, *d, f64::MAX).is_some());
+                }
+            }
+            times.push((clock.now() - t) / (rounds * rays.len()) as f64);
+        }
+        if hits != batches * rounds * rays.len() {
+            return Err(JsError::new("a sample click missed the fine CAD"));
+        }
+        out.insert(
+            "pick_fine".into(),
+            Stat::of(times, rounds * rays.len())
+                .json(json!({"triangles": cad_fine.index.len(), "picks": hits})),
+        );
+
+        let view = &self.view;
+        let (stat, depth_fine): (Stat, DepthBuffer) = clock.time(quick, || {
+            plan::render_cad(&cad_fine, view, &DAffine3::IDENTITY)
+        });
+        out.insert(
+            "render_fine".into(),
+            stat.json(json!({"triangles": cad_fine.mesh.triangles.len(),
+                             "width": view.width, "height": view.height})),
+        );
+        let (stat, _) = clock.time(quick, || {
+            plan::render_cad(&cad_coarse, view, &DAffine3::IDENTITY)
+        });
+        out.insert("render_coarse".into(), stat.json(json!({})));
+
+        let samples = visibility::sample_surface(&cad_fine.mesh, 1_000_000, 77);
+        let clip = view.clip_from_robot();
+        let config = Config::default();
+        let tolerance = config.visibility.tolerance_mm;
+        let (stat, vis) = clock.time(quick, || {
+            visibility::visible(&depth_fine, &clip, &samples.points, tolerance)
+        });
+        let seen = vis.iter().filter(|v| **v).count();
+        out.insert(
+            "visibility_1m".into(),
+            stat.json(json!({"samples": samples.len(), "visible": seen})),
+        );
+        drop(samples);
+        let (stat, surface) = clock.time(quick, || {
+            plan::visible_cad(&cad_fine, &depth_fine, &clip, &DAffine3::IDENTITY, &config)
+        });
+        out.insert(
+            "visible_cad_fine".into(),
+            stat.json(json!({"samples": surface.len()})),
+        );
+
+        let control =
+            plan::tag_cad(&cad_fine, &self.clicks, &config, "clicks.json").map_err(js_error)?;
+        self.shared = Some(Shared { control });
+        Ok(Value::Object(out).to_string())
+    }
+
+    /// The scan stages on `scan_<size>.ply` and `visible_<size>.ply` (size `20k`, `100k` or `1m`):
+    /// parsing, the k-d tree, `Scan::from_mesh`, ICP point-to-plane and point-to-point
+    /// (`scan_to_cad`, and `cad_to_scan` too when `cad_to_scan`), the translation of the five weld
+    /// points. Needs [`Bench::cad`] first (the control points). Returns the results' JSON text.
+    pub fn scan(&mut self, size: &str, cad_to_scan: bool) -> Result<String, JsError> {
+        let (clock, quick) = (&self.clock, self.quick);
+        let shared = self
+            .shared
+            .as_ref()
+            .ok_or_else(|| JsError::new("run cad() before scan()"))?;
+        let mut out = Map::new();
+        let scan_file = format!("scan_{size}.ply");
+        let bytes = self.file(&scan_file)?;
+        let mut failure = None;
+        let (stat, scan_mesh) = clock.time(quick, || {
+            let data = bytes.to_vec();
+            io::read_scan(&data, &scan_file, Units::Mm).unwrap_or_else(|e| {
+                failure = Some(e.to_string());
+                Mesh::default()
+            })
+        });
+        if let Some(e) = failure {
+            return Err(JsError::new(&e));
+        }
+        out.insert(
+            format!("parse_ply_{size}"),
+            stat.json(json!({"file_bytes": bytes.length(), "points": scan_mesh.positions.len()})),
+        );
+        let (stat, index) = clock.time(quick, || PointIndex::new(&scan_mesh.positions));
+        out.insert(
+            format!("index_kd_{size}"),
+            stat.json(json!({"points": index.len()})),
+        );
+        drop(index);
+
+        let visible_file = format!("visible_{size}.ply");
+        let data = self.file(&visible_file)?.to_vec();
+        let mesh = io::ply::read(&data, &visible_file).map_err(js_error)?;
+        drop(data);
+        let normals = mesh
+            .normals
+            .ok_or_else(|| JsError::new(&format!("{visible_file} has no normals")))?;
+        let surface = Surface {
+            triangles: vec![0; mesh.positions.len()],
+            points: mesh.positions,
+            normals,
+        };
+
+        let (stat, scan) = clock.time_with(
+            quick,
+            || scan_mesh.clone(),
+            |mesh| Scan::from_mesh(mesh, "scan.ply", String::new()),
+        );
+        out.insert(
+            format!("scan_load_{size}"),
+            stat.json(
+                json!({"points": scan_mesh.positions.len(), "working_points": scan.points.len(),
+                             "spacing_mm": round(scan.spacing_mm, 4)}),
+            ),
+        );
+
+        let mut variants = vec![
+            ("icp_p2pl", IcpMethod::PointToPlane, Matching::ScanToCad),
+            ("icp_p2p", IcpMethod::PointToPoint, Matching::ScanToCad),
+        ];
+        if cad_to_scan {
+            variants.push(("icp_p2pl_c2s", IcpMethod::PointToPlane, Matching::CadToScan));
+            variants.push(("icp_p2p_c2s", IcpMethod::PointToPoint, Matching::CadToScan));
+        }
+        let mut default_reg: Option<Registration> = None;
+        for (name, method, matching) in variants {
+            let config = IcpConfig {
+                method,
+                matching,
+                max_iterations: MAX_ITERATIONS,
+                max_correspondence_mm: MAX_CORRESPONDENCE_MM,
+                ..IcpConfig::default()
+            };
+            let cap_ms = match matching {
+                Matching::CadToScan => ICP_CAP_MS,
+                Matching::ScanToCad => ICP_CAP_DEFAULT_MS,
+            };
+            let mut truncated = false;
+            let mut failure = None;
+            let (stat, reg) = clock.time(quick, || {
+                let started = clock.now();
+                let mut icp = match Icp::new(&surface, scan.view(), DAffine3::IDENTITY, &config) {
+                    Ok(icp) => icp,
+                    Err(e) => {
+                        failure = Some(e.to_string());
+                        return None;
+                    }
+                };
+                while !icp.is_done() {
+                    if let Err(e) = icp.step() {
+                        failure = Some(e.to_string());
+                        return None;
+                    }
+                    if clock.now() - started > cap_ms {
+                        truncated = true;
+                        break;
+                    }
+                }
+                Some(icp.finish())
+            });
+            if let Some(e) = failure {
+                return Err(JsError::new(&e));
+            }
+            let reg = reg.ok_or_else(|| JsError::new("the registration did not run"))?;
+            let mut stat = stat;
+            let mut extra = json!({
+                "iterations": reg.iterations, "converged": reg.converged, "truncated": truncated,
+                "per_iter_ms": round(stat.median_ms / reg.iterations.max(1) as f64, 4),
+                "source_points": surface.len(), "target_points": scan_mesh.positions.len(),
+                "method": method.name(), "threads": 1,
+            });
+            if truncated {
+                extra["measured_ms"] = json!(round(stat.median_ms, 3));
+                stat.median_ms = f64::NAN;
+                stat.min_ms = f64::NAN;
+            }
+            let errors = pose_error(&reg.robot_from_cad, &self.truth, &self.corners);
+            out.insert(format!("{name}_{size}"), stat.json(merge(extra, errors)));
+            if name == "icp_p2pl" {
+                default_reg = Some(reg);
+            }
+        }
+
+        // The translation of the control points at the registered pose (evaluate's step 5).
+        let reg = default_reg.ok_or_else(|| JsError::new("the default variant did not run"))?;
+        let t = reg.robot_from_cad;
+        let radius = Config::default()
+            .translation
+            .radius_mm
+            .max(3.0 * scan.spacing_mm);
+        let weld_truth: Vec<DVec3> = shared
+            .control
+            .iter()
+            .map(|c| self.truth.transform_point3(c.p2))
+            .collect();
+        let (stat, moved) = clock.time(quick, || {
+            shared
+                .control
+                .iter()
+                .map(|c| {
+                    let frame = t.matrix3 * c.frame;
+                    crate::translation::translate(
+                        scan.view(),
+                        scan.mesh_index.as_ref(),
+                        t.transform_point3(c.p1),
+                        frame.x_axis,
+                        Some(t.matrix3 * c.surface_normal),
+                        radius,
+                    )
+                    .ok()
+                })
+                .collect::<Vec<_>>()
+        });
+        let worst = moved
+            .iter()
+            .zip(&weld_truth)
+            .map(|(m, w)| {
+                m.as_ref()
+                    .map_or(f64::INFINITY, |m| (m.point - *w).length())
+            })
+            .fold(0.0, f64::max);
+        out.insert(
+            format!("translate_{size}"),
+            stat.json(
+                json!({"points": shared.control.len(), "worst_weld_err_mm": round(worst, 5)}),
+            ),
+        );
+        Ok(Value::Object(out).to_string())
+    }
+
+    /// The whole plan from the files' bytes (`cad_<cad>.stl`, `scan_<size>.ply`), the default
+    /// config, as pipeline.rs runs it: copy both files in, `Cad::from_bytes`, `Scan::from_bytes`,
+    /// tag, render, visible samples, ICP, evaluate. Key `plan_<cad>_<size>`, with the steps'
+    /// medians. Returns the results' JSON text.
+    pub fn plan(&mut self, cad: &str, size: &str) -> Result<String, JsError> {
+        let (clock, quick) = (&self.clock, self.quick);
+        let cad_file = format!("cad_{cad}.stl");
+        let scan_file = format!("scan_{size}.ply");
+        let cad_js = self.file(&cad_file)?;
+        let scan_js = self.file(&scan_file)?;
+        let config = Config::default();
+        let (clicks, view) = (&self.clicks, &self.view);
+        let mut steps: Vec<[f64; 5]> = Vec::new();
+        let mut failure = None;
+        let (stat, outcome) = clock.time(quick, || {
+            let run = || -> crate::Result<(plan::Outcome, [f64; 5])> {
+                let mut lap = clock.now();
+                let mut split = || {
+                    let now = clock.now();
+                    now - std::mem::replace(&mut lap, now)
+                };
+                let cad_bytes = cad_js.to_vec();
+                let scan_bytes = scan_js.to_vec();
+                let cad = Cad::from_bytes(&cad_bytes, &cad_file, Units::Mm)?;
+                let load_cad = split();
+                let scan = Scan::from_bytes(&scan_bytes, &scan_file, Units::Mm)?;
+                let load_scan = split();
+                let control = plan::tag_cad(&cad, clicks, &config, "clicks.json")?;
+                let depth = plan::render_cad(&cad, view, &DAffine3::IDENTITY);
+                let visible = plan::visible_cad(
+                    &cad,
+                    &depth,
+                    &view.clip_from_robot(),
+                    &DAffine3::IDENTITY,
+                    &config,
+                );
+                let visibility = split();
+                let reg = crate::registration::register(
+                    &visible,
+                    scan.view(),
+                    DAffine3::IDENTITY,
+                    &config.icp,
+                    |_| true,
+                )?;
+                let register = split();
+                let outcome = plan::evaluate(&scan, &control, &visible, reg, &config);
+                let evaluate = split();
+                Ok((
+                    outcome,
+                    [load_cad, load_scan, visibility, register, evaluate],
+                ))
+            };
+            match run() {
+                Ok((outcome, s)) => {
+                    steps.push(s);
+                    Some(outcome)
+                }
+                Err(e) => {
+                    failure = Some(e.to_string());
+                    None
+                }
+            }
+        });
+        if let Some(e) = failure {
+            return Err(JsError::new(&e));
+        }
+        let outcome = outcome.ok_or_else(|| JsError::new("the plan did not run"))?;
+        let step_median = |k: usize| {
+            let mut v: Vec<f64> = steps.iter().map(|s| s[k]).collect();
+            round(median(&mut v), 3)
+        };
+        let reg = outcome
+            .registration
+            .as_ref()
+            .ok_or_else(|| JsError::new("the offline plan has no registration"))?;
+        let mut extra = json!({
+            "go": outcome.go, "failed": outcome.failed, "iterations": reg.iterations,
+            "file_mb": round((cad_js.length() + scan_js.length()) as f64 / (1024.0 * 1024.0), 2),
+            "steps": {
+                "read_parse_index_cad_ms": step_median(0), "read_parse_prepare_scan_ms": step_median(1),
+                "tag_render_visible_ms": step_median(2), "register_ms": step_median(3),
+                "evaluate_ms": step_median(4),
+            },
+        });
+        if let Some(shared) = &self.shared {
+            let worst = outcome
+                .points
+                .iter()
+                .zip(&shared.control)
+                .map(|(p, c)| (p.weld.position - self.truth.transform_point3(c.p2)).length())
+                .fold(0.0, f64::max);
+            extra["worst_weld_err_mm"] = json!(round(worst, 5));
+        }
+        let errors = pose_error(&reg.robot_from_cad, &self.truth, &self.corners);
+        let mut out = Map::new();
+        out.insert(
+            format!("plan_{cad}_{size}"),
+            stat.json(merge(extra, errors)),
+        );
+        Ok(Value::Object(out).to_string())
+    }
+
+    /// The structured-light scanner: one 1280 x 1024 stripe image of the sample part (simulated
+    /// here as crate/benches/scanner.rs does, seed 1) to a meshed patch, from the decoded image
+    /// (`scanner_reconstruct_1280x1024`) and from the PNG's bytes (`scanner_png_1280x1024`).
+    /// Returns the results' JSON text.
+    pub fn scanner(&mut self) -> Result<String, JsError> {
+        let (clock, quick) = (&self.clock, self.quick);
+        let calibration = scanner::sample_calibration();
+        let pose = scanner::sample_pose();
+        let robot_from_cad = sample::misplacement(
+            sample::SAMPLE_ROTATION_DEG,
+            sample::SAMPLE_TRANSLATION_MM,
+            sample::SAMPLE_MISPLACEMENT_SEED,
+        );
+        let part = sample::t_joint(&TJointParams::default()).transformed(&robot_from_cad);
+        let t = clock.now();
+        let sim = scanner::simulate(&part, &calibration, &pose, &ImageModel::realistic(), 1);
+        let simulate_ms = clock.now() - t;
+        let png = io::image::write_png(&sim.image);
+        let mut failure = None;
+        let (stat, patch) = clock.time(quick, || {
+            scanner::reconstruct(&sim.image, &calibration, &pose, "bench.png")
+                .and_then(|r| scanner::patch(r, "bench.png"))
+                .unwrap_or_else(|e| {
+                    failure = Some(e.to_string());
+                    Mesh::default()
+                })
+        });
+        if let Some(e) = failure {
+            return Err(JsError::new(&e));
+        }
+        let mut out = Map::new();
+        out.insert(
+            "scanner_reconstruct_1280x1024".into(),
+            stat.json(json!({"width": sim.image.width, "height": sim.image.height,
+                             "vertices": patch.positions.len(), "triangles": patch.triangles.len(),
+                             "simulate_ms": round(simulate_ms, 3)})),
+        );
+        let mut failure = None;
+        let (stat, patch) = clock.time(quick, || {
+            scanner::scan_png(&png, "bench.png", &calibration, &pose).unwrap_or_else(|e| {
+                failure = Some(e.to_string());
+                Mesh::default()
+            })
+        });
+        if let Some(e) = failure {
+            return Err(JsError::new(&e));
+        }
+        out.insert(
+            "scanner_png_1280x1024".into(),
+            stat.json(json!({"png_bytes": png.len(), "vertices": patch.positions.len()})),
+        );
+        Ok(Value::Object(out).to_string())
+    }
+}
