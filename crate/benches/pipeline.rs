@@ -776,8 +776,6 @@ fn main() {
             let loaded_bytes =
                 12 * (cad_mesh.positions.len() + cad_mesh.triangles.len()) + 12 * tc.scan_points;
             let mut file_bytes = 0;
-            // At most one file's bytes are live at a time.
-            let mut largest_file = 0;
             // The steps of `plan::plan` one by one (as `weldpath plan` runs them), each timed.
             let mut steps: Vec<[f64; 6]> = Vec::new();
             let (stat, outcome) = bench.time(|| {
@@ -787,13 +785,11 @@ fn main() {
                 let cad_bytes = std::fs::read(&cad_path).expect("read the CAD");
                 let cad = Cad::from_bytes(&cad_bytes, cad_file, Units::Mm).expect("CAD");
                 file_bytes = cad_bytes.len();
-                largest_file = cad_bytes.len();
                 drop(cad_bytes);
                 let load_cad = split();
                 let scan_bytes = std::fs::read(&scan_path).expect("read the scan");
                 let scan = Scan::from_bytes(&scan_bytes, &tc.scan_file, Units::Mm).expect("scan");
                 file_bytes += scan_bytes.len();
-                largest_file = largest_file.max(scan_bytes.len());
                 drop(scan_bytes);
                 let load_scan = split();
                 let control =
@@ -845,7 +841,7 @@ fn main() {
                 "loaded_mb": round(loaded_bytes as f64 / MB, 2),
                 "file_mb": round(file_bytes as f64 / MB, 2),
                 "peak_over_loaded": round(stat.peak_bytes as f64 / loaded_bytes as f64, 2),
-                "peak_excl_files_over_loaded": round(stat.peak_bytes.saturating_sub(largest_file) as f64 / loaded_bytes as f64, 2),
+                "peak_over_files": round(stat.peak_bytes as f64 / file_bytes.max(1) as f64, 2),
                 "steps": breakdown,
             });
             let errors = pose_error(&reg.robot_from_cad, &truth, &corners);

@@ -169,7 +169,7 @@ def stage_rows(res):
                              + fmt_t(st.get("read_parse_prepare_scan_ms")) + ", tag+render+visible "
                              + fmt_t(st.get("tag_render_visible_ms")) + ", ICP " + fmt_t(st.get("register_ms"))
                              + ", evaluate " + fmt_t(st.get("evaluate_ms")))
-            notes.append(f"{go}, {n.get('iterations')} it., weld err {n.get('worst_weld_err_mm', 0):.4f} mm, pose {err(n)}, peak {n.get('peak_over_loaded')}x loaded ({n.get('peak_excl_files_over_loaded')}x without the bytes of the file being read)")
+            notes.append(f"{go}, {n.get('iterations')} it., weld err {n.get('worst_weld_err_mm', 0):.4f} mm, pose {err(n)}, peak {n.get('peak_over_loaded')}x loaded ({n.get('peak_over_files')}x the files' bytes)")
         if key.startswith("translate"):
             notes.append(f"worst weld err {n.get('worst_weld_err_mm')} mm")
         if key.startswith("scanner_reconstruct"):
@@ -329,8 +329,8 @@ def targets(res):
             None if num(kw.get("median_ms")) is None else kw["median_ms"] <= 1000)
         add("peak memory ≤ 3x the loaded data (plan, fine CAD + 1M scan)",
             f"{k.get('peak_mb')} MB = {k.get('peak_over_loaded')}x the {k.get('loaded_mb')} MB loaded "
-            f"({k.get('peak_excl_files_over_loaded')}x without the bytes of the file being read; each file's bytes are dropped once parsed)",
-            k.get("peak_excl_files_over_loaded", 99) <= 3.0)
+            f"({k.get('peak_over_files')}x the {k.get('file_mb')} MB of the two files; each file's bytes are dropped once parsed)",
+            k.get("peak_over_loaded", 99) <= 3.0)
     k, kw = res.n("scanner_reconstruct_1280x1024"), res.w("scanner_reconstruct_1280x1024")
     kp = res.w("scanner_png_1280x1024")
     if k or kw:
