@@ -13,6 +13,7 @@ use sha2::{Digest, Sha256};
 use crate::error::{Error, Result};
 use crate::io::{self, Units};
 use crate::job::{Click, Config, View};
+use crate::linalg::sym_eigen;
 use crate::mesh::{Aabb, Mesh};
 use crate::metrics::{self, GlobalMetrics};
 use crate::registration::{self, IterationReport, Registration, ScanView};
@@ -133,14 +134,20 @@ impl Scan {
             None if !mesh.triangles.is_empty() => Some(face_normals(&mesh)),
             None => None,
         };
-        let (points, given) = if mesh.positions.len() > WORKING_POINTS {
-            voxel_centroids(&mesh.positions, given.as_deref(), WORKING_POINTS)
+        let (points, given, block_normals) = if mesh.positions.len() > WORKING_POINTS {
+            let thinned = voxel_centroids(&mesh.positions, given.as_deref(), WORKING_POINTS);
+            (thinned.points, thinned.normals, Some(thinned.block_normals))
         } else {
-            (mesh.positions.clone(), given)
+            (mesh.positions.clone(), given, None)
         };
         let index = PointIndex::new(&points);
         let cloud = Mesh::from_points(points);
-        let pca = || estimate_normals(&cloud, &index, NORMAL_NEIGHBOURS, None);
+        // A thinned scan's PCA normals come from the voxel grid (each voxel's 3 x 3 x 3 block of
+        // original points), not from neighbour queries.
+        let pca = || match &block_normals {
+            Some(n) => n.clone(),
+            None => estimate_normals(&cloud, &index, NORMAL_NEIGHBOURS, None),
+        };
         let normals = match given {
             Some(g) => {
                 let mut normals: Vec<Vec3> =
@@ -162,7 +169,11 @@ impl Scan {
         let mesh_index = (!mesh.triangles.is_empty())
             .then(|| MeshIndex::new(&mesh))
             .filter(|m| !m.is_empty());
-        let spacing_mm = crate::spatial::median_spacing(&points, &index);
+        let spacing_mm = if block_normals.is_some() {
+            crate::spatial::surface_spacing(&points, &index)
+        } else {
+            crate::spatial::median_spacing(&points, &index)
+        };
         Scan {
             name: name.into(),
             sha256,
@@ -199,15 +210,80 @@ fn face_normals(mesh: &Mesh) -> Vec<DVec3> {
     normals
 }
 
+/// A scan thinned by [`voxel_centroids`].
+struct Thinned {
+    /// Centroid of each occupied cell.
+    points: Vec<Vec3>,
+    /// Summed given normals of each cell's points (sign-aligned), when the scan has normals.
+    normals: Option<Vec<DVec3>>,
+    /// PCA normal of the original points in each cell's 3 x 3 x 3 block of cells (zero with
+    /// fewer than 3 points), unoriented.
+    block_normals: Vec<Vec3>,
+}
+
+/// Bits per axis of a cell key.
+const CELL_BITS: u32 = 21;
+
+/// Point count, sum and sum of outer products (xx, xy, xz, yy, yz, zz) of a cell's points,
+/// relative to the grid's corner.
+#[derive(Clone, Copy, Default)]
+struct Moments {
+    n: f64,
+    s: DVec3,
+    outer: [f64; 6],
+}
+
+impl Moments {
+    fn add_point(&mut self, p: DVec3) {
+        self.n += 1.0;
+        self.s += p;
+        self.outer[0] += p.x * p.x;
+        self.outer[1] += p.x * p.y;
+        self.outer[2] += p.x * p.z;
+        self.outer[3] += p.y * p.y;
+        self.outer[4] += p.y * p.z;
+        self.outer[5] += p.z * p.z;
+    }
+
+    fn add(&mut self, o: &Moments) {
+        self.n += o.n;
+        self.s += o.s;
+        for (a, b) in self.outer.iter_mut().zip(o.outer) {
+            *a += b;
+        }
+    }
+
+    /// The normal of the total-least-squares plane of the points, `None` with fewer than 3.
+    fn normal(&self) -> Option<Vec3> {
+        if self.n < 3.0 {
+            return None;
+        }
+        let c = self.s / self.n;
+        let m = self.outer.map(|v| v / self.n);
+        let cov = [
+            [m[0] - c.x * c.x, m[1] - c.x * c.y, m[2] - c.x * c.z],
+            [0.0, m[3] - c.y * c.y, m[4] - c.y * c.z],
+            [0.0, 0.0, m[5] - c.z * c.z],
+        ];
+        let (_, vectors) = sym_eigen(&cov);
+        DVec3::from_array(vectors[0])
+            .try_normalize()
+            .map(|n| n.as_vec3())
+    }
+}
+
 /// Centroids (and summed normals) of the points in each cell of a cubic grid whose cell is
-/// sized so that at most about `cap` cells are occupied; cells in a fixed order.
-fn voxel_centroids(
-    points: &[Vec3],
-    normals: Option<&[DVec3]>,
-    cap: usize,
-) -> (Vec<Vec3>, Option<Vec<DVec3>>) {
+/// sized so that at most about `cap` cells are occupied; cells in a fixed order (by z, y, x).
+/// Also each cell's PCA normal over its 3 x 3 x 3 block: the blocks' moments are summed in one
+/// sweep over the sorted cells (nine cursors, one per neighbouring row, that only move forward),
+/// so a dense scan needs no neighbour queries for its normals.
+fn voxel_centroids(points: &[Vec3], normals: Option<&[DVec3]>, cap: usize) -> Thinned {
     let Some(bounds) = Aabb::from_points(points.iter().map(|p| p.as_dvec3())) else {
-        return (Vec::new(), normals.map(|_| Vec::new()));
+        return Thinned {
+            points: Vec::new(),
+            normals: normals.map(|_| Vec::new()),
+            block_normals: Vec::new(),
+        };
     };
     // A surface-like cloud: occupied cells grow like 1 / cell²; start from the box and refine.
     let mut cell = (bounds.diagonal() / (cap as f64).sqrt()).max(1e-6);
@@ -217,7 +293,8 @@ fn voxel_centroids(
         let inv = 1.0 / cell;
         for (i, p) in points.iter().enumerate() {
             let q = ((p.as_dvec3() - bounds.min) * inv).floor();
-            let key = (q.x as u64) | ((q.y as u64) << 21) | ((q.z as u64) << 42);
+            let key =
+                (q.x as u64) | ((q.y as u64) << CELL_BITS) | ((q.z as u64) << (2 * CELL_BITS));
             keyed.push((key, i as u32));
         }
         keyed.sort_unstable();
@@ -229,6 +306,8 @@ fn voxel_centroids(
     }
     let mut out = Vec::new();
     let mut out_normals = normals.map(|_| Vec::new());
+    let mut keys = Vec::new();
+    let mut moments = Vec::new();
     let mut start = 0;
     while start < keyed.len() {
         let mut end = start + 1;
@@ -236,11 +315,13 @@ fn voxel_centroids(
             end += 1;
         }
         let members = &keyed[start..end];
-        let sum: DVec3 = members
-            .iter()
-            .map(|&(_, i)| points[i as usize].as_dvec3())
-            .sum();
-        out.push((sum / members.len() as f64).as_vec3());
+        let mut m = Moments::default();
+        for &(_, i) in members {
+            m.add_point(points[i as usize].as_dvec3() - bounds.min);
+        }
+        out.push((bounds.min + m.s / m.n).as_vec3());
+        keys.push(members[0].0);
+        moments.push(m);
         if let (Some(ns), Some(on)) = (normals, out_normals.as_mut()) {
             // Sign-align to the first member before summing (file normals may point either way).
             let first = ns[members[0].1 as usize];
@@ -259,7 +340,53 @@ fn voxel_centroids(
         }
         start = end;
     }
-    (out, out_normals)
+    Thinned {
+        points: out,
+        normals: out_normals,
+        block_normals: block_normals(&keys, &moments),
+    }
+}
+
+/// For each cell (sorted `keys`), the PCA normal of the points of its 3 x 3 x 3 block.
+fn block_normals(keys: &[u64], moments: &[Moments]) -> Vec<Vec3> {
+    let mask = (1u64 << CELL_BITS) - 1;
+    // One cursor per neighbouring row (dz, dy): the keys of a row's cells x - 1 ..= x + 1 rise
+    // with the cell's key, so each cursor only moves forward.
+    let mut cursors = [0usize; 9];
+    keys.iter()
+        .map(|&key| {
+            let (x, y, z) = (
+                key & mask,
+                (key >> CELL_BITS) & mask,
+                key >> (2 * CELL_BITS),
+            );
+            let mut sum = Moments::default();
+            for (slot, cursor) in cursors.iter_mut().enumerate() {
+                let (dz, dy) = (slot / 3, slot % 3);
+                let (Some(zz), Some(yy)) = (
+                    (z + dz as u64).checked_sub(1),
+                    (y + dy as u64).checked_sub(1),
+                ) else {
+                    continue;
+                };
+                if yy > mask {
+                    continue;
+                }
+                let row = (zz << (2 * CELL_BITS)) | (yy << CELL_BITS);
+                let lo = row | x.saturating_sub(1);
+                let hi = row | (x + 1).min(mask);
+                while *cursor < keys.len() && keys[*cursor] < lo {
+                    *cursor += 1;
+                }
+                let mut j = *cursor;
+                while j < keys.len() && keys[j] <= hi {
+                    sum.add(&moments[j]);
+                    j += 1;
+                }
+            }
+            sum.normal().unwrap_or(Vec3::ZERO)
+        })
+        .collect()
 }
 
 /// Tags clicks (CAD coordinates) on the CAD model.

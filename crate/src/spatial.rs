@@ -100,6 +100,26 @@ pub fn median_spacing(points: &[Vec3], index: &PointIndex) -> f64 {
     d[d.len() / 2]
 }
 
+/// Typical distance between neighbouring points of a surface sampled without a grid (voxel
+/// centroids, merged patches), mm: from the median distance `d4` to the 4th nearest other point
+/// (over up to 2000 points), `d4 * sqrt(pi / 4)`, the spacing of a grid of the same density.
+/// The nearest-point distance of [`median_spacing`] underestimates such sets (two centroids on
+/// either side of a cell wall are close whatever the density); 1 when there are fewer than five
+/// points.
+pub fn surface_spacing(points: &[Vec3], index: &PointIndex) -> f64 {
+    let step = (points.len() / 2000).max(1);
+    let mut d: Vec<f64> = points
+        .iter()
+        .step_by(step)
+        .filter_map(|p| index.k_nearest(*p, 5).get(4).map(|x| x.1 as f64))
+        .collect();
+    if d.is_empty() {
+        return 1.0;
+    }
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2] * (std::f64::consts::PI / 4.0).sqrt()
+}
+
 /// A ray's hit on a mesh.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RayHit {

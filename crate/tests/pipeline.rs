@@ -329,3 +329,107 @@ fn scan_spacing_from_fine_to_coarse() {
         assert!(worst < 0.1, "spacing {:.2}: {worst}", scan.spacing_mm);
     }
 }
+
+#[test]
+fn a_dense_scan_is_thinned_with_normals_from_the_voxel_grid() {
+    // About 1M points (the sample scanner with 7x the pixels each way): the working set is
+    // thinned to at most WORKING_POINTS voxel centroids whose normals come from each voxel's
+    // 3 x 3 x 3 block of original points. They must agree with PCA over 16 neighbours, and the
+    // plan must be as accurate as on a sparse scan.
+    let job = sample::sample_job(1).job;
+    let cad = Cad::from_mesh(
+        sample::t_joint(&TJointParams::default()),
+        "t.stl",
+        String::new(),
+    )
+    .unwrap();
+    let control = plan::tag_cad(&cad, &job.clicks, &Config::default(), "c.json").unwrap();
+    let base = sample::sample_scanner();
+    let scanner = sample::Scanner {
+        width: base.width * 7,
+        height: base.height * 7,
+        ..base
+    };
+    let t = sample::misplacement(4.0, 6.0, 71);
+    let s = sample::simulate_scan(
+        &cad.mesh.transformed(&t),
+        &scanner,
+        &ScanNoise::default(),
+        71,
+        false,
+    );
+    assert!(s.positions.len() > 800_000, "{}", s.positions.len());
+    let scan = Scan::from_mesh(Mesh::from_points(s.positions), "s.ply", String::new());
+    assert!(scan.points.len() <= plan::WORKING_POINTS);
+    assert!(scan.points.len() > plan::WORKING_POINTS / 2);
+    let pca = weldpath::spatial::estimate_normals(
+        &Mesh::from_points(scan.points.clone()),
+        &scan.index,
+        16,
+        None,
+    );
+    // The truth: the normal of the part's nearest face (its faces are planar).
+    let part = cad.mesh.transformed(&t);
+    let faces: Vec<(DVec3, DVec3, DVec3)> = part
+        .triangles
+        .iter()
+        .map(|tri| {
+            let [a, b, c] = tri.map(|i| part.positions[i as usize].as_dvec3());
+            (a, b, c)
+        })
+        .collect();
+    let true_normal = |p: DVec3| {
+        let mut best = (f64::INFINITY, DVec3::ZERO);
+        for &(a, b, c) in &faces {
+            let tri = parry3d::shape::Triangle::new(a.as_vec3(), b.as_vec3(), c.as_vec3());
+            let d = parry3d::query::PointQuery::distance_to_local_point(&tri, p.as_vec3(), true);
+            if (d as f64) < best.0 {
+                best = (d as f64, (b - a).cross(c - a).normalize_or_zero());
+            }
+        }
+        best.1
+    };
+    let cos10 = 10f64.to_radians().cos();
+    let (mut block_ok, mut pca_ok) = (0usize, 0usize);
+    for ((p, n), m) in scan.points.iter().zip(&scan.normals).zip(&pca) {
+        let truth = true_normal(p.as_dvec3());
+        block_ok += usize::from(n.as_dvec3().dot(truth).abs() >= cos10);
+        pca_ok += usize::from(m.as_dvec3().dot(truth).abs() >= cos10);
+    }
+    let share = |k: usize| k as f64 / scan.points.len() as f64;
+    eprintln!(
+        "dense scan: {} working points, spacing {:.3} mm; normals within 10 deg of the part's: voxel blocks {:.2} %, 16-NN PCA {:.2} %",
+        scan.points.len(),
+        scan.spacing_mm,
+        100.0 * share(block_ok),
+        100.0 * share(pca_ok)
+    );
+    // 0.05 mm noise over sub-millimetre neighbourhoods and the 0.5 % outliers keep both near
+    // 89 % at 10 degrees; the voxel blocks must be as good as the neighbour queries.
+    assert!(share(block_ok) > 0.85, "{}", share(block_ok));
+    assert!(
+        block_ok as f64 >= 0.98 * pca_ok as f64,
+        "voxel-block normals {block_ok} against 16-NN PCA {pca_ok}"
+    );
+    let outcome = plan::plan(
+        &cad,
+        &scan,
+        &job.clicks,
+        "c.json",
+        &job.view.unwrap(),
+        None,
+        &DAffine3::IDENTITY,
+        &Config::default(),
+        |_| true,
+    )
+    .unwrap();
+    let worst = outcome
+        .points
+        .iter()
+        .zip(&control)
+        .map(|(p, c)| (p.weld.position - t.transform_point3(c.p2)).length())
+        .fold(0.0, f64::max);
+    eprintln!("dense scan: worst weld {worst:.4} mm");
+    assert!(outcome.go, "{:?}", outcome.failed);
+    assert!(worst < 0.05, "{worst}");
+}
