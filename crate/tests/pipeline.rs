@@ -271,6 +271,36 @@ fn go_cases_are_repeatable_from_perturbed_starts() {
 }
 
 /// Coarser and finer scanners than the sample's: 0.25, 1 and 1.5 mm point spacing.
+/// `plan` of the sample job's clicks and view (default config, identity start) on `scan`, and
+/// the worst distance of its weld points from the clicks' CAD points moved by the truth `t`.
+fn plan_sample_clicks(
+    cad: &Cad,
+    scan: &Scan,
+    control: &[weldpath::tagging::ControlPoint],
+    t: &DAffine3,
+) -> (Outcome, f64) {
+    let job = sample::sample_job(1).job;
+    let outcome = plan::plan(
+        cad,
+        scan,
+        &job.clicks,
+        "c.json",
+        &job.view.unwrap(),
+        None,
+        &DAffine3::IDENTITY,
+        &Config::default(),
+        |_| true,
+    )
+    .unwrap();
+    let worst = outcome
+        .points
+        .iter()
+        .zip(control)
+        .map(|(p, c)| (p.weld.position - t.transform_point3(c.p2)).length())
+        .fold(0.0, f64::max);
+    (outcome, worst)
+}
+
 #[test]
 fn scan_spacing_from_fine_to_coarse() {
     let job = sample::sample_job(1).job;
@@ -297,24 +327,7 @@ fn scan_spacing_from_fine_to_coarse() {
             false,
         );
         let scan = Scan::from_mesh(Mesh::from_points(s.positions), "s.ply", String::new());
-        let outcome = plan::plan(
-            &cad,
-            &scan,
-            &job.clicks,
-            "c.json",
-            &job.view.unwrap(),
-            None,
-            &DAffine3::IDENTITY,
-            &Config::default(),
-            |_| true,
-        )
-        .unwrap();
-        let worst = outcome
-            .points
-            .iter()
-            .zip(&control)
-            .map(|(p, c)| (p.weld.position - t.transform_point3(c.p2)).length())
-            .fold(0.0, f64::max);
+        let (outcome, worst) = plan_sample_clicks(&cad, &scan, &control, &t);
         eprintln!(
             "spacing {:.2} mm: {} points, worst weld {worst:.4} mm, overlap {:.3}",
             scan.spacing_mm,
@@ -411,24 +424,7 @@ fn a_dense_scan_is_thinned_with_normals_from_the_voxel_grid() {
         block_ok as f64 >= 0.98 * pca_ok as f64,
         "voxel-block normals {block_ok} against 16-NN PCA {pca_ok}"
     );
-    let outcome = plan::plan(
-        &cad,
-        &scan,
-        &job.clicks,
-        "c.json",
-        &job.view.unwrap(),
-        None,
-        &DAffine3::IDENTITY,
-        &Config::default(),
-        |_| true,
-    )
-    .unwrap();
-    let worst = outcome
-        .points
-        .iter()
-        .zip(&control)
-        .map(|(p, c)| (p.weld.position - t.transform_point3(c.p2)).length())
-        .fold(0.0, f64::max);
+    let (outcome, worst) = plan_sample_clicks(&cad, &scan, &control, &t);
     eprintln!("dense scan: worst weld {worst:.4} mm");
     assert!(outcome.go, "{:?}", outcome.failed);
     assert!(worst < 0.05, "{worst}");
