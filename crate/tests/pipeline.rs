@@ -271,6 +271,19 @@ fn go_cases_are_repeatable_from_perturbed_starts() {
 }
 
 /// Coarser and finer scanners than the sample's: 0.25, 1 and 1.5 mm point spacing.
+/// The sample T-joint as the CAD model and the sample job's clicks tagged on it.
+fn sample_cad_and_control() -> (Cad, Vec<weldpath::tagging::ControlPoint>) {
+    let job = sample::sample_job(1).job;
+    let cad = Cad::from_mesh(
+        sample::t_joint(&TJointParams::default()),
+        "t.stl",
+        String::new(),
+    )
+    .unwrap();
+    let control = plan::tag_cad(&cad, &job.clicks, &Config::default(), "c.json").unwrap();
+    (cad, control)
+}
+
 /// `plan` of the sample job's clicks and view (default config, identity start) on `scan`, and
 /// the worst distance of its weld points from the clicks' CAD points moved by the truth `t`.
 fn plan_sample_clicks(
@@ -303,14 +316,7 @@ fn plan_sample_clicks(
 
 #[test]
 fn scan_spacing_from_fine_to_coarse() {
-    let job = sample::sample_job(1).job;
-    let cad = Cad::from_mesh(
-        sample::t_joint(&TJointParams::default()),
-        "t.stl",
-        String::new(),
-    )
-    .unwrap();
-    let control = plan::tag_cad(&cad, &job.clicks, &Config::default(), "c.json").unwrap();
+    let (cad, control) = sample_cad_and_control();
     for (scale, seed) in [(0.5, 61u64), (2.0, 62), (3.0, 63)] {
         let base = sample::sample_scanner();
         let scanner = sample::Scanner {
@@ -349,14 +355,7 @@ fn a_dense_scan_is_thinned_with_normals_from_the_voxel_grid() {
     // thinned to at most WORKING_POINTS voxel centroids whose normals come from each voxel's
     // 3 x 3 x 3 block of original points. They must agree with PCA over 16 neighbours, and the
     // plan must be as accurate as on a sparse scan.
-    let job = sample::sample_job(1).job;
-    let cad = Cad::from_mesh(
-        sample::t_joint(&TJointParams::default()),
-        "t.stl",
-        String::new(),
-    )
-    .unwrap();
-    let control = plan::tag_cad(&cad, &job.clicks, &Config::default(), "c.json").unwrap();
+    let (cad, control) = sample_cad_and_control();
     let base = sample::sample_scanner();
     let scanner = sample::Scanner {
         width: base.width * 7,
