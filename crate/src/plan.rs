@@ -140,12 +140,13 @@ impl Scan {
         } else {
             (mesh.positions.clone(), given, None)
         };
+        let thinned = block_normals.is_some();
         let index = PointIndex::new(&points);
         let cloud = Mesh::from_points(points);
         // A thinned scan's PCA normals come from the voxel grid (each voxel's 3 x 3 x 3 block of
         // original points), not from neighbour queries.
-        let pca = || match &block_normals {
-            Some(n) => n.clone(),
+        let pca = || match block_normals {
+            Some(n) => n,
             None => estimate_normals(&cloud, &index, NORMAL_NEIGHBOURS, None),
         };
         let normals = match given {
@@ -169,7 +170,7 @@ impl Scan {
         let mesh_index = (!mesh.triangles.is_empty())
             .then(|| MeshIndex::new(&mesh))
             .filter(|m| !m.is_empty());
-        let spacing_mm = if block_normals.is_some() {
+        let spacing_mm = if thinned {
             crate::spatial::surface_spacing(&points, &index)
         } else {
             crate::spatial::median_spacing(&points, &index)
