@@ -45,6 +45,7 @@ export class StripePanel {
 		select.hidden = list.length < 2;
 		if ( list.length === 0 ) {
 			this.toggle( false );
+			this.forgetImage();
 			return;
 		}
 		// A new scan: its first image (or the one shown, if it is still there).
@@ -66,15 +67,24 @@ export class StripePanel {
 		const source = this.model.scan?.sources?.find( ( s ) => s.name === name && s.calibration );
 		if ( ! d || ! source ) return;
 		if ( this.shown === name && this.url ) return;
+		this.forgetImage();
 		this.shown = name;
 		$( 'stripe-select' ).value = name;
-		if ( this.url ) URL.revokeObjectURL( this.url );
 		this.url = URL.createObjectURL( source.blob );
 		const img = $( 'stripe-image' );
 		img.alt = Strings.stripeImageAlt( name );
 		img.src = this.url;
 		$( 'stripe-caption' ).textContent = Strings.stripeCaption( d );
 		this.draw( d );
+	}
+
+	/** Lets go of the image shown (its object URL holds the file's bytes). */
+	forgetImage() {
+		if ( this.url ) URL.revokeObjectURL( this.url );
+		this.url = null;
+		this.shown = null;
+		$( 'stripe-image' ).removeAttribute( 'src' );
+		$( 'stripe-overlay' ).replaceChildren();
 	}
 
 	/** The detection as SVG: one polyline per segment, numbers on the long ones. */
