@@ -324,6 +324,9 @@ trait Source {
     fn integer(&mut self, ty: Scalar) -> std::result::Result<i64, Fault>;
     /// Skips `n` values of type `ty`.
     fn skip_values(&mut self, ty: Scalar, n: u64) -> std::result::Result<(), Fault>;
+    /// The next `bytes` bytes of a binary source, taken, and whether they are big-endian;
+    /// `None` for ASCII or when fewer are left.
+    fn take_block(&mut self, bytes: usize) -> Option<(&[u8], bool)>;
 }
 
 struct Binary<'a> {
@@ -419,6 +422,99 @@ impl Source for Binary<'_> {
         self.pos += need as usize;
         Ok(())
     }
+
+    fn take_block(&mut self, bytes: usize) -> Option<(&[u8], bool)> {
+        let block = self.data.get(self.pos..)?.get(..bytes)?;
+        self.pos += bytes;
+        Some((block, self.big_endian))
+    }
+}
+
+/// The scalar of type `ty` at byte `at` of a binary record, as f64 (NaN past its end).
+fn scalar_at(record: &[u8], at: usize, ty: Scalar, big_endian: bool) -> f64 {
+    let n = ty.size();
+    let Some(raw) = record.get(at..at + n) else {
+        return f64::NAN;
+    };
+    let mut b = [0u8; 8];
+    b[..n].copy_from_slice(raw);
+    if big_endian {
+        b[..n].reverse();
+    }
+    let [b0, b1, b2, b3, ..] = b;
+    match ty {
+        Scalar::I8 => i8::from_le_bytes([b0]) as f64,
+        Scalar::U8 => b0 as f64,
+        Scalar::I16 => i16::from_le_bytes([b0, b1]) as f64,
+        Scalar::U16 => u16::from_le_bytes([b0, b1]) as f64,
+        Scalar::I32 => i32::from_le_bytes([b0, b1, b2, b3]) as f64,
+        Scalar::U32 => u32::from_le_bytes([b0, b1, b2, b3]) as f64,
+        Scalar::F32 => f32::from_le_bytes([b0, b1, b2, b3]) as f64,
+        Scalar::F64 => f64::from_le_bytes(b),
+    }
+}
+
+/// Reads a binary vertex element of fixed-size records (every property a scalar) whose bytes
+/// the caller has checked are there, record by record: the common scan layout (float x, y, z,
+/// maybe normals and colours) without the per-value reader. `None` when the source is ASCII.
+fn read_vertex_block(
+    element: &Element,
+    source: &mut dyn Source,
+    xyz: [usize; 3],
+    normal: Option<[usize; 3]>,
+    positions: &mut Vec<Vec3>,
+    normals: &mut Option<Vec<Vec3>>,
+) -> Option<()> {
+    let size = element.fixed_size()?;
+    let count = usize::try_from(element.count).ok()?;
+    let mut offset = 0;
+    let slots: Vec<(usize, Scalar)> = element
+        .properties
+        .iter()
+        .map(|p| {
+            let ty = match p.kind {
+                Kind::Scalar(ty) => ty,
+                Kind::List { count, .. } => count,
+            };
+            let at = offset;
+            offset += ty.size();
+            (at, ty)
+        })
+        .collect();
+    let (block, big_endian) = source.take_block(count.checked_mul(size)?)?;
+    let slot = |k: usize| slots.get(k).copied().unwrap_or((usize::MAX, Scalar::F32));
+    let [x, y, z] = xyz.map(slot);
+    let all_f32_le = !big_endian && [x, y, z].iter().all(|s| s.1 == Scalar::F32);
+    let get = |record: &[u8], (at, ty): (usize, Scalar)| -> f32 {
+        if all_f32_le {
+            // The common case, without the type dispatch.
+            record
+                .get(at..at + 4)
+                .and_then(|b| <[u8; 4]>::try_from(b).ok())
+                .map_or(f32::NAN, f32::from_le_bytes)
+        } else {
+            scalar_at(record, at, ty, big_endian) as f32
+        }
+    };
+    positions.extend(
+        block
+            .chunks_exact(size.max(1))
+            .map(|r| Vec3::new(get(r, x), get(r, y), get(r, z))),
+    );
+    if let Some(n) = normal {
+        let [a, b, c] = n.map(slot);
+        let read = |r: &[u8], s: (usize, Scalar)| scalar_at(r, s.0, s.1, big_endian) as f32;
+        *normals = Some(
+            block
+                .chunks_exact(size.max(1))
+                .map(|r| {
+                    let n = Vec3::new(read(r, a), read(r, b), read(r, c));
+                    n.try_normalize().unwrap_or(n)
+                })
+                .collect(),
+        );
+    }
+    Some(())
 }
 
 /// `v` as i64 when it is a finite whole number in range.
@@ -515,6 +611,10 @@ impl Source for Ascii<'_> {
             self.word()?;
         }
         Ok(())
+    }
+
+    fn take_block(&mut self, _bytes: usize) -> Option<(&[u8], bool)> {
+        None
     }
 }
 
@@ -625,6 +725,18 @@ fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mes
         let cap = (count.min((source.remaining() / min_bytes + 1) as u64)) as usize;
 
         match role {
+            Role::Vertex { xyz, normal }
+                if source.binary()
+                    && element.fixed_size().is_some()
+                    && read_vertex_block(
+                        element,
+                        source,
+                        xyz,
+                        normal,
+                        &mut positions,
+                        &mut normals,
+                    )
+                    .is_some() => {}
             Role::Vertex { xyz, normal } => {
                 positions.reserve(cap);
                 if normal.is_some() {
@@ -820,6 +932,66 @@ mod tests {
             e.contains("face 1") && e.contains("vertex 7") && e.contains("line 14"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn binary_records_read_as_the_ascii_values() {
+        // Mixed types around x, y, z and the normals, in both byte orders, against the same
+        // values as ASCII (the binary vertex block is read record by record).
+        let vertices: [[f64; 8]; 3] = [
+            [1.5, -2.25, 3.0, 7.0, 0.0, 0.0, 2.0, 200.0],
+            [-0.125, 1e3, -4.5, 9.0, 0.0, 3.0, 0.0, 17.0],
+            [2.0, 2.0, 2.0, 1.0, -1.0, 0.0, 0.0, 0.0],
+        ];
+        let header = |format: &str| {
+            format!(
+                "ply\nformat {format} 1.0\nelement vertex 3\nproperty float x\nproperty double y\nproperty float z\nproperty short id\nproperty float nx\nproperty float ny\nproperty double nz\nproperty uchar red\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+            )
+        };
+        let mut ascii = header("ascii").into_bytes();
+        for v in &vertices {
+            let line: Vec<String> = v.iter().map(|x| x.to_string()).collect();
+            ascii.extend(format!("{}\n", line.join(" ")).bytes());
+        }
+        ascii.extend(b"3 0 1 2\n");
+        let want = read(&ascii, "a.ply").expect("ascii");
+        for (format, big) in [("binary_little_endian", false), ("binary_big_endian", true)] {
+            let mut bytes = header(format).into_bytes();
+            for v in &vertices {
+                let mut put = |b: &[u8]| {
+                    let mut b = b.to_vec();
+                    if big {
+                        b.reverse();
+                    }
+                    bytes.extend(b);
+                };
+                put(&(v[0] as f32).to_le_bytes());
+                put(&v[1].to_le_bytes());
+                put(&(v[2] as f32).to_le_bytes());
+                put(&(v[3] as i16).to_le_bytes());
+                put(&(v[4] as f32).to_le_bytes());
+                put(&(v[5] as f32).to_le_bytes());
+                put(&v[6].to_le_bytes());
+                put(&[v[7] as u8]);
+            }
+            bytes.push(3);
+            for i in [0i32, 1, 2] {
+                let mut b = i.to_le_bytes().to_vec();
+                if big {
+                    b.reverse();
+                }
+                bytes.extend(b);
+            }
+            let got = read(&bytes, "b.ply").expect(format);
+            assert_eq!(got.positions, want.positions, "{format}");
+            assert_eq!(got.normals, want.normals, "{format}");
+            assert_eq!(got.triangles, want.triangles, "{format}");
+            // Truncated inside the vertex block: the error names the element, not a panic.
+            let cut = read(&bytes[..bytes.len() - 20], "c.ply").expect_err("truncated");
+            assert!(cut.to_string().contains("truncated"), "{cut}");
+        }
+        assert_eq!(want.positions[1], Vec3::new(-0.125, 1e3, -4.5));
+        assert_eq!(want.normals.as_ref().map(|n| n[0]), Some(Vec3::Z));
     }
 
     #[test]
