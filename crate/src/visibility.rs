@@ -59,19 +59,18 @@ pub fn rasterize(mesh: &Mesh, clip_from_mesh: &DMat4, width: u32, height: u32) -
         if polygon.len() < 3 {
             continue;
         }
-        // To window coordinates: x, y in pixels, z in [0, 1].
-        let win: Vec<DVec3> = polygon
-            .iter()
-            .map(|c| {
-                let n = c.truncate() / c.w;
-                DVec3::new(
-                    (n.x + 1.0) * 0.5 * w,
-                    (n.y + 1.0) * 0.5 * h,
-                    (n.z + 1.0) * 0.5,
-                )
-            })
-            .collect();
-        for k in 1..win.len() - 1 {
+        // To window coordinates: x, y in pixels, z in [0, 1]. (Clipping a triangle by one plane
+        // leaves at most 4 corners: no allocation per triangle.)
+        let mut win = [DVec3::ZERO; 4];
+        for (slot, c) in win.iter_mut().zip(&polygon) {
+            let n = c.truncate() / c.w;
+            *slot = DVec3::new(
+                (n.x + 1.0) * 0.5 * w,
+                (n.y + 1.0) * 0.5 * h,
+                (n.z + 1.0) * 0.5,
+            );
+        }
+        for k in 1..polygon.len().min(4) - 1 {
             fill_triangle(&mut buffer, win[0], win[k], win[k + 1]);
         }
     }
@@ -329,26 +328,55 @@ impl Surface {
 
 /// `count` area-uniform random samples of the mesh's triangles (deterministic for a seed).
 pub fn sample_surface(mesh: &Mesh, count: usize, seed: u64) -> Surface {
-    let mut cdf = Vec::with_capacity(mesh.triangles.len());
+    sample_by_area(mesh, &area_cdf(mesh), count, seed)
+}
+
+/// Running sum of the triangles' areas.
+fn area_cdf(mesh: &Mesh) -> Vec<f64> {
     let mut total = 0.0;
-    for i in 0..mesh.triangles.len() {
-        total += mesh.face_area(i);
-        cdf.push(total);
-    }
+    (0..mesh.triangles.len())
+        .map(|i| {
+            total += mesh.face_area(i);
+            total
+        })
+        .collect()
+}
+
+/// [`sample_surface`] with the areas' running sum `cdf` (built once for several batches).
+fn sample_by_area(mesh: &Mesh, cdf: &[f64], count: usize, seed: u64) -> Surface {
     let mut out = Surface::default();
-    if total <= 0.0 {
+    let Some(&total) = cdf.last().filter(|t| **t > 0.0) else {
         return out;
-    }
+    };
     let mut rng = Rng::new(seed);
-    for _ in 0..count {
-        let r = rng.uniform(0.0, total);
-        let i = cdf.partition_point(|&c| c <= r).min(cdf.len() - 1);
-        let [a, b, c] = mesh.triangle(i).map(|p| p.as_dvec3());
-        let (mut u, mut v) = (rng.uniform(0.0, 1.0), rng.uniform(0.0, 1.0));
-        if u + v > 1.0 {
-            u = 1.0 - u;
-            v = 1.0 - v;
+    let draws: Vec<(f64, f64, f64)> = (0..count)
+        .map(|_| {
+            let r = rng.uniform(0.0, total);
+            (r, rng.uniform(0.0, 1.0), rng.uniform(0.0, 1.0))
+        })
+        .collect();
+    // The triangle of each draw: the draws in rising order against one sweep of the running sum
+    // (a binary search per draw over a million triangles is a cache miss per step), the same
+    // triangle as `partition_point(|c| c <= r)` would give.
+    let mut order: Vec<u32> = (0..count as u32).collect();
+    order.sort_unstable_by(|&a, &b| draws[a as usize].0.total_cmp(&draws[b as usize].0));
+    let mut triangle = vec![0u32; count];
+    let mut i = 0;
+    for &k in &order {
+        let r = draws[k as usize].0;
+        while i < cdf.len() && cdf[i] <= r {
+            i += 1;
         }
+        triangle[k as usize] = i.min(cdf.len() - 1) as u32;
+    }
+    for (&(_, u, v), &i) in draws.iter().zip(&triangle) {
+        let i = i as usize;
+        let [a, b, c] = mesh.triangle(i).map(|p| p.as_dvec3());
+        let (u, v) = if u + v > 1.0 {
+            (1.0 - u, 1.0 - v)
+        } else {
+            (u, v)
+        };
         let p = a + (b - a) * u + (c - a) * v;
         let n = mesh.face_normal(i).unwrap_or(DVec3::Z);
         out.push(p.as_vec3(), n.as_vec3(), i as u32);
@@ -377,8 +405,9 @@ pub fn visible_surface(
     };
     let mut out = Surface::default();
     let mut batch = count.max(1);
+    let cdf = area_cdf(mesh);
     for round in 0..8u64 {
-        let candidates = sample_surface(mesh, batch, 0x5eed_0000 + round);
+        let candidates = sample_by_area(mesh, &cdf, batch, 0x5eed_0000 + round);
         let vis = visible(depth, clip_from_mesh, &candidates.points, tolerance_mm);
         for (k, keep) in vis.iter().enumerate() {
             if *keep && out.len() < count {
@@ -460,6 +489,33 @@ mod tests {
             height: 240,
             near: 10.0,
             far: 1000.0,
+        }
+    }
+
+    #[test]
+    fn samples_fall_on_the_triangles_a_binary_search_picks() {
+        // Triangles of very different areas, some of zero area, which no sample may land on.
+        let mut rng = Rng::new(3);
+        let mut mesh = Mesh::default();
+        for k in 0..500u32 {
+            let s = if k % 7 == 0 {
+                0.0
+            } else {
+                rng.uniform(0.01, 10.0)
+            } as f32;
+            let o = Vec3::new(k as f32, 0.0, 0.0);
+            mesh.positions.extend([o, o + Vec3::X * s, o + Vec3::Y * s]);
+            mesh.triangles.push([3 * k, 3 * k + 1, 3 * k + 2]);
+        }
+        let cdf = area_cdf(&mesh);
+        let got = sample_by_area(&mesh, &cdf, 5000, 11);
+        let mut rng = Rng::new(11);
+        for k in 0..5000 {
+            let r = rng.uniform(0.0, cdf[cdf.len() - 1]);
+            let (_u, _v) = (rng.uniform(0.0, 1.0), rng.uniform(0.0, 1.0));
+            let want = cdf.partition_point(|&c| c <= r).min(cdf.len() - 1);
+            assert_eq!(got.triangles[k] as usize, want);
+            assert!(mesh.face_area(want) > 0.0);
         }
     }
 
