@@ -45,21 +45,31 @@ function stepper( id ) {
 	};
 }
 
+/** A file's hex SHA-256 (the XML records it) from Web Crypto: native code, several times faster
+ * than hashing in wasm. Undefined where the page is not a secure context (served over plain
+ * http from another machine): the core hashes the file then. */
+async function sha256( bytes ) {
+	if ( ! self.crypto?.subtle ) return undefined;
+	const digest = new Uint8Array( await self.crypto.subtle.digest( 'SHA-256', bytes ) );
+	return Array.from( digest, ( b ) => b.toString( 16 ).padStart( 2, '0' ) ).join( '' );
+}
+
 /** Adds one patch: a geometry file, or a stripe image with its scanner calibration and pose
- * (texts). */
-function addPatch( target, { bytes, name, stripe }, units ) {
-	if ( ! stripe ) return target.addScan( bytes, name, units );
-	return target.addStripeScan( bytes, name, stripe.calibration, stripe.calibrationName, stripe.pose, stripe.poseName );
+ * (texts); `sha` is its digest (or undefined). */
+function addPatch( target, { bytes, name, stripe }, units, sha ) {
+	if ( ! stripe ) return target.addScan( bytes, name, units, sha );
+	return target.addStripeScan( bytes, name, stripe.calibration, stripe.calibrationName, stripe.pose, stripe.poseName, sha );
 }
 
 /** Replaces every scan patch. With `check`, the patches are read into a scratch session first:
  * if one is bad, the error comes before the session's scan (and verdict) is touched. The
  * merged scan comes back with `detections`: the stripes found in each stripe image. */
-function replaceScans( patches, units, check ) {
+async function replaceScans( patches, units, check ) {
+	const digests = await Promise.all( patches.map( ( patch ) => sha256( patch.bytes ) ) );
 	if ( check ) {
 		const probe = new Session();
 		try {
-			for ( const patch of patches ) addPatch( probe, patch, units );
+			patches.forEach( ( patch, k ) => addPatch( probe, patch, units, digests[ k ] ) );
 		} finally {
 			probe.free();
 		}
@@ -68,8 +78,8 @@ function replaceScans( patches, units, check ) {
 		session.clearScan();
 		let info = null;
 		const detections = [];
-		for ( const patch of patches ) {
-			info = addPatch( session, patch, units );
+		for ( const [ k, patch ] of patches.entries() ) {
+			info = addPatch( session, patch, units, digests[ k ] );
 			if ( info.detection ) detections.push( info.detection );
 			delete info.detection;
 		}
@@ -100,6 +110,10 @@ async function call( id, method, args ) {
 		return session.register( clicks, new Float64Array( pose ), stepper( id ) );
 	}
 	if ( method === 'replaceScans' ) return replaceScans( ...args );
+	if ( method === 'loadCad' || method === 'addScan' ) {
+		const [ bytes, name, units ] = args;
+		return session[ method ]( bytes, name, units, await sha256( bytes ) );
+	}
 	if ( STATIC.has( method ) ) return Session[ method ]( ...args );
 	if ( typeof session[ method ] !== 'function' ) throw new Error( `weldpath worker: no method ${method}` );
 	return session[ method ]( ...args );

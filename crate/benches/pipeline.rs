@@ -18,7 +18,8 @@
 //! 180 s) is stopped and only its per-iteration time reported.
 //! `WELDPATH_BENCH_QUICK=1` runs each measurement once and skips the 1M-point cases (a smoke
 //! test of the harness, not a measurement). `WELDPATH_BENCH_ONLY=cad` stops after the CAD stages
-//! (STL parsing, the BVH, a pick, rendering, visibility) and writes only `native.json`.
+//! (STL parsing, the BVH, a pick, rendering, visibility) and writes only `native.json`;
+//! `WELDPATH_BENCH_ONLY=plan` runs the CAD stages and the whole plans only.
 
 // The counting allocator below needs `unsafe impl GlobalAlloc`; it is the bench's only unsafe
 // code and only forwards to the system allocator.
@@ -538,7 +539,7 @@ fn main() {
         for _ in 0..picks {
             for (o, d) in &rays {
                 let t = Instant::now();
-                let hit = cad_fine.index.cast_ray(*o, *d, f64::MAX);
+                let hit = cad_fine.index.cast_ray(&cad_fine.mesh, *o, *d, f64::MAX);
                 times.push(ms(t.elapsed()));
                 hits += usize::from(hit.is_some());
             }
@@ -661,6 +662,8 @@ fn main() {
     }
 
     // ---- Per scan size: parsing, kd build, scan preparation, ICP, translation ----
+    // WELDPATH_BENCH_ONLY=plan skips them and the bunny scans: the CAD stages, then the plans.
+    let only_plan = std::env::var("WELDPATH_BENCH_ONLY").is_ok_and(|v| v.trim() == "plan");
     let default_config = Config::default();
     let control = plan::tag_cad(&cad_fine, &clicks, &default_config, "clicks.json").expect("tag");
     let weld_truth: Vec<DVec3> = control
@@ -668,7 +671,7 @@ fn main() {
         .map(|c| truth.transform_point3(c.p2))
         .collect();
     let mut icp_manifest = Vec::new();
-    for tc in &tcases {
+    for tc in tcases.iter().filter(|_| !only_plan) {
         let path = bench.case_path(&tc.scan_file);
         let (stat, scan_mesh) = bench.time(|| {
             let bytes = std::fs::read(&path).expect("read the PLY");
@@ -711,7 +714,7 @@ fn main() {
                     let frame = t.matrix3 * c.frame;
                     weldpath::translation::translate(
                         scan.view(),
-                        scan.mesh_index.as_ref(),
+                        scan.mesh_surface(),
                         t.transform_point3(c.p1),
                         frame.x_axis,
                         Some(t.matrix3 * c.surface_normal),
@@ -745,7 +748,8 @@ fn main() {
         "/../../shared/data/stanford-bunny"
     ));
     // At most 3 runs per measurement on the ten real scans (WELDPATH_BENCH_BUNNY=0 skips them).
-    let bunny_wanted = std::env::var_os("WELDPATH_BENCH_BUNNY").is_none_or(|v| v != "0");
+    let bunny_wanted =
+        !only_plan && std::env::var_os("WELDPATH_BENCH_BUNNY").is_none_or(|v| v != "0");
     bench.max_reps = 3;
     let bunny_cases = if bunny_wanted {
         bunny(&mut bench, bunny_dir)
@@ -781,16 +785,15 @@ fn main() {
             let (stat, outcome) = bench.time(|| {
                 let mut lap = Instant::now();
                 let mut split = || ms(std::mem::replace(&mut lap, Instant::now()).elapsed());
-                // Each file's bytes are dropped once parsed, as `weldpath plan` does.
+                // Each file's bytes are freed once parsed, as `weldpath plan` does.
                 let cad_bytes = std::fs::read(&cad_path).expect("read the CAD");
-                let cad = Cad::from_bytes(&cad_bytes, cad_file, Units::Mm).expect("CAD");
                 file_bytes = cad_bytes.len();
-                drop(cad_bytes);
+                let cad = Cad::from_owned_bytes(cad_bytes, cad_file, Units::Mm, None).expect("CAD");
                 let load_cad = split();
                 let scan_bytes = std::fs::read(&scan_path).expect("read the scan");
-                let scan = Scan::from_bytes(&scan_bytes, &tc.scan_file, Units::Mm).expect("scan");
                 file_bytes += scan_bytes.len();
-                drop(scan_bytes);
+                let scan = Scan::from_owned_bytes(scan_bytes, &tc.scan_file, Units::Mm, None)
+                    .expect("scan");
                 let load_scan = split();
                 let control =
                     plan::tag_cad(&cad, &clicks, &default_config, "clicks.json").expect("tag");

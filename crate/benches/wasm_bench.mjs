@@ -13,6 +13,7 @@
 //   WELDPATH_BENCH_QUICK=1     one run of each measurement (a smoke test, not a measurement)
 //   WELDPATH_BENCH_C2S=20k,100k  the sizes that also time the cad_to_scan ICP (default 20k,100k;
 //                              at 1M it needs minutes natively)
+//   WELDPATH_BENCH_ONLY=plan   only the whole plans (after the warm-up)
 //   CHROMIUM=/path             the browser (default /usr/bin/chromium)
 
 import { createServer } from 'node:http';
@@ -28,6 +29,7 @@ const OUT = resolve( process.env.WELDPATH_BENCH_OUT ?? join( ROOT, 'bench-output
 const CASES = join( OUT, 'cases' );
 const PKG = join( ROOT, 'target', 'pkg-bench' );
 const PAGE = join( ROOT, 'crate', 'benches', 'wasm' );
+const ONLY_PLAN = process.env.WELDPATH_BENCH_ONLY === 'plan';
 const CHROMIUM = process.env.CHROMIUM ?? '/usr/bin/chromium';
 const QUICK = ( process.env.WELDPATH_BENCH_QUICK ?? '0' ) !== '0';
 const list = ( v ) => v.split( ',' ).map( ( s ) => s.trim() ).filter( Boolean );
@@ -127,10 +129,14 @@ try {
 		const warm = await call( 'warmup', { size: sizes[ 0 ] ?? '20k' } );
 		console.log( `warm-up (every measurement once on the coarse CAD and scan ${sizes[ 0 ] ?? '20k'}): ${( warm.result.warmup_ms / 1000 ).toFixed( 1 )} s` );
 	}
-	await call( 'scanner' );
+	if ( ! ONLY_PLAN ) await call( 'scanner' );
 	await call( 'load', { files: [ 'cad_coarse.stl', 'cad_fine.stl' ] } );
-	await call( 'cad' );
+	if ( ! ONLY_PLAN ) await call( 'cad' );
 	for ( const size of sizes ) {
+		if ( ONLY_PLAN ) {
+			await call( 'load', { files: [ `scan_${size}.ply` ] } );
+			continue;
+		}
 		const files = [ `scan_${size}.ply`, `visible_${size}.ply` ];
 		await call( 'load', { files } );
 		await call( 'scan', { size, cadToScan: ! QUICK && c2s.includes( size ) } );

@@ -340,10 +340,9 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
         }
         Some(cad_path) => {
             let t = Instant::now();
+            // The file's bytes are freed once parsed, before the ray index is built.
             let bytes = read_bytes(cad_path)?;
-            let mut cad = Cad::from_bytes(&bytes, &display(cad_path), config.units.cad)?;
-            // The file's bytes are not needed past here: not held through the plan.
-            drop(bytes);
+            let mut cad = Cad::from_owned_bytes(bytes, &display(cad_path), config.units.cad, None)?;
             cad.name = export::base_name(&display(cad_path)).to_string();
             let load_cad_s = t.elapsed().as_secs_f64();
             let (view, view_file) = inputs.view.clone().ok_or_else(|| {
@@ -512,7 +511,7 @@ fn load_scan(args: &PlanArgs, units: Units) -> Result<Scan, Failure> {
         }
     };
     let mut mesh = Mesh::default();
-    let mut all_bytes = Vec::new();
+    let mut digests = Vec::new();
     let mut names = Vec::new();
     let mut next_pose = poses.iter();
     for path in &args.scan {
@@ -525,8 +524,10 @@ fn load_scan(args: &PlanArgs, units: Units) -> Result<Scan, Failure> {
             }
             _ => weldpath::io::read_scan(&bytes, &shown, units)?,
         };
-        mesh.merge(&patch);
-        all_bytes.extend_from_slice(&bytes);
+        digests.push(plan::sha256_hex(&bytes));
+        // Neither the file's bytes nor a second copy of the points are held past here.
+        drop(bytes);
+        mesh.merge_owned(patch);
         names.push(shown);
     }
     let name = if names.len() == 1 {
@@ -534,7 +535,11 @@ fn load_scan(args: &PlanArgs, units: Units) -> Result<Scan, Failure> {
     } else {
         names.join(" + ")
     };
-    Ok(Scan::from_mesh(mesh, &name, plan::sha256_hex(&all_bytes)))
+    Ok(Scan::from_mesh(
+        mesh,
+        &name,
+        plan::combined_sha256(&digests),
+    ))
 }
 
 fn run_simulate(args: &SimulateArgs) -> Result<i32, Failure> {

@@ -97,6 +97,15 @@ pub enum Error {
         /// What is wrong.
         fault: String,
     },
+    /// A file's SHA-256 handed over by the caller (the browser hashes files with Web Crypto) is
+    /// not a digest.
+    #[error("the SHA-256 given for this file is not 64 hex digits ({given:?}): load the file again — {file}")]
+    Digest {
+        /// The file's name.
+        file: String,
+        /// What was given.
+        given: String,
+    },
     /// The job was cancelled by the user.
     #[error("cancelled")]
     Cancelled,

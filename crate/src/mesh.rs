@@ -177,6 +177,15 @@ impl Mesh {
         }
     }
 
+    /// [`Mesh::merge`] taking `other`: into an empty mesh it moves, without a copy.
+    pub fn merge_owned(&mut self, other: Mesh) {
+        if self.positions.is_empty() && self.triangles.is_empty() {
+            *self = other;
+        } else {
+            self.merge(&other);
+        }
+    }
+
     /// Appends `other` (several scan patches become one scan).
     pub fn merge(&mut self, other: &Mesh) {
         let offset = self.positions.len() as u32;

@@ -51,6 +51,8 @@ pub fn surface_distances(
     robot_from_cad: &DAffine3,
     coverage_mm: f64,
 ) -> Vec<Option<f64>> {
+    let lateral_mm = LATERAL_MM.max(2.0 * scan.spacing_mm);
+    let mut offsets = Vec::new();
     model
         .points
         .iter()
@@ -58,22 +60,16 @@ pub fn surface_distances(
         .map(|(m, n)| {
             let p = robot_from_cad.transform_point3(m.as_dvec3());
             let normal = robot_from_cad.transform_vector3(n.as_dvec3());
-            // The scanned surface along the sample's normal: scan points close to the normal
-            // line through the sample, facing the same way (a face the scanner did not see has
-            // only other faces' points nearby: not covered). The median offset is robust to
-            // outliers.
-            let near = scan.index.within(p.as_vec3(), coverage_mm as f32);
-            let lateral_mm = LATERAL_MM.max(2.0 * scan.spacing_mm);
-            let mut offsets: Vec<f64> = near
-                .iter()
-                .filter_map(|&i| {
-                    let q = scan.points[i].as_dvec3() - p;
-                    let along = q.dot(normal);
-                    let lateral = (q - normal * along).length_squared();
-                    let agrees = scan.normals[i].as_dvec3().dot(normal).abs() >= SAME_SURFACE;
-                    (lateral <= lateral_mm * lateral_mm && agrees).then_some(along)
-                })
-                .collect();
+            // The scanned surface along the sample's normal: scan points within `coverage_mm`
+            // of the sample and close to its normal line, facing the same way (a face the
+            // scanner did not see has only other faces' points nearby: not covered). The
+            // median offset is robust to outliers.
+            offsets.clear();
+            line_of_sight(scan, p, normal, coverage_mm, lateral_mm, |i, along| {
+                if scan.normals[i].as_dvec3().dot(normal).abs() >= SAME_SURFACE {
+                    offsets.push(along);
+                }
+            });
             if offsets.len() < 3 {
                 return None;
             }
@@ -81,6 +77,64 @@ pub fn surface_distances(
             Some(offsets[offsets.len() / 2].abs())
         })
         .collect()
+}
+
+/// Most balls [`line_of_sight`] stacks along the line before it takes one ball of the reach.
+const MAX_BALLS: usize = 16;
+
+/// Calls `f(i, along)` for every scan point within `reach_mm` of `p` and within `lateral_mm` of
+/// the line through `p` along the unit vector `normal` (`along`: its offset along `normal`).
+///
+/// The cylinder is covered by a stack of small balls centred on the line, each owning a slice
+/// of it (so a point is reported once): a 5 mm ball around a sample on the surface holds about
+/// 25 times the points of the 1 mm line of sight, and those queries were half the plan's
+/// evaluation.
+fn line_of_sight(
+    scan: ScanView<'_>,
+    p: DVec3,
+    normal: DVec3,
+    reach_mm: f64,
+    lateral_mm: f64,
+    mut f: impl FnMut(usize, f64),
+) {
+    let mut visit = |centre: DVec3, radius: f64, slice: (f64, f64)| {
+        for i in scan.index.within_unordered(centre.as_vec3(), radius as f32) {
+            let q = scan.points[i].as_dvec3() - p;
+            let along = q.dot(normal);
+            let lateral = (q - normal * along).length_squared();
+            if lateral <= lateral_mm * lateral_mm
+                && q.length_squared() <= reach_mm * reach_mm
+                && along >= slice.0
+                && along < slice.1
+            {
+                f(i, along);
+            }
+        }
+    };
+    // Slices of length about 2 lateral radii: each ball's radius is sqrt(2) lateral radii.
+    let balls = (reach_mm / lateral_mm).ceil();
+    if !(balls >= 1.0 && balls <= MAX_BALLS as f64) {
+        visit(p, reach_mm, (f64::NEG_INFINITY, f64::INFINITY));
+        return;
+    }
+    let balls = balls as usize;
+    let h = 2.0 * reach_mm / balls as f64;
+    // (A hair wider than the slice's corner: the index compares in f32; `visit` filters exactly.)
+    let radius = (lateral_mm * lateral_mm + 0.25 * h * h).sqrt() * (1.0 + 1e-5) + 1e-6;
+    for k in 0..balls {
+        let lo = -reach_mm + h * k as f64;
+        let hi = if k + 1 == balls {
+            f64::INFINITY
+        } else {
+            lo + h
+        };
+        let lo = if k == 0 { f64::NEG_INFINITY } else { lo };
+        visit(
+            p + normal * (-reach_mm + h * (k as f64 + 0.5)),
+            radius,
+            (lo, hi),
+        );
+    }
 }
 
 /// Global RMSE and overlap.
@@ -119,6 +173,64 @@ pub fn local_rmse(pairs: &[(DVec3, DVec3)]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::Rng;
+    use crate::spatial::PointIndex;
+    use glam::Vec3;
+
+    #[test]
+    fn the_line_of_sight_finds_what_the_ball_and_the_filter_find() {
+        // A noisy plate and a parallel one 3 mm under it, plus scattered points.
+        let mut rng = Rng::new(7);
+        let mut points = Vec::new();
+        for _ in 0..40_000 {
+            let (x, y) = (rng.uniform(-20.0, 20.0), rng.uniform(-20.0, 20.0));
+            let z = [0.0, -3.0][rng.below(2)] + 0.05 * rng.normal();
+            points.push(Vec3::new(x as f32, y as f32, z as f32));
+        }
+        for _ in 0..2_000 {
+            let v = DVec3::new(
+                rng.uniform(-20.0, 20.0),
+                rng.uniform(-20.0, 20.0),
+                rng.uniform(-8.0, 8.0),
+            );
+            points.push(v.as_vec3());
+        }
+        let normals = vec![Vec3::Z; points.len()];
+        let index = PointIndex::new(&points);
+        let scan = ScanView {
+            points: &points,
+            normals: &normals,
+            index: &index,
+            spacing_mm: 0.2,
+        };
+        for k in 0..200 {
+            let p = DVec3::new(
+                rng.uniform(-15.0, 15.0),
+                rng.uniform(-15.0, 15.0),
+                rng.uniform(-4.0, 2.0),
+            );
+            let n = if k % 2 == 0 {
+                DVec3::Z
+            } else {
+                (DVec3::Z + 0.3 * rng.unit_vector()).normalize()
+            };
+            for (reach, lateral) in [(5.0, 1.0), (5.0, 0.7), (2.0, 1.5), (400.0, 1.0)] {
+                let mut got = Vec::new();
+                line_of_sight(scan, p, n, reach, lateral, |i, along| got.push((i, along)));
+                got.sort_by_key(|g| g.0);
+                let want: Vec<(usize, f64)> = (0..points.len())
+                    .filter_map(|i| {
+                        let q = points[i].as_dvec3() - p;
+                        let along = q.dot(n);
+                        let ok = q.length_squared() <= reach * reach
+                            && (q - n * along).length_squared() <= lateral * lateral;
+                        ok.then_some((i, along))
+                    })
+                    .collect();
+                assert_eq!(got, want, "sample {k}, reach {reach}, lateral {lateral}");
+            }
+        }
+    }
 
     #[test]
     fn rmse_is_the_standard_one() {

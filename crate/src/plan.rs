@@ -28,6 +28,32 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// The digest recorded for a scan made of several files: one file's own SHA-256; for several,
+/// the SHA-256 of their hex digests, one per line in load order (what `sha256sum a.ply b.ply |
+/// cut -d' ' -f1 | sha256sum` prints).
+pub fn combined_sha256(digests: &[String]) -> String {
+    match digests {
+        [one] => one.clone(),
+        _ => {
+            let lines: String = digests.iter().map(|d| format!("{d}\n")).collect();
+            sha256_hex(lines.as_bytes())
+        }
+    }
+}
+
+/// A file's SHA-256 that the caller computed (the browser's Web Crypto, beside the parse),
+/// checked to be 64 hex digits; lower case.
+pub fn given_sha256(hex: &str, file: &str) -> Result<String> {
+    if hex.len() == 64 && hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+        Ok(hex.to_ascii_lowercase())
+    } else {
+        Err(Error::Digest {
+            file: file.into(),
+            given: hex.chars().take(80).collect(),
+        })
+    }
+}
+
 /// A loaded CAD model with its ray index.
 pub struct Cad {
     /// File name.
@@ -47,6 +73,24 @@ impl Cad {
     pub fn from_bytes(bytes: &[u8], name: &str, units: Units) -> Result<Cad> {
         let mesh = io::read_cad(bytes, name, units)?;
         Cad::from_mesh(mesh, name, sha256_hex(bytes))
+    }
+
+    /// Reads a CAD file, taking its bytes: they are freed once parsed, before the ray index is
+    /// built (a binary STL is 50 bytes per triangle, more than the mesh and its index). `sha256`:
+    /// the file's digest when the caller has it ([`given_sha256`] checks it), else computed.
+    pub fn from_owned_bytes(
+        bytes: Vec<u8>,
+        name: &str,
+        units: Units,
+        sha256: Option<&str>,
+    ) -> Result<Cad> {
+        let sha = match sha256 {
+            Some(hex) => given_sha256(hex, name)?,
+            None => sha256_hex(&bytes),
+        };
+        let mesh = io::read_cad(&bytes, name, units)?;
+        drop(bytes);
+        Cad::from_mesh(mesh, name, sha)
     }
 
     /// Wraps a mesh already in mm.
@@ -78,7 +122,7 @@ impl Cad {
 pub struct Scan {
     /// File name(s), joined by " + ".
     pub name: String,
-    /// SHA-256 of the file's bytes (of all patches' bytes in load order).
+    /// SHA-256 of the file's bytes ([`combined_sha256`] of the patches' digests).
     pub sha256: String,
     /// Points (and triangles, for a meshed scan) as loaded, mm, robot frame.
     pub mesh: Mesh,
@@ -108,21 +152,34 @@ impl Scan {
         Ok(Scan::from_mesh(mesh, name, sha256_hex(bytes)))
     }
 
+    /// Reads one scan file, taking its bytes: freed once parsed, before the working points,
+    /// normals and index are made. `sha256` as for [`Cad::from_owned_bytes`].
+    pub fn from_owned_bytes(
+        bytes: Vec<u8>,
+        name: &str,
+        units: Units,
+        sha256: Option<&str>,
+    ) -> Result<Scan> {
+        let sha = match sha256 {
+            Some(hex) => given_sha256(hex, name)?,
+            None => sha256_hex(&bytes),
+        };
+        let mesh = io::read_scan(&bytes, name, units)?;
+        drop(bytes);
+        Ok(Scan::from_mesh(mesh, name, sha))
+    }
+
     /// Reads several patches (file bytes and names) as one scan.
     pub fn from_patches(patches: &[(&[u8], &str)], units: Units) -> Result<Scan> {
         let mut mesh = Mesh::default();
-        let mut hasher = Sha256::new();
+        let mut digests = Vec::new();
         let mut names = Vec::new();
         for (bytes, name) in patches {
             mesh.merge(&io::read_scan(bytes, name, units)?);
-            hasher.update(bytes);
+            digests.push(sha256_hex(bytes));
             names.push(name.to_string());
         }
-        let sha = hasher
-            .finalize()
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
+        let sha = combined_sha256(&digests);
         Ok(Scan::from_mesh(mesh, &names.join(" + "), sha))
     }
 
@@ -185,6 +242,11 @@ impl Scan {
             mesh_index,
             spacing_mm,
         }
+    }
+
+    /// The loaded triangles with their ray index, for a meshed scan.
+    pub fn mesh_surface(&self) -> Option<(&MeshIndex, &Mesh)> {
+        self.mesh_index.as_ref().map(|m| (m, &self.mesh))
     }
 
     /// The view registration, metrics and translation take.
@@ -273,6 +335,96 @@ impl Moments {
     }
 }
 
+/// The points sorted by grid cell (z, then y, then x; points of a cell in index order).
+enum Sorted {
+    /// `cell << 32 | point`, the cell numbered `x + nx (y + ny z)` (`nx`, `ny` given): one radix
+    /// sort of 8-byte keys, for grids of fewer than 2^32 cells (any scan of a part).
+    Packed(Vec<u64>, u64, u64),
+    /// (key in the [`CELL_BITS`] layout, point), for larger grids.
+    Wide(Vec<(u64, u32)>),
+}
+
+impl Sorted {
+    fn len(&self) -> usize {
+        match self {
+            Sorted::Packed(v, ..) => v.len(),
+            Sorted::Wide(v) => v.len(),
+        }
+    }
+
+    /// Entry `k`'s cell key, in the [`CELL_BITS`] layout.
+    fn key(&self, k: usize) -> u64 {
+        match self {
+            Sorted::Packed(v, nx, ny) => {
+                let c = v[k] >> 32;
+                let (x, y, z) = (c % nx, (c / nx) % ny, c / (nx * ny));
+                x | (y << CELL_BITS) | (z << (2 * CELL_BITS))
+            }
+            Sorted::Wide(v) => v[k].0,
+        }
+    }
+
+    /// Entry `k`'s point.
+    fn point(&self, k: usize) -> u32 {
+        match self {
+            Sorted::Packed(v, ..) => v[k] as u32,
+            Sorted::Wide(v) => v[k].1,
+        }
+    }
+
+    /// Number of distinct cells.
+    fn occupied(&self) -> usize {
+        match self {
+            Sorted::Packed(v, ..) => 1 + v.windows(2).filter(|w| w[0] >> 32 != w[1] >> 32).count(),
+            Sorted::Wide(v) => 1 + v.windows(2).filter(|w| w[0].0 != w[1].0).count(),
+        }
+    }
+}
+
+/// Sorts the points into the cells of a grid of cubes of side `cell` from `bounds.min`.
+fn sort_cells(points: &[Vec3], bounds: &Aabb, cell: f64) -> Sorted {
+    let inv = 1.0 / cell;
+    let coords = |p: &Vec3| {
+        let q = ((p.as_dvec3() - bounds.min) * inv).floor();
+        (q.x as u64, q.y as u64, q.z as u64)
+    };
+    // Cells per axis, with a cell of slack for the rounding at the box's far side.
+    let dims = ((bounds.max - bounds.min) * inv).floor() + 2.0;
+    let fits = dims.x * dims.y * dims.z < (1u64 << 32) as f64;
+    if fits && points.len() <= u32::MAX as usize {
+        let (nx, ny) = (dims.x as u64, dims.y as u64);
+        let mut v: Vec<u64> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let (x, y, z) = coords(p);
+                let c = x.min(nx - 1) + nx * (y.min(ny - 1) + ny * z);
+                c << 32 | i as u64
+            })
+            .collect();
+        crate::mesh::sort_by_high_half(&mut v);
+        Sorted::Packed(v, nx, ny)
+    } else {
+        sort_cells_wide(points, bounds, cell)
+    }
+}
+
+/// [`sort_cells`] for any grid: 12-byte entries and a comparison sort.
+fn sort_cells_wide(points: &[Vec3], bounds: &Aabb, cell: f64) -> Sorted {
+    let inv = 1.0 / cell;
+    let mut v: Vec<(u64, u32)> = points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = ((p.as_dvec3() - bounds.min) * inv).floor();
+            let (x, y, z) = (q.x as u64, q.y as u64, q.z as u64);
+            (x | (y << CELL_BITS) | (z << (2 * CELL_BITS)), i as u32)
+        })
+        .collect();
+    v.sort_unstable();
+    Sorted::Wide(v)
+}
+
 /// Centroids (and summed normals) of the points in each cell of a cubic grid whose cell is
 /// sized so that at most about `cap` cells are occupied; cells in a fixed order (by z, y, x).
 /// Also each cell's PCA normal over its 3 x 3 x 3 block: the blocks' moments are summed in one
@@ -288,48 +440,43 @@ fn voxel_centroids(points: &[Vec3], normals: Option<&[DVec3]>, cap: usize) -> Th
     };
     // A surface-like cloud: occupied cells grow like 1 / cell²; start from the box and refine.
     let mut cell = (bounds.diagonal() / (cap as f64).sqrt()).max(1e-6);
-    let mut keyed: Vec<(u64, u32)> = Vec::with_capacity(points.len());
+    let mut sorted = Sorted::Packed(Vec::new(), 0, 0);
+    let mut occupied = 0;
     for _attempt in 0..6 {
-        keyed.clear();
-        let inv = 1.0 / cell;
-        for (i, p) in points.iter().enumerate() {
-            let q = ((p.as_dvec3() - bounds.min) * inv).floor();
-            let key =
-                (q.x as u64) | ((q.y as u64) << CELL_BITS) | ((q.z as u64) << (2 * CELL_BITS));
-            keyed.push((key, i as u32));
-        }
-        keyed.sort_unstable();
-        let occupied = 1 + keyed.windows(2).filter(|w| w[0].0 != w[1].0).count();
+        sorted = sort_cells(points, &bounds, cell);
+        occupied = sorted.occupied();
         if occupied <= cap {
             break;
         }
         cell *= (occupied as f64 / cap as f64).sqrt() * 1.02;
     }
-    let mut out = Vec::new();
-    let mut out_normals = normals.map(|_| Vec::new());
-    let mut keys = Vec::new();
-    let mut moments = Vec::new();
+    // Sized exactly: at 1M points the per-cell moments are the largest thing made here.
+    let mut out = Vec::with_capacity(occupied);
+    let mut out_normals = normals.map(|_| Vec::with_capacity(occupied));
+    let mut keys = Vec::with_capacity(occupied);
+    let mut moments = Vec::with_capacity(occupied);
+    let len = sorted.len();
     let mut start = 0;
-    while start < keyed.len() {
+    while start < len {
+        let key = sorted.key(start);
         let mut end = start + 1;
-        while end < keyed.len() && keyed[end].0 == keyed[start].0 {
+        while end < len && sorted.key(end) == key {
             end += 1;
         }
-        let members = &keyed[start..end];
+        let members = (start..end).map(|k| sorted.point(k) as usize);
         let mut m = Moments::default();
-        for &(_, i) in members {
-            m.add_point(points[i as usize].as_dvec3() - bounds.min);
+        for i in members.clone() {
+            m.add_point(points[i].as_dvec3() - bounds.min);
         }
         out.push((bounds.min + m.s / m.n).as_vec3());
-        keys.push(members[0].0);
+        keys.push(key);
         moments.push(m);
         if let (Some(ns), Some(on)) = (normals, out_normals.as_mut()) {
             // Sign-align to the first member before summing (file normals may point either way).
-            let first = ns[members[0].1 as usize];
+            let first = ns[sorted.point(start) as usize];
             let n: DVec3 = members
-                .iter()
-                .map(|&(_, i)| {
-                    let n = ns[i as usize];
+                .map(|i| {
+                    let n = ns[i];
                     if n.dot(first) < 0.0 {
                         -n
                     } else {
@@ -341,6 +488,7 @@ fn voxel_centroids(points: &[Vec3], normals: Option<&[DVec3]>, cap: usize) -> Th
         }
         start = end;
     }
+    drop(sorted);
     Thinned {
         points: out,
         normals: out_normals,
@@ -406,6 +554,7 @@ pub fn tag_cad(
     }
     tagging::tag(
         &cad.index,
+        &cad.mesh,
         &cad.aabb,
         clicks,
         &config.approach,
@@ -556,10 +705,12 @@ pub fn start_spread(
             * DAffine3::from_quat(turn)
             * DAffine3::from_translation(-center);
         let start = registration.initial * perturb;
-        // A quarter of the points is plenty to see a start land elsewhere (the noise of the
-        // smaller fit is far below the local threshold).
+        // An eighth of the points is plenty to see a start land elsewhere: the noise of the
+        // smaller fit is far below the local threshold (the sample job's 1M-point bench scan:
+        // the starts land 0.008 mm from the 20k-point fit with 2,500 points, 0.003 mm with
+        // 5,000, against a 0.5 mm threshold), and a start costs in proportion to its points.
         let icp = crate::job::IcpConfig {
-            max_points: (config.icp.max_points / 4).max(2000),
+            max_points: (config.icp.max_points / 8).max(2000),
             ..config.icp
         };
         let other = registration::register(visible, scan.view(), start, &icp, |_| true);
@@ -597,7 +748,7 @@ pub fn evaluate(
         let q = abb_quaternion(&frame);
         let moved = translation::translate(
             scan.view(),
-            scan.mesh_index.as_ref(),
+            scan.mesh_surface(),
             p1,
             u,
             Some(r * c.surface_normal),
@@ -752,7 +903,7 @@ pub fn plan_online(
         let dir = click.direction().try_normalize().ok_or_else(missed)?;
         let hit = translation::translate(
             scan.view(),
-            scan.mesh_index.as_ref(),
+            scan.mesh_surface(),
             click.origin(),
             dir,
             None,
@@ -854,4 +1005,69 @@ pub fn scan_deviations(
             (sign * distance) as f32
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packed_and_wide_cell_sorts_agree() {
+        let mut rng = crate::rng::Rng::new(5);
+        let points: Vec<Vec3> = (0..20_000)
+            .map(|_| {
+                let v = DVec3::new(
+                    rng.uniform(-50.0, 50.0),
+                    rng.uniform(0.0, 30.0),
+                    rng.uniform(-5.0, 5.0),
+                );
+                // Some points exactly on cell boundaries and on the box's far side.
+                if rng.below(10) == 0 {
+                    (v * 2.0).round() * 0.5
+                } else {
+                    v
+                }
+                .as_vec3()
+            })
+            .collect();
+        let bounds = Aabb::from_points(points.iter().map(|p| p.as_dvec3())).unwrap();
+        for cell in [0.5, 1.3, 7.0] {
+            let packed = sort_cells(&points, &bounds, cell);
+            assert!(matches!(packed, Sorted::Packed(..)));
+            let wide = sort_cells_wide(&points, &bounds, cell);
+            assert_eq!(packed.occupied(), wide.occupied());
+            for k in 0..points.len() {
+                assert_eq!(
+                    (packed.key(k), packed.point(k)),
+                    (wide.key(k), wide.point(k))
+                );
+            }
+        }
+        // A grid of 2^32 cells or more takes the wide path.
+        assert!(matches!(
+            sort_cells(&points, &bounds, 0.01),
+            Sorted::Wide(..)
+        ));
+    }
+
+    #[test]
+    fn several_files_record_the_sha256_of_their_digests() {
+        let (a, b) = (sha256_hex(b"a"), sha256_hex(b"b"));
+        assert_eq!(
+            a,
+            "ca978112ca1bbdcafac231b39a23dc4da786eff8147c4e72b9807785afee48bb"
+        );
+        assert_eq!(combined_sha256(std::slice::from_ref(&a)), a);
+        // printf 'a' > a; printf 'b' > b; sha256sum a b | cut -d' ' -f1 | sha256sum
+        assert_eq!(
+            combined_sha256(&[a, b]),
+            "bf75fafab8e46555836b92f1b04106b795a9ed36bd39b351f103b28819895f33"
+        );
+        let upper = "CA978112CA1BBDCAFAC231B39A23DC4DA786EFF8147C4E72B9807785AFEE48BB";
+        assert_eq!(given_sha256(upper, "a").unwrap(), sha256_hex(b"a"));
+        for bad in ["", "ca97", &format!("{upper}0"), &upper.replace('C', "g")] {
+            let e = given_sha256(bad, "part.stl").unwrap_err().to_string();
+            assert!(e.contains("part.stl") && e.contains("SHA-256"), "{e}");
+        }
+    }
 }

@@ -321,7 +321,7 @@ pub fn simulate_scan(
             let Some(direction) = scanner.pixel_ray(column, row) else {
                 continue;
             };
-            let Some(hit) = index.cast_ray(scanner.eye, direction, 1e7) else {
+            let Some(hit) = index.cast_ray(part_in_robot, scanner.eye, direction, 1e7) else {
                 continue;
             };
             let offset = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
@@ -511,6 +511,7 @@ pub fn sample_job(seed: u64) -> SampleJob {
         .and_then(|aabb| {
             tag(
                 &index,
+                &cad,
                 &aabb,
                 &job.clicks,
                 &job.config.approach,

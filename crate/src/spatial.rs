@@ -68,6 +68,17 @@ impl PointIndex {
             .collect()
     }
 
+    /// Every point within `radius_mm` of `p`, in no particular order.
+    pub fn within_unordered(&self, p: Vec3, radius_mm: f32) -> impl Iterator<Item = usize> {
+        let found = if self.len == 0 {
+            Vec::new()
+        } else {
+            self.tree
+                .within_unsorted::<SquaredEuclidean>(&p.to_array(), radius_mm * radius_mm)
+        };
+        found.into_iter().map(|n| n.item as usize)
+    }
+
     /// Every point within `radius_mm` of `p`, in index order.
     pub fn within(&self, p: Vec3, radius_mm: f32) -> Vec<usize> {
         if self.len == 0 {
@@ -133,10 +144,14 @@ pub struct RayHit {
     pub normal: DVec3,
 }
 
-/// Exact ray casting on a triangle mesh through a linear BVH of its own (Morton order, f32
-/// boxes, ray-triangle tests in f64; about 45 bytes per triangle).
+/// Exact ray casting on a triangle mesh through a linear BVH (Morton order, f32 boxes,
+/// ray-triangle tests in f64; about 20 bytes per triangle). It keeps no copy of the mesh: a
+/// cast takes the mesh it was built over.
 pub struct MeshIndex {
     bvh: TriangleBvh,
+    /// The mesh's vertex and triangle counts when it was built (a cast on another mesh misses).
+    vertices: usize,
+    triangles: usize,
 }
 
 impl std::fmt::Debug for MeshIndex {
@@ -151,10 +166,12 @@ impl MeshIndex {
         let n = mesh.positions.len();
         let kept = mesh.triangles.iter().enumerate().filter_map(|(i, t)| {
             let in_range = t.iter().all(|&v| (v as usize) < n);
-            (in_range && mesh.face_area(i) > 1e-12).then_some((*t, i as u32))
+            (in_range && mesh.face_area(i) > 1e-12).then_some(i as u32)
         });
         MeshIndex {
-            bvh: TriangleBvh::new(&mesh.positions, kept),
+            bvh: TriangleBvh::new(&mesh.positions, &mesh.triangles, kept),
+            vertices: mesh.positions.len(),
+            triangles: mesh.triangles.len(),
         }
     }
 
@@ -171,10 +188,25 @@ impl MeshIndex {
     /// The first hit of the ray `origin + t * direction`, t in [0, max_t]. Both faces of a
     /// triangle count, and so do its edges and corners; of hits at the same `t` the triangle
     /// with the smallest index wins. `direction` does NOT need to be normalized; `t` is in its
-    /// units. `None` for a miss, and for a ray that is not finite or has no direction.
-    pub fn cast_ray(&self, origin: DVec3, direction: DVec3, max_t: f64) -> Option<RayHit> {
-        let (t_hit, leaf) = self.bvh.cast(origin, direction, max_t)?;
-        let (corners, triangle) = self.bvh.triangle(leaf)?;
+    /// units. `None` for a miss, and for a ray that is not finite or has no direction. `mesh`
+    /// is the mesh the index was built over (another one gives `None`).
+    pub fn cast_ray(
+        &self,
+        mesh: &Mesh,
+        origin: DVec3,
+        direction: DVec3,
+        max_t: f64,
+    ) -> Option<RayHit> {
+        let same = mesh.positions.len() == self.vertices && mesh.triangles.len() == self.triangles;
+        debug_assert!(same, "MeshIndex::cast_ray on a mesh it was not built over");
+        if !same {
+            return None;
+        }
+        let (positions, triangles) = (&mesh.positions, &mesh.triangles);
+        let (t_hit, leaf) = self
+            .bvh
+            .cast(positions, triangles, origin, direction, max_t)?;
+        let (corners, triangle) = self.bvh.triangle(positions, triangles, leaf)?;
         let [a, b, c] = corners.map(|p| p.as_dvec3());
         let mut normal = (b - a).cross(c - a).try_normalize()?;
         if normal.dot(direction) > 0.0 {
@@ -263,16 +295,22 @@ mod tests {
 
     #[test]
     fn ray_hits_square_exactly() {
-        let index = MeshIndex::new(&square());
+        let mesh = square();
+        let index = MeshIndex::new(&mesh);
         let hit = index
-            .cast_ray(DVec3::new(2.5, 7.5, 20.0), DVec3::new(0.0, 0.0, -2.0), 1e9)
+            .cast_ray(
+                &mesh,
+                DVec3::new(2.5, 7.5, 20.0),
+                DVec3::new(0.0, 0.0, -2.0),
+                1e9,
+            )
             .expect("hit");
         assert!((hit.t - 10.0).abs() < 1e-9);
         assert!((hit.point - DVec3::new(2.5, 7.5, 0.0)).length() < 1e-9);
         assert_eq!(hit.triangle, 1);
         assert!((hit.normal - DVec3::Z).length() < 1e-12);
         assert!(index
-            .cast_ray(DVec3::new(20.0, 7.5, 20.0), -DVec3::Z, 1e9)
+            .cast_ray(&mesh, DVec3::new(20.0, 7.5, 20.0), -DVec3::Z, 1e9)
             .is_none());
     }
 
@@ -332,7 +370,7 @@ mod tests {
                         rng.uniform(-1.0, 1.0),
                     ) * bounds.diagonal();
                 let direction = (target - origin).normalize();
-                let ours = index.cast_ray(origin, direction, f64::MAX);
+                let ours = index.cast_ray(&mesh, origin, direction, f64::MAX);
                 let theirs = parry_cast(&trimesh, origin, direction);
                 match (ours, theirs) {
                     (None, None) => {}

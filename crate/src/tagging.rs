@@ -17,7 +17,7 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::job::{Approach, ApproachMode, Click};
-use crate::mesh::Aabb;
+use crate::mesh::{Aabb, Mesh};
 use crate::spatial::MeshIndex;
 
 /// One tagged control point, in the frame of the surface it was tagged on.
@@ -95,12 +95,13 @@ pub fn abb_quaternion(rotation: &DMat3) -> [f64; 4] {
     [s * q.w, s * q.x, s * q.y, s * q.z]
 }
 
-/// Tags every click on the surface indexed by `surface` whose bounding box is `aabb`.
+/// Tags every click on `mesh` (indexed by `surface`) whose bounding box is `aabb`.
 ///
 /// Errors with [`Error::ClickMissed`] naming `clicks_file` and the click's index when a ray
 /// misses the surface. `target` names the surface in that message ("CAD model" or "scan").
 pub fn tag(
     surface: &MeshIndex,
+    mesh: &Mesh,
     aabb: &Aabb,
     clicks: &[Click],
     approach: &Approach,
@@ -116,7 +117,7 @@ pub fn tag(
         };
         let direction = click.direction().try_normalize().ok_or_else(missed)?;
         let hit = surface
-            .cast_ray(click.origin(), direction, f64::MAX)
+            .cast_ray(mesh, click.origin(), direction, f64::MAX)
             .ok_or_else(missed)?;
         let p1 = approach_point(aabb, click.origin(), direction, hit.point, approach)
             .ok_or_else(missed)?;
@@ -299,6 +300,7 @@ mod tests {
         ];
         let pts = tag(
             &index,
+            &mesh,
             &aabb,
             &clicks,
             &Approach::default(),
@@ -313,7 +315,16 @@ mod tests {
             mode: ApproachMode::Standoff,
             standoff_mm: 40.0,
         };
-        let pts = tag(&index, &aabb, &clicks, &standoff, "c.json", "CAD model").expect("tag");
+        let pts = tag(
+            &index,
+            &mesh,
+            &aabb,
+            &clicks,
+            &standoff,
+            "c.json",
+            "CAD model",
+        )
+        .expect("tag");
         assert!((pts[1].p1 - DVec3::new(90.0, 25.0, 50.0)).length() < 1e-9);
         assert!((pts[1].frame.x_axis - DVec3::NEG_Z).length() < 1e-12);
         assert!(
@@ -326,6 +337,7 @@ mod tests {
         }];
         let e = tag(
             &index,
+            &mesh,
             &aabb,
             &missed,
             &Approach::default(),

@@ -13,6 +13,7 @@ use glam::{DVec3, Vec3};
 use serde::Serialize;
 
 use crate::linalg::{fit_plane, Plane};
+use crate::mesh::Mesh;
 use crate::registration::ScanView;
 use crate::spatial::MeshIndex;
 
@@ -53,7 +54,7 @@ const MIN_SUPPORT: usize = 6;
 /// triangles when it has them (the first hit is then exact before the local fit).
 pub fn translate(
     scan: ScanView<'_>,
-    mesh: Option<&MeshIndex>,
+    mesh: Option<(&MeshIndex, &Mesh)>,
     origin: DVec3,
     direction: DVec3,
     expected_normal: Option<DVec3>,
@@ -160,13 +161,13 @@ fn robust_plane(points: &[DVec3], prior: DVec3) -> Option<(Plane, usize, f64)> {
 /// step along the ray with enough scan points close to it.
 fn first_crossing(
     scan: ScanView<'_>,
-    mesh: Option<&MeshIndex>,
+    mesh: Option<(&MeshIndex, &Mesh)>,
     origin: DVec3,
     direction: DVec3,
     radius_mm: f64,
 ) -> Option<DVec3> {
-    if let Some(m) = mesh {
-        if let Some(hit) = m.cast_ray(origin, direction, f64::MAX) {
+    if let Some((index, mesh)) = mesh {
+        if let Some(hit) = index.cast_ray(mesh, origin, direction, f64::MAX) {
             return Some(hit.point);
         }
     }

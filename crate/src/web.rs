@@ -27,7 +27,6 @@ use std::rc::Rc;
 use glam::{DAffine3, DMat4, DVec3};
 use js_sys::{Float32Array, Int32Array, Object, Promise, Reflect, Uint32Array, Uint8Array};
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 use wasm_bindgen::prelude::*;
 use wasm_bindgen_futures::{future_to_promise, JsFuture};
 
@@ -136,6 +135,14 @@ fn flat_triangles(triangles: &[[u32; 3]]) -> Uint32Array {
     Uint32Array::from(v.as_slice())
 }
 
+/// A file's SHA-256: the one the caller computed, checked, or the core's.
+fn digest(bytes: &[u8], name: &str, given: Option<String>) -> Result<String, JsValue> {
+    match given {
+        Some(hex) => Ok(plan::given_sha256(&hex, name)?),
+        None => Ok(plan::sha256_hex(bytes)),
+    }
+}
+
 impl From<Error> for JsValue {
     fn from(e: Error) -> JsValue {
         js_error(e)
@@ -146,7 +153,7 @@ impl From<Error> for JsValue {
 #[derive(Default)]
 struct Patches {
     mesh: Mesh,
-    hasher: Sha256,
+    digests: Vec<String>,
     names: Vec<String>,
 }
 
@@ -353,20 +360,13 @@ impl Default for Session {
 
 impl Session {
     /// Merges a patch read from `bytes` into the scan; the merged scan for the page.
-    fn add_patch(&self, patch: Mesh, bytes: &[u8], name: &str) -> Result<Object, JsValue> {
+    fn add_patch(&self, patch: Mesh, sha256: String, name: &str) -> Result<Object, JsValue> {
         let mut s = self.state.borrow_mut();
         s.invalidate();
         s.patches.mesh.merge(&patch);
-        s.patches.hasher.update(bytes);
+        s.patches.digests.push(sha256);
         s.patches.names.push(name.to_string());
-        let sha = s
-            .patches
-            .hasher
-            .clone()
-            .finalize()
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
+        let sha = plan::combined_sha256(&s.patches.digests);
         let scan = Scan::from_mesh(s.patches.mesh.clone(), &s.patches.names.join(" + "), sha);
         let out = Object::new();
         set(&out, "name", &JsValue::from_str(&scan.name))?;
@@ -444,10 +444,20 @@ impl Session {
     /// Loads a CAD model (STL, OBJ, PLY, GLB/glTF) from its bytes. `name` is the file name (it
     /// picks the format and names the model in the XML), `units` is "mm", "m" or "in". Returns
     /// `{name, sha256, vertices, triangles, aabbMin, aabbMax, positions: Float32Array,
-    /// indices: Uint32Array}` (mm, CAD frame) for display.
+    /// indices: Uint32Array}` (mm, CAD frame) for display. `sha256`, when given, is the file's
+    /// hex SHA-256 as the caller computed it (the worker hashes with Web Crypto, natively and
+    /// beside the parse); without it the core hashes the bytes.
     #[wasm_bindgen(js_name = loadCad)]
-    pub fn load_cad(&self, bytes: &[u8], name: &str, units_text: &str) -> Result<JsValue, JsValue> {
-        let cad = Cad::from_bytes(bytes, name, units(units_text)?)?;
+    pub fn load_cad(
+        &self,
+        bytes: Vec<u8>,
+        name: &str,
+        units_text: &str,
+        sha256: Option<String>,
+    ) -> Result<JsValue, JsValue> {
+        let units = units(units_text)?;
+        // The bytes are freed once parsed, before the ray index is built.
+        let cad = Cad::from_owned_bytes(bytes, name, units, sha256.as_deref())?;
         let out = Object::new();
         set(&out, "name", &JsValue::from_str(&cad.name))?;
         set(&out, "sha256", &JsValue::from_str(&cad.sha256))?;
@@ -474,11 +484,21 @@ impl Session {
     /// Adds a scan patch (PLY, XYZ/CSV/TXT, STL, OBJ; robot frame) from its bytes; patches are
     /// merged in load order exactly as the CLI merges repeated `--scan` files. Returns the
     /// merged scan: `{name, sha256, points, patches, aabbMin, aabbMax, positions:
-    /// Float32Array}`.
+    /// Float32Array}`. `sha256`: the file's digest, as for [`Session::load_cad`]; the merged
+    /// scan's is [`plan::combined_sha256`] of its patches'.
     #[wasm_bindgen(js_name = addScan)]
-    pub fn add_scan(&self, bytes: &[u8], name: &str, units_text: &str) -> Result<JsValue, JsValue> {
-        let patch = io::read_scan(bytes, name, units(units_text)?)?;
-        Ok(self.add_patch(patch, bytes, name)?.into())
+    pub fn add_scan(
+        &self,
+        bytes: Vec<u8>,
+        name: &str,
+        units_text: &str,
+        sha256: Option<String>,
+    ) -> Result<JsValue, JsValue> {
+        let units = units(units_text)?;
+        let sha = digest(&bytes, name, sha256)?;
+        let patch = io::read_scan(&bytes, name, units)?;
+        drop(bytes);
+        Ok(self.add_patch(patch, sha, name)?.into())
     }
 
     /// Adds a scan patch from a PNG stripe image of the structured-light scanner (eq. 7): the
@@ -489,8 +509,10 @@ impl Session {
     /// stripes found, for drawing over the image (`{name, width, height, stats, stripes:
     /// Int32Array (index per segment, -2147483648 when unindexed), reference: Uint8Array (1 for
     /// the reference stripe's segments), offsets: Uint32Array (segment starts, one more at the
-    /// end), points: Float32Array (x, y pixel pairs, by segment)}`).
+    /// end), points: Float32Array (x, y pixel pairs, by segment)}`). `sha256`: the image's
+    /// digest, as for [`Session::load_cad`].
     #[wasm_bindgen(js_name = addStripeScan)]
+    #[allow(clippy::too_many_arguments)]
     pub fn add_stripe_scan(
         &self,
         bytes: &[u8],
@@ -499,7 +521,9 @@ impl Session {
         calibration_name: &str,
         pose_text: &str,
         pose_name: &str,
+        sha256: Option<String>,
     ) -> Result<JsValue, JsValue> {
+        let sha = digest(bytes, name, sha256)?;
         let calibration = Calibration::from_json(calibration_text, calibration_name)?;
         let robot_from_scanner = DAffine3::from_mat4(crate::job::parse_pose(pose_text, pose_name)?);
         let image = io::image::read(bytes, name)?;
@@ -507,7 +531,7 @@ impl Session {
         let traces = reconstruction.traces();
         let stats = reconstruction.stats;
         let patch = scanner::patch(reconstruction, name)?;
-        let out = self.add_patch(patch, bytes, name)?;
+        let out = self.add_patch(patch, sha, name)?;
         let detection = Object::new();
         set(&detection, "name", &JsValue::from_str(name))?;
         set(&detection, "width", &JsValue::from(image.width))?;

@@ -352,7 +352,12 @@ impl Bench {
             let t = clock.now();
             for _ in 0..rounds {
                 for (o, d) in &rays {
-                    hits += usize::from(cad_fine.index.cast_ray(*o, *d, f64::MAX).is_some());
+                    hits += usize::from(
+                        cad_fine
+                            .index
+                            .cast_ray(&cad_fine.mesh, *o, *d, f64::MAX)
+                            .is_some(),
+                    );
                 }
             }
             times.push((clock.now() - t) / (rounds * rays.len()) as f64);
@@ -555,7 +560,7 @@ impl Bench {
                     let frame = t.matrix3 * c.frame;
                     crate::translation::translate(
                         scan.view(),
-                        scan.mesh_index.as_ref(),
+                        scan.mesh_surface(),
                         t.transform_point3(c.p1),
                         frame.x_axis,
                         Some(t.matrix3 * c.surface_normal),
@@ -586,7 +591,22 @@ impl Bench {
     /// config, as pipeline.rs runs it: copy both files in, `Cad::from_bytes`, `Scan::from_bytes`,
     /// tag, render, visible samples, ICP, evaluate. Key `plan_<cad>_<size>`, with the steps'
     /// medians. Returns the results' JSON text.
-    pub fn plan(&mut self, cad: &str, size: &str) -> Result<String, JsError> {
+    ///
+    /// As the app's worker does, the files' SHA-256 can come from the caller's Web Crypto
+    /// (`cad_sha`, `scan_sha`, hex): the core then does not hash them, and `hash_ms` (the time the
+    /// caller measured for its digests of both files, `[cad, scan]`) is added to the CAD and
+    /// scan steps of every run, so the figure still covers hashing.
+    pub fn plan(
+        &mut self,
+        cad: &str,
+        size: &str,
+        cad_sha: Option<String>,
+        scan_sha: Option<String>,
+        hash_ms: Option<Vec<f64>>,
+    ) -> Result<String, JsError> {
+        let hash_ms = hash_ms.unwrap_or_default();
+        let cad_hash_ms = hash_ms.first().copied().unwrap_or(0.0);
+        let scan_hash_ms = hash_ms.get(1).copied().unwrap_or(0.0);
         let (clock, quick) = (&self.clock, self.quick);
         let cad_file = format!("cad_{cad}.stl");
         let scan_file = format!("scan_{size}.ply");
@@ -596,19 +616,32 @@ impl Bench {
         let (clicks, view) = (&self.clicks, &self.view);
         let mut steps: Vec<[f64; 5]> = Vec::new();
         let mut failure = None;
-        let (stat, outcome) = clock.time(quick, || {
+        let (mut stat, outcome) = clock.time(quick, || {
             let run = || -> crate::Result<(plan::Outcome, [f64; 5])> {
                 let mut lap = clock.now();
                 let mut split = || {
                     let now = clock.now();
                     now - std::mem::replace(&mut lap, now)
                 };
+                // Each file's bytes are dropped once parsed, as the native bench does.
                 let cad_bytes = cad_js.to_vec();
+                let sha = match &cad_sha {
+                    Some(hex) => plan::given_sha256(hex, &cad_file)?,
+                    None => plan::sha256_hex(&cad_bytes),
+                };
+                let mesh = crate::io::read_cad(&cad_bytes, &cad_file, Units::Mm)?;
+                drop(cad_bytes);
+                let cad = Cad::from_mesh(mesh, &cad_file, sha)?;
+                let load_cad = split() + cad_hash_ms;
                 let scan_bytes = scan_js.to_vec();
-                let cad = Cad::from_bytes(&cad_bytes, &cad_file, Units::Mm)?;
-                let load_cad = split();
-                let scan = Scan::from_bytes(&scan_bytes, &scan_file, Units::Mm)?;
-                let load_scan = split();
+                let sha = match &scan_sha {
+                    Some(hex) => plan::given_sha256(hex, &scan_file)?,
+                    None => plan::sha256_hex(&scan_bytes),
+                };
+                let mesh = crate::io::read_scan(&scan_bytes, &scan_file, Units::Mm)?;
+                drop(scan_bytes);
+                let scan = Scan::from_mesh(mesh, &scan_file, sha);
+                let load_scan = split() + scan_hash_ms;
                 let control = plan::tag_cad(&cad, clicks, &config, "clicks.json")?;
                 let depth = plan::render_cad(&cad, view, &DAffine3::IDENTITY);
                 let visible = plan::visible_cad(
@@ -648,6 +681,9 @@ impl Bench {
         if let Some(e) = failure {
             return Err(JsError::new(&e));
         }
+        // The caller's hashing, the same for every run, outside the timed closure.
+        stat.median_ms += cad_hash_ms + scan_hash_ms;
+        stat.min_ms += cad_hash_ms + scan_hash_ms;
         let outcome = outcome.ok_or_else(|| JsError::new("the plan did not run"))?;
         let step_median = |k: usize| {
             let mut v: Vec<f64> = steps.iter().map(|s| s[k]).collect();
@@ -660,6 +696,8 @@ impl Bench {
         let mut extra = json!({
             "go": outcome.go, "failed": outcome.failed, "iterations": reg.iterations,
             "file_mb": round((cad_js.length() + scan_js.length()) as f64 / (1024.0 * 1024.0), 2),
+            "sha256": if cad_sha.is_some() { "Web Crypto, outside wasm" } else { "in wasm" },
+            "web_crypto_ms": [round(cad_hash_ms, 3), round(scan_hash_ms, 3)],
             "steps": {
                 "read_parse_index_cad_ms": step_median(0), "read_parse_prepare_scan_ms": step_median(1),
                 "tag_render_visible_ms": step_median(2), "register_ms": step_median(3),

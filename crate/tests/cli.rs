@@ -128,7 +128,9 @@ fn sample_job_is_go_and_the_xml_follows_the_schema() {
         let source = &el[1].1;
         assert_eq!(attr(source, "cad"), "tjoint.stl");
         assert_eq!(attr(source, "scan"), scan);
-        assert_eq!(attr(source, "cadSha256").len(), 64);
+        let sha = |f: &str| weldpath::plan::sha256_hex(&std::fs::read(dir.join(f)).unwrap());
+        assert_eq!(attr(source, "cadSha256"), sha("tjoint.stl"));
+        assert_eq!(attr(source, "scanSha256"), sha(scan));
         let reg = &el[2].1;
         assert_eq!(attr(reg, "verdict"), "go");
         assert_eq!(attr(reg, "method"), "point_to_plane");

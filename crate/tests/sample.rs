@@ -195,7 +195,7 @@ fn noise_free_scan_lies_on_the_part() {
         let p = p.as_dvec3();
         let d = p - scanner.eye;
         let hit = index
-            .cast_ray(scanner.eye, d.normalize(), 1e7)
+            .cast_ray(&part, scanner.eye, d.normalize(), 1e7)
             .expect("the ray through a scan point hits the part");
         worst = worst.max((hit.point - p).length());
     }
@@ -219,7 +219,7 @@ fn noise_has_the_requested_sigma_and_outlier_count() {
         let e = q - c;
         per_axis += e.length_squared() / 3.0;
         let hit = index
-            .cast_ray(scanner.eye, (c - scanner.eye).normalize(), 1e7)
+            .cast_ray(&part, scanner.eye, (c - scanner.eye).normalize(), 1e7)
             .expect("hit");
         normal += e.dot(hit.normal).powi(2);
     }
@@ -332,6 +332,7 @@ fn sample_job_clicks_hit_and_the_truth_is_on_the_scan() {
     let aabb = job.cad.aabb().expect("box");
     let points = tag(
         &cad_index,
+        &job.cad,
         &aabb,
         &job.job.clicks,
         &Approach::default(),
@@ -356,7 +357,7 @@ fn sample_job_clicks_hit_and_the_truth_is_on_the_scan() {
         let origin = t.transform_point3(click.origin());
         let direction = t.transform_vector3(click.direction()).normalize();
         let hit = part_index
-            .cast_ray(origin, direction, 1e7)
+            .cast_ray(&part, origin, direction, 1e7)
             .expect("the moved ray hits the true part");
         assert!((hit.point - *expected).length() < 1e-3, "{}", hit.point);
         let (_, d) = scan_index

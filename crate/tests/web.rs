@@ -58,7 +58,7 @@ fn view(job: &Job) -> JsValue {
 fn loaded(s: &Sample) -> Session {
     let session = Session::new();
     let cad = session
-        .load_cad(&s.files["tjoint.stl"], "tjoint.stl", "mm")
+        .load_cad(s.files["tjoint.stl"].clone(), "tjoint.stl", "mm", None)
         .unwrap();
     assert_eq!(get(&cad, "triangles").as_f64(), Some(52.0));
     let positions: js_sys::Float32Array = get(&cad, "positions").dyn_into().unwrap();
@@ -67,7 +67,7 @@ fn loaded(s: &Sample) -> Session {
         3.0 * get(&cad, "vertices").as_f64().unwrap()
     );
     let scan = session
-        .add_scan(&s.files["scan.ply"], "scan.ply", "mm")
+        .add_scan(s.files["scan.ply"].clone(), "scan.ply", "mm", None)
         .unwrap();
     assert!(get(&scan, "points").as_f64().unwrap() > 10_000.0);
     let text = String::from_utf8(s.files["job.json"].clone()).unwrap();
@@ -130,18 +130,22 @@ fn errors_are_js_errors_with_the_core_message() {
     let session = Session::new();
     let e = message(
         session
-            .load_cad(b"solid x\nfacet", "bracket.stl", "mm")
+            .load_cad(b"solid x\nfacet".to_vec(), "bracket.stl", "mm", None)
             .unwrap_err(),
     );
     assert!(e.contains("bracket.stl"), "{e}");
-    let e = message(session.load_cad(b"abc", "bracket.doc", "mm").unwrap_err());
+    let e = message(
+        session
+            .load_cad(b"abc".to_vec(), "bracket.doc", "mm", None)
+            .unwrap_err(),
+    );
     assert!(
         e.contains("unknown file type") && e.contains("bracket.doc"),
         "{e}"
     );
     let e = message(
         session
-            .load_cad(b"abc", "bracket.stl", "cubits")
+            .load_cad(b"abc".to_vec(), "bracket.stl", "cubits", None)
             .unwrap_err(),
     );
     assert!(e.contains("cubits"), "{e}");
@@ -320,10 +324,29 @@ fn scan_patches_merge_like_the_cli() {
     let s = sample();
     let session = Session::new();
     let bytes = &s.files["scan.ply"];
-    session.add_scan(bytes, "a.ply", "mm").unwrap();
-    let info = session.add_scan(bytes, "b.ply", "mm").unwrap();
+    session
+        .add_scan(bytes.clone(), "a.ply", "mm", None)
+        .unwrap();
+    // The second patch with its digest computed by the caller (the worker's Web Crypto).
+    let given = plan::sha256_hex(bytes).to_uppercase();
+    let info = session
+        .add_scan(bytes.clone(), "b.ply", "mm", Some(given))
+        .unwrap();
     let scan = Scan::from_patches(&[(bytes, "a.ply"), (bytes, "b.ply")], Units::Mm).unwrap();
     assert_eq!(get(&info, "sha256").as_string().unwrap(), scan.sha256);
+    // `sha256sum a.ply b.ply | cut -d' ' -f1 | sha256sum`.
+    let one = plan::sha256_hex(bytes);
+    assert_eq!(
+        scan.sha256,
+        plan::sha256_hex(format!("{one}\n{one}\n").as_bytes())
+    );
+    // A digest that is not one is refused, naming the file.
+    let e = message(
+        session
+            .add_scan(bytes.clone(), "c.ply", "mm", Some("12ab".into()))
+            .unwrap_err(),
+    );
+    assert!(e.contains("c.ply") && e.contains("SHA-256"), "{e}");
     assert_eq!(get(&info, "name").as_string().unwrap(), "a.ply + b.ply");
     assert_eq!(
         get(&info, "points").as_f64().unwrap(),
@@ -346,6 +369,7 @@ fn a_stripe_image_becomes_the_cores_patch_with_its_detection() {
             "scanner-calibration.json",
             &pose,
             "scanner-pose.json",
+            None,
         )
         .unwrap();
     // The patch the core (and the CLI) makes of the same files.
@@ -388,6 +412,7 @@ fn a_stripe_image_becomes_the_cores_patch_with_its_detection() {
             "bad.json",
             &pose,
             "p.json",
+            None,
         )
         .unwrap_err();
     assert!(message(error).contains("bad.json"));
@@ -399,6 +424,7 @@ fn a_stripe_image_becomes_the_cores_patch_with_its_detection() {
             "c.json",
             "[1, 2, 3]",
             "pose.json",
+            None,
         )
         .unwrap_err();
     assert!(message(again).contains("pose.json"));

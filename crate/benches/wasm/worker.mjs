@@ -28,14 +28,50 @@ async function fetchCase( name ) {
 	return new Uint8Array( await response.arrayBuffer() );
 }
 
+// The case files' bytes on the JS side too: the plan's SHA-256 comes from Web Crypto, as in the
+// app's worker.
+const loaded = new Map();
+
 async function load( files ) {
 	let bytes = 0;
 	for ( const name of files ) {
 		const data = await fetchCase( name );
 		bytes += data.length;
 		bench.addFile( name, data );
+		loaded.set( name, data );
 	}
 	return { bytes };
+}
+
+async function sha256( bytes ) {
+	const digest = new Uint8Array( await crypto.subtle.digest( 'SHA-256', bytes ) );
+	return Array.from( digest, ( b ) => b.toString( 16 ).padStart( 2, '0' ) ).join( '' );
+}
+
+/** The app worker's hashing of the plan's two files with Web Crypto: the digests and the median
+ * time of each over 9 runs (ms), for `Bench.plan` to add to its steps. */
+async function digests( names ) {
+	const out = { hex: [], ms: [] };
+	for ( const name of names ) {
+		const bytes = loaded.get( name );
+		if ( ! bytes ) throw new Error( `${name} is not loaded` );
+		const times = [];
+		let hex = null;
+		for ( let k = 0; k < 9; k ++ ) {
+			const t = performance.now();
+			hex = await sha256( bytes );
+			times.push( performance.now() - t );
+		}
+		times.sort( ( a, b ) => a - b );
+		out.hex.push( hex );
+		out.ms.push( times[ 4 ] );
+	}
+	return out;
+}
+
+async function plan( { cad, size } ) {
+	const d = await digests( [ `cad_${cad}.stl`, `scan_${size}.ply` ] );
+	return JSON.parse( bench.plan( cad, size, d.hex[ 0 ], d.hex[ 1 ], new Float64Array( d.ms ) ) );
 }
 
 /** Every measurement once on the small cases (the coarse CAD standing in for the fine one), in a
@@ -52,7 +88,7 @@ async function warmup( { size } ) {
 	warm.scanner();
 	warm.cad();
 	warm.scan( size, true );
-	warm.plan( 'coarse', size );
+	warm.plan( 'coarse', size, undefined, undefined, undefined );
 	warm.free();
 	return { warmup_ms: performance.now() - t };
 }
@@ -71,12 +107,15 @@ const ops = {
 	load: ( { files } ) => load( files ),
 	warmup,
 	drop( { files } ) {
-		for ( const name of files ) bench.dropFile( name );
+		for ( const name of files ) {
+			bench.dropFile( name );
+			loaded.delete( name );
+		}
 		return {};
 	},
 	cad: () => JSON.parse( bench.cad() ),
 	scan: ( { size, cadToScan } ) => JSON.parse( bench.scan( size, Boolean( cadToScan ) ) ),
-	plan: ( { cad, size } ) => JSON.parse( bench.plan( cad, size ) ),
+	plan,
 	scanner: () => JSON.parse( bench.scanner() ),
 };
 

@@ -322,13 +322,13 @@ fn same_plane(a: Option<(DVec3, f64)>, b: Option<(DVec3, f64)>) -> bool {
 }
 
 /// Is the segment from `from` to `to` (robot frame) blocked before `to`?
-fn blocked(index: &MeshIndex, from: DVec3, to: DVec3) -> bool {
+fn blocked(index: &MeshIndex, mesh: &Mesh, from: DVec3, to: DVec3) -> bool {
     let direction = to - from;
     let length = direction.length();
     if length.is_nan() || length <= 0.0 {
         return false;
     }
-    match index.cast_ray(from, direction, 1.0) {
+    match index.cast_ray(mesh, from, direction, 1.0) {
         Some(hit) => hit.t < 1.0 - OCCLUSION_TOLERANCE_MM / length,
         None => false,
     }
@@ -389,7 +389,9 @@ pub fn simulate(
             for column in 0..w {
                 let i = row * w + column;
                 let direction_s = c.camera_ray(column as f64, row as f64);
-                let Some(hit) = index.cast_ray(camera_r, rotation * direction_s, 1e7) else {
+                let Some(hit) =
+                    index.cast_ray(part_in_robot, camera_r, rotation * direction_s, 1e7)
+                else {
                     continue;
                 };
                 let depth = hit.t;
@@ -403,7 +405,7 @@ pub fn simulate(
                 let towards_projector = projector_r - hit.point;
                 let cos = hit.normal.dot(towards_projector) / towards_projector.length();
                 let in_profile = offset_px.abs() < PROFILE_CUT_SIGMAS * sigma_n;
-                let lit = cos > 0.0 && !blocked(&index, projector_r, hit.point);
+                let lit = cos > 0.0 && !blocked(&index, part_in_robot, projector_r, hit.point);
                 let mut value = ambient;
                 if lit && in_profile {
                     let profile = (-0.5 * (offset_px / sigma_n).powi(2)).exp();
@@ -511,7 +513,8 @@ fn truth_samples(
     for column in 0..w {
         for n in n_lo..=n_hi {
             let direction_s = c.projector_ray(column as f64, n as f64);
-            let Some(hit) = index.cast_ray(projector_r, rotation * direction_s, 1e7) else {
+            let Some(hit) = index.cast_ray(part_in_robot, projector_r, rotation * direction_s, 1e7)
+            else {
                 continue;
             };
             let point_s = projector_s + direction_s * hit.t;
@@ -521,8 +524,8 @@ fn truth_samples(
             if !(at.row >= 0.0 && at.row <= h as f64 - 1.0) {
                 continue;
             }
-            let in_view =
-                hit.normal.dot(camera_r - hit.point) > 0.0 && !blocked(index, camera_r, hit.point);
+            let in_view = hit.normal.dot(camera_r - hit.point) > 0.0
+                && !blocked(index, part_in_robot, camera_r, hit.point);
             let centre = at.row.round() as i64;
             let visible = in_view
                 && (centre - 1..=centre + 1).all(|r| {

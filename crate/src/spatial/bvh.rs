@@ -34,39 +34,43 @@ struct Node {
     count: u32,
 }
 
-/// The BVH with its own copy of the vertices and the triangles in leaf order.
+/// The BVH: boxes and, in leaf order, the caller's ids of the triangles. It keeps no copy of the
+/// mesh: every query takes the positions and triangles it was built over.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct TriangleBvh {
     nodes: Vec<Node>,
-    positions: Vec<Vec3>,
-    /// Vertex indices of each triangle, in leaf order.
-    triangles: Vec<[u32; 3]>,
-    /// Caller's id of each triangle, in leaf order.
+    /// The caller's id (index into its triangles) of each triangle, in leaf order.
     ids: Vec<u32>,
 }
 
 impl TriangleBvh {
-    /// Builds the BVH over `triangles` (vertex indices into `positions`, each with an id that
-    /// [`TriangleBvh::triangle`] gives back). Triangles with an index out of range are left out.
+    /// Builds the BVH over the triangles `ids` of `triangles` (vertex indices into `positions`).
+    /// Ids out of range, and triangles with a vertex index out of range, are left out.
     pub(crate) fn new(
         positions: &[Vec3],
-        triangles: impl IntoIterator<Item = ([u32; 3], u32)>,
+        triangles: &[[u32; 3]],
+        ids: impl IntoIterator<Item = u32>,
     ) -> TriangleBvh {
         let n_vertices = positions.len();
-        let (tris, ids): (Vec<[u32; 3]>, Vec<u32>) = triangles
+        let ids: Vec<u32> = ids
             .into_iter()
-            .filter(|(t, _)| t.iter().all(|&v| (v as usize) < n_vertices))
-            .unzip();
-        if tris.is_empty() {
+            .filter(|&i| {
+                triangles
+                    .get(i as usize)
+                    .is_some_and(|t| t.iter().all(|&v| (v as usize) < n_vertices))
+            })
+            .collect();
+        if ids.is_empty() {
             return TriangleBvh::default();
         }
-        let centroid = |t: &[u32; 3]| {
+        let centroid = |i: u32| {
+            let t = triangles[i as usize];
             (positions[t[0] as usize] + positions[t[1] as usize] + positions[t[2] as usize])
                 * (1.0 / 3.0)
         };
         let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
-        for t in &tris {
-            let c = centroid(t);
+        for &i in &ids {
+            let c = centroid(i);
             lo = lo.min(c);
             hi = hi.max(c);
         }
@@ -77,38 +81,43 @@ impl TriangleBvh {
             Vec3::splat(1023.0) / extent,
             Vec3::ZERO,
         );
-        // Morton code in the high half, triangle in the low: sorting by the code keeps the
-        // triangles of equal codes in their order.
-        let mut keys: Vec<u64> = tris
+        // Morton code in the high half, position in `ids` in the low: sorting by the code keeps
+        // the triangles of equal codes in their order.
+        let mut keys: Vec<u64> = ids
             .iter()
             .enumerate()
-            .map(|(i, t)| {
-                let q = ((centroid(t) - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
+            .map(|(k, &i)| {
+                let q = ((centroid(i) - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
                 let code = spread_bits(q.x as u32) << 2
                     | spread_bits(q.y as u32) << 1
                     | spread_bits(q.z as u32);
-                (code as u64) << 32 | i as u64
+                (code as u64) << 32 | k as u64
             })
             .collect();
         sort_by_high_half(&mut keys);
         let codes: Vec<u32> = keys.iter().map(|k| (k >> 32) as u32).collect();
-        let triangles: Vec<[u32; 3]> = keys.iter().map(|k| tris[*k as u32 as usize]).collect();
-        drop(tris);
         let ids: Vec<u32> = keys.iter().map(|k| ids[*k as u32 as usize]).collect();
         drop(keys);
         let mut bvh = TriangleBvh {
-            nodes: Vec::with_capacity(triangles.len()),
-            positions: positions.to_vec(),
-            triangles,
+            nodes: Vec::with_capacity(ids.len() / 2 + 1),
             ids,
         };
-        bvh.build(&codes, 0, codes.len(), 0);
+        bvh.build(&codes, positions, triangles, 0, codes.len(), 0);
+        bvh.nodes.shrink_to_fit();
         bvh
     }
 
     /// Adds the subtree over leaf-order triangles `start..end` (sorted codes `codes`) and returns
     /// its root's index. Preorder: a node's first child comes right after it.
-    fn build(&mut self, codes: &[u32], start: usize, end: usize, depth: usize) -> u32 {
+    fn build(
+        &mut self,
+        codes: &[u32],
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        start: usize,
+        end: usize,
+        depth: usize,
+    ) -> u32 {
         let at = self.nodes.len();
         self.nodes.push(Node {
             min: [0.0; 3],
@@ -118,9 +127,9 @@ impl TriangleBvh {
         });
         if end - start <= LEAF_TRIANGLES || depth >= MAX_DEPTH {
             let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
-            for t in &self.triangles[start..end] {
-                for &v in t {
-                    let p = self.positions[v as usize];
+            for &i in &self.ids[start..end] {
+                for v in triangles[i as usize] {
+                    let p = positions[v as usize];
                     lo = lo.min(p);
                     hi = hi.max(p);
                 }
@@ -137,8 +146,8 @@ impl TriangleBvh {
             let bit = 31 - (first ^ last).leading_zeros();
             start + codes[start..end].partition_point(|c| (c >> bit) & 1 == 0)
         };
-        self.build(codes, start, split, depth + 1);
-        let second = self.build(codes, split, end, depth + 1);
+        self.build(codes, positions, triangles, start, split, depth + 1);
+        let second = self.build(codes, positions, triangles, split, end, depth + 1);
         let (a, b) = (self.nodes[at + 1], self.nodes[second as usize]);
         let node = &mut self.nodes[at];
         node.index = second;
@@ -154,19 +163,34 @@ impl TriangleBvh {
 
     /// Number of triangles.
     pub(crate) fn len(&self) -> usize {
-        self.triangles.len()
+        self.ids.len()
     }
 
-    /// The corners of leaf-order triangle `i` and its id.
-    pub(crate) fn triangle(&self, i: usize) -> Option<([Vec3; 3], u32)> {
-        let t = self.triangles.get(i)?;
+    /// The corners of leaf-order triangle `i` and its id (`None` when `positions` and
+    /// `triangles` are not the ones the BVH was built over).
+    pub(crate) fn triangle(
+        &self,
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        i: usize,
+    ) -> Option<([Vec3; 3], u32)> {
         let id = *self.ids.get(i)?;
-        Some((t.map(|v| self.positions[v as usize]), id))
+        let [a, b, c] = *triangles.get(id as usize)?;
+        let corner = |v: u32| positions.get(v as usize).copied();
+        Some(([corner(a)?, corner(b)?, corner(c)?], id))
     }
 
-    /// The nearest hit of the ray `origin + t * direction`, t in [0, max_t], both faces:
-    /// `(t, leaf-order triangle)`. Of hits at the same `t`, the smallest id wins.
-    pub(crate) fn cast(&self, origin: DVec3, direction: DVec3, max_t: f64) -> Option<(f64, usize)> {
+    /// The nearest hit of the ray `origin + t * direction`, t in [0, max_t], both faces, on the
+    /// mesh the BVH was built over: `(t, leaf-order triangle)`. Of hits at the same `t`, the
+    /// smallest id wins.
+    pub(crate) fn cast(
+        &self,
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        origin: DVec3,
+        direction: DVec3,
+        max_t: f64,
+    ) -> Option<(f64, usize)> {
         if self.nodes.is_empty()
             || !origin.is_finite()
             || !direction.is_finite()
@@ -196,7 +220,7 @@ impl TriangleBvh {
             if node.count > 0 {
                 let first = node.index as usize;
                 for i in first..first + node.count as usize {
-                    let Some((corners, id)) = self.triangle(i) else {
+                    let Some((corners, id)) = self.triangle(positions, triangles, i) else {
                         continue;
                     };
                     let [a, b, c] = corners.map(|p| p.as_dvec3());
@@ -397,10 +421,7 @@ mod tests {
                     [a, near() as u32, near() as u32]
                 })
                 .collect();
-            let bvh = TriangleBvh::new(
-                &positions,
-                triangles.iter().enumerate().map(|(i, t)| (*t, i as u32)),
-            );
+            let bvh = TriangleBvh::new(&positions, &triangles, 0..triangles.len() as u32);
             assert_eq!(bvh.len(), triangles.len());
             for _ in 0..300 {
                 let origin = DVec3::new(
@@ -426,8 +447,11 @@ mod tests {
                 };
                 let expected = brute_force(&positions, &triangles, origin, direction, max_t);
                 let got = bvh
-                    .cast(origin, direction, max_t)
-                    .and_then(|(t, i)| bvh.triangle(i).map(|(_, id)| (t, id)));
+                    .cast(&positions, &triangles, origin, direction, max_t)
+                    .and_then(|(t, i)| {
+                        bvh.triangle(&positions, &triangles, i)
+                            .map(|(_, id)| (t, id))
+                    });
                 assert_eq!(got, expected, "case {case}, ray {origin} + t {direction}");
                 hits += usize::from(got.is_some());
             }
@@ -437,8 +461,12 @@ mod tests {
 
     #[test]
     fn empty_and_out_of_range_input_builds_an_empty_index() {
-        let bvh = TriangleBvh::new(&[Vec3::ZERO], [([0, 1, 2], 0)]);
+        let (positions, triangles) = ([Vec3::ZERO], [[0, 1, 2]]);
+        let bvh = TriangleBvh::new(&positions, &triangles, [0, 5]);
         assert_eq!(bvh.len(), 0);
-        assert_eq!(bvh.cast(DVec3::ZERO, DVec3::Z, 1.0), None);
+        assert_eq!(
+            bvh.cast(&positions, &triangles, DVec3::ZERO, DVec3::Z, 1.0),
+            None
+        );
     }
 }
