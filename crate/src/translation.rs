@@ -182,6 +182,16 @@ fn first_crossing(
     let mut t = t0;
     while t <= end {
         let p = origin + direction * t;
+        // Far from the scan, the nearest point says how many steps hold no point in their tube:
+        // skip them (the tube at t + k step lies in the empty ball of radius d around p while
+        // k step + tube < d), so the walk stops at the same step as one that visits them all.
+        if let Some((_, d)) = scan.index.nearest(p.as_vec3()) {
+            let empty = ((d as f64 - tube) / step - 1e-3).floor();
+            if empty >= 1.0 {
+                t += step * empty;
+                continue;
+            }
+        }
         let near = scan.index.within(p.as_vec3(), tube as f32);
         if near.len() >= MIN_SUPPORT {
             // Nearest of those points along the ray: its projection on the ray.
