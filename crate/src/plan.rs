@@ -41,6 +41,14 @@ pub fn combined_sha256(digests: &[String]) -> String {
     }
 }
 
+/// A file's SHA-256: `given` when the caller has it (checked by [`given_sha256`]), else computed.
+pub fn file_sha256(bytes: &[u8], file: &str, given: Option<&str>) -> Result<String> {
+    match given {
+        Some(hex) => given_sha256(hex, file),
+        None => Ok(sha256_hex(bytes)),
+    }
+}
+
 /// A file's SHA-256 that the caller computed (the browser's Web Crypto, beside the parse),
 /// checked to be 64 hex digits; lower case.
 pub fn given_sha256(hex: &str, file: &str) -> Result<String> {
@@ -84,10 +92,7 @@ impl Cad {
         units: Units,
         sha256: Option<&str>,
     ) -> Result<Cad> {
-        let sha = match sha256 {
-            Some(hex) => given_sha256(hex, name)?,
-            None => sha256_hex(&bytes),
-        };
+        let sha = file_sha256(&bytes, name, sha256)?;
         let mesh = io::read_cad(&bytes, name, units)?;
         drop(bytes);
         Cad::from_mesh(mesh, name, sha)
@@ -160,10 +165,7 @@ impl Scan {
         units: Units,
         sha256: Option<&str>,
     ) -> Result<Scan> {
-        let sha = match sha256 {
-            Some(hex) => given_sha256(hex, name)?,
-            None => sha256_hex(&bytes),
-        };
+        let sha = file_sha256(&bytes, name, sha256)?;
         let mesh = io::read_scan(&bytes, name, units)?;
         drop(bytes);
         Ok(Scan::from_mesh(mesh, name, sha))

@@ -135,14 +135,6 @@ fn flat_triangles(triangles: &[[u32; 3]]) -> Uint32Array {
     Uint32Array::from(v.as_slice())
 }
 
-/// A file's SHA-256: the one the caller computed, checked, or the core's.
-fn digest(bytes: &[u8], name: &str, given: Option<String>) -> Result<String, JsValue> {
-    match given {
-        Some(hex) => Ok(plan::given_sha256(&hex, name)?),
-        None => Ok(plan::sha256_hex(bytes)),
-    }
-}
-
 impl From<Error> for JsValue {
     fn from(e: Error) -> JsValue {
         js_error(e)
@@ -445,8 +437,8 @@ impl Session {
     /// picks the format and names the model in the XML), `units` is "mm", "m" or "in". Returns
     /// `{name, sha256, vertices, triangles, aabbMin, aabbMax, positions: Float32Array,
     /// indices: Uint32Array}` (mm, CAD frame) for display. `sha256`, when given, is the file's
-    /// hex SHA-256 as the caller computed it (the worker hashes with Web Crypto, natively and
-    /// beside the parse); without it the core hashes the bytes.
+    /// hex SHA-256 as the caller computed it (the worker hashes with Web Crypto, in the browser's
+    /// native code); without it the core hashes the bytes.
     #[wasm_bindgen(js_name = loadCad)]
     pub fn load_cad(
         &self,
@@ -495,7 +487,7 @@ impl Session {
         sha256: Option<String>,
     ) -> Result<JsValue, JsValue> {
         let units = units(units_text)?;
-        let sha = digest(&bytes, name, sha256)?;
+        let sha = plan::file_sha256(&bytes, name, sha256.as_deref())?;
         let patch = io::read_scan(&bytes, name, units)?;
         drop(bytes);
         Ok(self.add_patch(patch, sha, name)?.into())
@@ -523,7 +515,7 @@ impl Session {
         pose_name: &str,
         sha256: Option<String>,
     ) -> Result<JsValue, JsValue> {
-        let sha = digest(bytes, name, sha256)?;
+        let sha = plan::file_sha256(bytes, name, sha256.as_deref())?;
         let calibration = Calibration::from_json(calibration_text, calibration_name)?;
         let robot_from_scanner = DAffine3::from_mat4(crate::job::parse_pose(pose_text, pose_name)?);
         let image = io::image::read(bytes, name)?;

@@ -625,19 +625,13 @@ impl Bench {
                 };
                 // Each file's bytes are dropped once parsed, as the native bench does.
                 let cad_bytes = cad_js.to_vec();
-                let sha = match &cad_sha {
-                    Some(hex) => plan::given_sha256(hex, &cad_file)?,
-                    None => plan::sha256_hex(&cad_bytes),
-                };
+                let sha = plan::file_sha256(&cad_bytes, &cad_file, cad_sha.as_deref())?;
                 let mesh = crate::io::read_cad(&cad_bytes, &cad_file, Units::Mm)?;
                 drop(cad_bytes);
                 let cad = Cad::from_mesh(mesh, &cad_file, sha)?;
                 let load_cad = split() + cad_hash_ms;
                 let scan_bytes = scan_js.to_vec();
-                let sha = match &scan_sha {
-                    Some(hex) => plan::given_sha256(hex, &scan_file)?,
-                    None => plan::sha256_hex(&scan_bytes),
-                };
+                let sha = plan::file_sha256(&scan_bytes, &scan_file, scan_sha.as_deref())?;
                 let mesh = crate::io::read_scan(&scan_bytes, &scan_file, Units::Mm)?;
                 drop(scan_bytes);
                 let scan = Scan::from_mesh(mesh, &scan_file, sha);
