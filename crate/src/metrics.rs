@@ -122,13 +122,14 @@ fn line_of_sight(
     // (A hair wider than the slice's corner: the index compares in f32; `visit` filters exactly.)
     let radius = (lateral_mm * lateral_mm + 0.25 * h * h).sqrt() * (1.0 + 1e-5) + 1e-6;
     for k in 0..balls {
-        let lo = -reach_mm + h * k as f64;
+        // Slice k is [-reach + k h, -reach + (k + 1) h), the end ones open to the outside.
+        let edge = |j: usize| -reach_mm + h * j as f64;
+        let lo = if k == 0 { f64::NEG_INFINITY } else { edge(k) };
         let hi = if k + 1 == balls {
             f64::INFINITY
         } else {
-            lo + h
+            edge(k + 1)
         };
-        let lo = if k == 0 { f64::NEG_INFINITY } else { lo };
         visit(
             p + normal * (-reach_mm + h * (k as f64 + 0.5)),
             radius,

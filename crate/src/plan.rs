@@ -354,7 +354,15 @@ impl Sorted {
         }
     }
 
-    /// Entry `k`'s cell key, in the [`CELL_BITS`] layout.
+    /// Entry `k`'s cell as stored (equal for the entries of one cell, rising along the order).
+    fn cell(&self, k: usize) -> u64 {
+        match self {
+            Sorted::Packed(v, ..) => v[k] >> 32,
+            Sorted::Wide(v) => v[k].0,
+        }
+    }
+
+    /// Entry `k`'s cell key, in the [`CELL_BITS`] layout (decoded: once per cell, not per point).
     fn key(&self, k: usize) -> u64 {
         match self {
             Sorted::Packed(v, nx, ny) => {
@@ -460,11 +468,12 @@ fn voxel_centroids(points: &[Vec3], normals: Option<&[DVec3]>, cap: usize) -> Th
     let len = sorted.len();
     let mut start = 0;
     while start < len {
-        let key = sorted.key(start);
+        let cell = sorted.cell(start);
         let mut end = start + 1;
-        while end < len && sorted.key(end) == key {
+        while end < len && sorted.cell(end) == cell {
             end += 1;
         }
+        let key = sorted.key(start);
         let members = (start..end).map(|k| sorted.point(k) as usize);
         let mut m = Moments::default();
         for i in members.clone() {
