@@ -9,7 +9,7 @@ WASM_RAW := target/$(WASM_TARGET)/release/weldpath.wasm
 PKG := target/pkg
 CARGO ?= cargo
 
-.PHONY: all serve dist wasm test test-native test-wasm test-e2e deps deps-rust deps-npm deps-browser lint bench bench-wasm bench-wasm-pkg deps-bench clean cli sample fuzz fuzz-smoke deps-fuzz
+.PHONY: all serve dist wasm test test-native test-wasm test-e2e golden-bless deps deps-rust deps-npm deps-browser lint bench bench-wasm bench-wasm-pkg deps-bench clean cli sample fuzz fuzz-smoke deps-fuzz
 
 all: dist
 
@@ -84,6 +84,10 @@ test-native:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets -- -D warnings
 	$(CARGO) test --workspace
+
+# Rewrites the golden files of crate/tests/cases from today's outputs (review the diff, commit).
+golden-bless:
+	WELDPATH_BLESS=1 $(CARGO) test -p weldpath --test golden
 
 # The Session boundary in headless Chromium (the runner is set in .cargo/config.toml).
 test-wasm: deps-rust deps-browser
