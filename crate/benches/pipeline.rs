@@ -36,7 +36,7 @@ use serde_json::{json, Map, Value};
 use weldpath::io::{self, Units};
 use weldpath::job::{row_major, Click, Config, IcpConfig, IcpMethod, Matching, View};
 use weldpath::mesh::Mesh;
-use weldpath::plan::{self, Cad, Scan};
+use weldpath::plan::{self, Cad, NoHooks, Pipeline, Request, Scan, ScanBuilder, Stage, StageTimer};
 use weldpath::registration::{Icp, Registration};
 use weldpath::sample::{self, ScanNoise, Scanner, TJointParams};
 use weldpath::spatial::{MeshIndex, PointIndex};
@@ -665,7 +665,9 @@ fn main() {
     // WELDPATH_BENCH_ONLY=plan skips them and the bunny scans: the CAD stages, then the plans.
     let only_plan = std::env::var("WELDPATH_BENCH_ONLY").is_ok_and(|v| v.trim() == "plan");
     let default_config = Config::default();
-    let control = plan::tag_cad(&cad_fine, &clicks, &default_config, "clicks.json").expect("tag");
+    let control = Pipeline::new(&default_config)
+        .tag(&cad_fine, &clicks, "clicks.json", &mut NoHooks)
+        .expect("tag");
     let weld_truth: Vec<DVec3> = control
         .iter()
         .map(|c| truth.transform_point3(c.p2))
@@ -780,43 +782,39 @@ fn main() {
             let loaded_bytes =
                 12 * (cad_mesh.positions.len() + cad_mesh.triangles.len()) + 12 * tc.scan_points;
             let mut file_bytes = 0;
-            // The steps of `plan::plan` one by one (as `weldpath plan` runs them), each timed.
+            // The pipeline as `weldpath plan` runs it, each stage timed by the same hook.
             let mut steps: Vec<[f64; 6]> = Vec::new();
             let (stat, outcome) = bench.time(|| {
-                let mut lap = Instant::now();
-                let mut split = || ms(std::mem::replace(&mut lap, Instant::now()).elapsed());
+                let start = Instant::now();
+                let mut timer = StageTimer::new(|| start.elapsed().as_secs_f64());
                 // Each file's bytes are freed once parsed, as `weldpath plan` does.
-                let cad_bytes = std::fs::read(&cad_path).expect("read the CAD");
-                file_bytes = cad_bytes.len();
-                let cad = Cad::from_owned_bytes(cad_bytes, cad_file, Units::Mm, None).expect("CAD");
-                let load_cad = split();
-                let scan_bytes = std::fs::read(&scan_path).expect("read the scan");
-                file_bytes += scan_bytes.len();
-                let scan = Scan::from_owned_bytes(scan_bytes, &tc.scan_file, Units::Mm, None)
-                    .expect("scan");
-                let load_scan = split();
-                let control =
-                    plan::tag_cad(&cad, &clicks, &default_config, "clicks.json").expect("tag");
-                let depth = plan::render_cad(&cad, &view, &DAffine3::IDENTITY);
-                let visible = plan::visible_cad(
-                    &cad,
-                    &depth,
-                    &view.clip_from_robot(),
-                    &DAffine3::IDENTITY,
-                    &default_config,
-                );
-                let visibility = split();
-                let reg = weldpath::registration::register(
-                    &visible,
-                    scan.view(),
-                    DAffine3::IDENTITY,
-                    &default_config.icp,
-                    |_| true,
-                )
-                .expect("registration");
-                let register = split();
-                let outcome = plan::evaluate(&scan, &control, &visible, reg, &default_config);
-                let evaluate = split();
+                let cad = timer.time(Stage::LoadCad, || {
+                    let cad_bytes = std::fs::read(&cad_path).expect("read the CAD");
+                    file_bytes = cad_bytes.len();
+                    Cad::from_owned_bytes(cad_bytes, cad_file, Units::Mm, None).expect("CAD")
+                });
+                let scan = timer.time(Stage::LoadScan, || {
+                    let scan_bytes = std::fs::read(&scan_path).expect("read the scan");
+                    file_bytes += scan_bytes.len();
+                    let mut scan = ScanBuilder::new();
+                    scan.add_file(scan_bytes, &tc.scan_file, Units::Mm, None)
+                        .expect("scan");
+                    scan.finish()
+                });
+                let request = Request {
+                    clicks: &clicks,
+                    clicks_file: "clicks.json",
+                    view: &view,
+                    view_file: "view.json",
+                    initial: DAffine3::IDENTITY,
+                };
+                let outcome = Pipeline::new(&default_config)
+                    .run(&cad, &scan, &request, &mut timer)
+                    .expect("plan");
+                let s = |stage| 1e3 * timer.of(stage);
+                let (load_cad, load_scan) = (s(Stage::LoadCad), s(Stage::LoadScan));
+                let visibility = s(Stage::Tag) + s(Stage::Visibility);
+                let (register, evaluate) = (s(Stage::Register), s(Stage::Evaluate));
                 let total = load_cad + load_scan + visibility + register + evaluate;
                 steps.push([load_cad, load_scan, visibility, register, evaluate, total]);
                 outcome
@@ -839,7 +837,7 @@ fn main() {
                 .fold(0.0, f64::max);
             let key = format!("plan_{cad_name}_{}", tc.size);
             let extra = json!({
-                "go": outcome.go, "failed": outcome.failed, "iterations": reg.iterations,
+                "go": outcome.go, "failed": outcome.sentences(), "iterations": reg.iterations,
                 "worst_weld_err_mm": round(worst, 5),
                 "loaded_mb": round(loaded_bytes as f64 / MB, 2),
                 "file_mb": round(file_bytes as f64 / MB, 2),

@@ -11,8 +11,10 @@ use weldpath::error::Error;
 use weldpath::export::{self, Sources};
 use weldpath::io::Units;
 use weldpath::job::{self, Clicks, Config, Job, View};
-use weldpath::mesh::Mesh;
-use weldpath::plan::{self, Cad, Outcome, Scan};
+use weldpath::plan::{
+    Both, Cad, Hooks, Outcome, Pipeline, Request, Scan, ScanBuilder, Stage, StageTimer,
+};
+use weldpath::registration::IterationReport;
 use weldpath::scanner::{self, BitDepth, Calibration, ImageModel};
 
 /// Exit code: GO, XML written.
@@ -315,92 +317,69 @@ fn gather(args: &PlanArgs) -> Result<Inputs, Failure> {
     })
 }
 
+/// Prints each ICP iteration (`--verbose`).
+struct Verbose(bool);
+
+impl Hooks for Verbose {
+    fn iteration(&mut self, r: &IterationReport, _robot_from_cad: &DAffine3) -> bool {
+        if self.0 {
+            eprintln!(
+                "icp {:3}: rmse {:.4} mm, {} pairs, window {:.3} mm, moved {:.5} mm",
+                r.iteration, r.rmse_mm, r.inliers, r.max_distance_mm, r.motion_mm
+            );
+        }
+        true
+    }
+}
+
 fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
     let started = Instant::now();
     let inputs = gather(args)?;
     let config = &inputs.config;
+    let pipeline = Pipeline::new(config);
+    let mut timer = StageTimer::new(|| started.elapsed().as_secs_f64());
+    let mut verbose = Verbose(args.verbose);
 
-    let t = Instant::now();
-    let scan = load_scan(args, config.units.scan)?;
-    let load_scan_s = t.elapsed().as_secs_f64();
-
+    let scan = timer.time(Stage::LoadScan, || load_scan(args, config.units.scan))?;
     let sources_scan = (
         export::base_name(&scan.name).to_string(),
         scan.sha256.clone(),
     );
-    let (outcome, cad_source, timings) = match &args.cad {
+    let (outcome, cad_source, extra) = match &args.cad {
         None => {
-            let t = Instant::now();
-            let outcome = plan::plan_online(&scan, &inputs.clicks, &inputs.clicks_file, config)?;
-            (
-                outcome,
-                None,
-                json!({"load_scan_s": load_scan_s, "online_s": t.elapsed().as_secs_f64()}),
-            )
+            let outcome = pipeline.run_online(
+                &scan,
+                &inputs.clicks,
+                &inputs.clicks_file,
+                &mut Both(&mut timer, &mut verbose),
+            )?;
+            (outcome, None, json!({}))
         }
         Some(cad_path) => {
-            let t = Instant::now();
             // The file's bytes are freed once parsed, before the ray index is built.
-            let bytes = read_bytes(cad_path)?;
-            let mut cad = Cad::from_owned_bytes(bytes, &display(cad_path), config.units.cad, None)?;
-            cad.name = export::base_name(&display(cad_path)).to_string();
-            let load_cad_s = t.elapsed().as_secs_f64();
+            let cad = timer.time(Stage::LoadCad, || -> Result<Cad, Failure> {
+                let bytes = read_bytes(cad_path)?;
+                let mut cad =
+                    Cad::from_owned_bytes(bytes, &display(cad_path), config.units.cad, None)?;
+                cad.name = export::base_name(&display(cad_path)).to_string();
+                Ok(cad)
+            })?;
             let (view, view_file) = inputs.view.clone().ok_or_else(|| {
                 input("no view given: pass --view view.json (the camera the CAD is seen from, in robot coordinates)".into())
             })?;
-            let t = Instant::now();
-            let control = plan::tag_cad(&cad, &inputs.clicks, config, &inputs.clicks_file)?;
-            let tag_s = t.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let depth = plan::render_cad(&cad, &view, &inputs.initial);
-            let visible = plan::visible_cad(
-                &cad,
-                &depth,
-                &view.clip_from_robot(),
-                &inputs.initial,
-                config,
-            );
-            let visibility_s = t.elapsed().as_secs_f64();
-            if visible.len() < 10 {
-                return Err(input(format!(
-                    "the CAD model placed at the initial pose is not in the view's picture ({} visible samples): check the view and the initial pose — {view_file}",
-                    visible.len()
-                )));
-            }
-            let t = Instant::now();
-            let verbose = args.verbose;
-            let reg = weldpath::registration::register(
-                &visible,
-                scan.view(),
-                inputs.initial,
-                &config.icp,
-                |r| {
-                    if verbose {
-                        eprintln!(
-                            "icp {:3}: rmse {:.4} mm, {} pairs, window {:.3} mm, moved {:.5} mm",
-                            r.iteration, r.rmse_mm, r.inliers, r.max_distance_mm, r.motion_mm
-                        );
-                    }
-                    true
-                },
-            )
-            .map_err(|e| Failure {
-                code: EXIT_NO_GO,
-                message: e.to_string(),
-            })?;
-            let register_s = t.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let outcome = plan::evaluate(&scan, &control, &visible, reg, config);
-            let evaluate_s = t.elapsed().as_secs_f64();
+            let request = Request {
+                clicks: &inputs.clicks,
+                clicks_file: &inputs.clicks_file,
+                view: &view,
+                view_file: &view_file,
+                initial: inputs.initial,
+            };
+            let outcome =
+                pipeline.run(&cad, &scan, &request, &mut Both(&mut timer, &mut verbose))?;
             (
                 outcome,
                 Some((cad.name.clone(), cad.sha256.clone())),
-                json!({
-                    "load_cad_s": load_cad_s, "load_scan_s": load_scan_s, "tag_s": tag_s,
-                    "visibility_s": visibility_s, "register_s": register_s,
-                    "evaluate_s": evaluate_s, "visible_samples": visible.len(),
-                    "scan_points": scan.mesh.positions.len(),
-                }),
+                json!({"scan_points": scan.mesh.positions.len()}),
             )
         }
     };
@@ -408,10 +387,19 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
         cad: cad_source,
         scan: sources_scan,
     };
+    let failed = outcome.sentences();
     if let Some(path) = &args.report {
+        let mut timings = extra;
+        for (stage, seconds) in timer.seconds() {
+            timings[format!("{}_s", stage.name())] = json!(seconds);
+        }
+        if let Some(v) = outcome.global.map(|g| g.visible) {
+            timings["visible_samples"] = json!(v);
+        }
         let report = json!({
             "verdict": if outcome.go { "go" } else { "no-go" },
-            "failed": outcome.failed,
+            "failed": failed,
+            "checks": outcome.checks,
             "outcome": outcome,
             "timings": timings,
             "total_s": started.elapsed().as_secs_f64(),
@@ -422,7 +410,7 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
     print_summary(&outcome);
     if !outcome.go {
         eprintln!("NO-GO: nothing written.");
-        for f in &outcome.failed {
+        for f in &failed {
             eprintln!("  - {f}");
         }
         return Ok(EXIT_NO_GO);
@@ -510,36 +498,21 @@ fn load_scan(args: &PlanArgs, units: Units) -> Result<Scan, Failure> {
             )))
         }
     };
-    let mut mesh = Mesh::default();
-    let mut digests = Vec::new();
-    let mut names = Vec::new();
+    let mut scan = ScanBuilder::new();
     let mut next_pose = poses.iter();
     for path in &args.scan {
+        // Neither the file's bytes nor a second copy of the points are held past each patch.
         let bytes = read_bytes(path)?;
         let shown = display(path);
-        let patch = match (&calibration, is_stripe_image(path)) {
+        match (&calibration, is_stripe_image(path)) {
             (Some(c), true) => {
                 let pose = next_pose.next().copied().unwrap_or(DAffine3::IDENTITY);
-                scanner::scan_png(&bytes, &shown, c, &pose)?
+                scan.add_stripe_image(&bytes, &shown, c, &pose, None)?;
             }
-            _ => weldpath::io::read_scan(&bytes, &shown, units)?,
-        };
-        digests.push(plan::sha256_hex(&bytes));
-        // Neither the file's bytes nor a second copy of the points are held past here.
-        drop(bytes);
-        mesh.merge_owned(patch);
-        names.push(shown);
+            _ => scan.add_file(bytes, &shown, units, None)?,
+        }
     }
-    let name = if names.len() == 1 {
-        export::base_name(&names[0]).to_string()
-    } else {
-        names.join(" + ")
-    };
-    Ok(Scan::from_mesh(
-        mesh,
-        &name,
-        plan::combined_sha256(&digests),
-    ))
+    Ok(scan.finish())
 }
 
 fn run_simulate(args: &SimulateArgs) -> Result<i32, Failure> {

@@ -87,7 +87,7 @@ pub enum Error {
     /// Registration could not be carried out (too few visible points, no correspondences, or a
     /// scan that does not constrain the pose).
     #[error("registration failed: {0}")]
-    Registration(String),
+    Registration(RegistrationFailure),
     /// A stripe image could not be used: not a PNG, truncated, or not what the scanner's
     /// calibration describes.
     #[error("cannot read the stripe image: {fault} — {file}")]
@@ -106,9 +106,87 @@ pub enum Error {
         /// What was given.
         given: String,
     },
+    /// The CAD model placed at the initial pose shows (almost) nothing in the view's picture.
+    #[error("the CAD model placed at the initial pose is not in the view's picture ({samples} visible samples): check the view and the initial pose — {file}")]
+    NotInView {
+        /// Visible samples.
+        samples: usize,
+        /// The view's file (or "the job's view").
+        file: String,
+    },
+    /// A depth buffer handed over (the browser's GPU readback) does not fit the view.
+    #[error("{fault}")]
+    DepthBuffer {
+        /// What is wrong.
+        fault: String,
+    },
+    /// A step was asked for before what it needs (the browser's session).
+    #[error("{0}")]
+    Sequence(Sequence),
+    /// Export was asked for on a NO-GO.
+    #[error("NO-GO: nothing to export: {reasons}")]
+    NothingToExport {
+        /// The failed checks, as sentences joined by "; ".
+        reasons: String,
+    },
     /// The job was cancelled by the user.
     #[error("cancelled")]
     Cancelled,
+}
+
+/// What a step of a session needs first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Sequence {
+    /// No CAD model.
+    #[error("no CAD model is loaded: open a CAD model first")]
+    NoCad,
+    /// No scan.
+    #[error("no scan is loaded: open a scan first")]
+    NoScan,
+    /// Visibility not computed.
+    #[error("visibility is not computed: compute visibility from the scanner's view first")]
+    NoVisibility,
+    /// The placement changed after visibility.
+    #[error("the part was moved after visibility was computed: compute visibility again")]
+    PartMoved,
+    /// No verdict yet.
+    #[error("there is no verdict yet: register the CAD to the scan first")]
+    NoVerdict,
+    /// Files changed while registering.
+    #[error("the files changed during registration: register again")]
+    FilesChanged,
+    /// Online mode has no registration.
+    #[error("there is no registration in online mode")]
+    Online,
+}
+
+/// Why a registration could not be carried out.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, thiserror::Error)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum RegistrationFailure {
+    /// Too few CAD samples are visible to fit.
+    #[error("only {visible} points of the CAD model are visible: compute visibility from a view that shows the weld area")]
+    TooFewVisible {
+        /// Visible samples.
+        visible: usize,
+    },
+    /// The scan has too few points.
+    #[error("the scan has fewer than 10 points: scan the weld area again")]
+    TooFewScanPoints {
+        /// Points in the scan.
+        points: usize,
+    },
+    /// Too few scan points lie near the visible CAD at the current pose.
+    #[error("only {pairs} scan points lie within {window_mm:.1} mm of the visible CAD: place the CAD closer to the scan (initial pose) or compute visibility from the scanner's side")]
+    TooFewPairs {
+        /// Correspondences found.
+        pairs: usize,
+        /// The rejection distance they were sought within, mm.
+        window_mm: f64,
+    },
+    /// The correspondences leave the pose undetermined.
+    #[error("the correspondences do not determine a pose (the visible surfaces are too few or all parallel)")]
+    Underdetermined,
 }
 
 /// Result with the crate's [`Error`].

@@ -51,7 +51,8 @@ impl Clicks {
     }
 }
 
-fn check_clicks(clicks: &[Click], file: &str) -> Result<()> {
+/// Checks that every click is a usable ray (finite, non-zero direction); `file` names them.
+pub fn check_clicks(clicks: &[Click], file: &str) -> Result<()> {
     for (i, c) in clicks.iter().enumerate() {
         let finite = c.origin.iter().chain(&c.direction).all(|v| v.is_finite());
         if !finite || c.direction().length_squared() < 1e-24 {

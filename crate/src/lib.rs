@@ -15,7 +15,10 @@
 //! - [`metrics`]: global and local RMSE (eq. 12, standard form) and overlap.
 //! - [`translation`]: each control point moved along its approach direction onto the scan.
 //! - [`export`]: the path as XML and ABB RAPID.
-//! - [`plan`]: the whole chain with a verdict; [`job`] holds its inputs.
+//! - [`checks`]: the failed checks of a verdict as data ([`checks::Check`]).
+//! - [`plan`]: the chain written once ([`plan::Pipeline`]) with its verdict; the loaded files
+//!   ([`plan::Cad`], [`plan::Scan`], [`plan::ScanBuilder`]); [`job`] holds its inputs.
+//! - [`digest`]: the files' SHA-256 as the XML records them.
 //! - [`scanner`]: the structured-light scanner (eq. 7): a stripe image to a meshed patch, and
 //!   its simulator.
 //! - [`sample`]: the demo job (a welded T-joint, a simulated partial scan and stripe image).
@@ -25,6 +28,8 @@
 
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
+pub mod checks;
+pub mod digest;
 pub mod error;
 pub mod export;
 pub mod io;

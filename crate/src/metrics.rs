@@ -13,12 +13,15 @@
 //! - Local RMSE: over the control points, the distance between the registered CAD point T·p2 and
 //!   its translated point on the scan.
 //!
-//! Entry points: [`global`], [`local_rmse`].
+//! Entry points: [`global`], [`local_rmse`], [`scan_deviations`] (the colour-scaled view of the
+//! fit).
 
-use glam::{DAffine3, DVec3};
+use glam::{DAffine3, DVec3, Vec3};
 use serde::Serialize;
 
+use crate::mesh::Mesh;
 use crate::registration::ScanView;
+use crate::spatial::PointIndex;
 use crate::visibility::Surface;
 
 /// Global fit figures.
@@ -169,6 +172,62 @@ pub fn local_rmse(pairs: &[(DVec3, DVec3)]) -> Option<f64> {
     }
     let sum: f64 = pairs.iter().map(|(a, b)| a.distance_squared(*b)).sum();
     Some((sum / pairs.len() as f64).sqrt())
+}
+
+/// Signed distance of every scan point to the CAD model placed at `robot_from_cad`, mm, for a
+/// colour-scaled view of the fit: the exact distance to the nearest point of the CAD's
+/// triangles, positive when the scan point lies in front of the surface (on the side the
+/// nearest sample of `visible` faces, i.e. towards the camera), negative behind it, unsigned
+/// when `visible` is empty; `NaN` where the distance exceeds `max_mm`. One value per point of
+/// `scan_points` (robot frame; the scan as loaded), in order.
+pub fn scan_deviations(
+    cad: &Mesh,
+    scan_points: &[Vec3],
+    visible: &Surface,
+    robot_from_cad: &DAffine3,
+    max_mm: f64,
+) -> Vec<f32> {
+    use parry3d::query::PointQuery;
+    use parry3d::shape::TriMesh;
+    let triangles: Vec<[u32; 3]> = cad
+        .triangles
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| cad.face_area(*i) > 1e-12)
+        .map(|(_, t)| *t)
+        .collect();
+    let Ok(trimesh) = TriMesh::new(cad.positions.clone(), triangles) else {
+        return vec![f32::NAN; scan_points.len()];
+    };
+    let samples = (!visible.is_empty()).then(|| PointIndex::new(&visible.points));
+    let cad_from_robot = robot_from_cad.inverse();
+    scan_points
+        .iter()
+        .map(|p| {
+            let q = cad_from_robot.transform_point3(p.as_dvec3());
+            let foot = trimesh
+                .project_local_point(q.as_vec3(), false)
+                .point
+                .as_dvec3();
+            let offset = q - foot;
+            let distance = offset.length();
+            if distance.is_nan() || distance > max_mm {
+                return f32::NAN;
+            }
+            let sign = samples
+                .as_ref()
+                .and_then(|index| index.nearest(foot.as_vec3()))
+                .map(|(j, _)| {
+                    if offset.dot(visible.normals[j].as_dvec3()) < 0.0 {
+                        -1.0
+                    } else {
+                        1.0
+                    }
+                })
+                .unwrap_or(1.0);
+            (sign * distance) as f32
+        })
+        .collect()
 }
 
 #[cfg(test)]

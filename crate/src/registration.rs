@@ -17,6 +17,7 @@
 use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
 use serde::Serialize;
 
+pub use crate::error::RegistrationFailure;
 use crate::error::{Error, Result};
 use crate::job::{IcpConfig, IcpMethod, Matching};
 use crate::linalg::{solve_spd, sym_eigen, RigidAccumulator};
@@ -170,19 +171,19 @@ impl<'a> Icp<'a> {
         config: &IcpConfig,
     ) -> Result<Icp<'a>> {
         if model.len() < 10 {
-            return Err(Error::Registration(format!(
-                "only {} points of the CAD model are visible: compute visibility from a view that shows the weld area",
-                model.len()
-            )));
+            return Err(Error::Registration(RegistrationFailure::TooFewVisible {
+                visible: model.len(),
+            }));
         }
         if scan.points.len() < 10 {
-            return Err(Error::Registration(
-                "the scan has fewer than 10 points: scan the weld area again".into(),
-            ));
+            return Err(Error::Registration(RegistrationFailure::TooFewScanPoints {
+                points: scan.points.len(),
+            }));
         }
         let model_index = PointIndex::new(&model.points);
-        let aabb = Aabb::from_points(model.points.iter().map(|p| p.as_dvec3()))
-            .ok_or_else(|| Error::Registration("no visible CAD points".into()))?;
+        let aabb = Aabb::from_points(model.points.iter().map(|p| p.as_dvec3())).ok_or(
+            Error::Registration(RegistrationFailure::TooFewVisible { visible: 0 }),
+        )?;
         let corners_in_cad = std::array::from_fn(|i| {
             DVec3::new(
                 if i & 1 == 0 { aabb.min.x } else { aabb.max.x },
@@ -230,11 +231,10 @@ impl<'a> Icp<'a> {
         let pairs = self.correspondences();
         let needed = 12;
         if pairs.len() < needed {
-            return Err(Error::Registration(format!(
-                "only {} scan points lie within {:.1} mm of the visible CAD: place the CAD closer to the scan (initial pose) or compute visibility from the scanner's side",
-                pairs.len(),
-                self.max_distance_mm
-            )));
+            return Err(Error::Registration(RegistrationFailure::TooFewPairs {
+                pairs: pairs.len(),
+                window_mm: self.max_distance_mm,
+            }));
         }
         let rmse_mm = (pairs.iter().map(|p| p.residual * p.residual).sum::<f64>()
             / pairs.len() as f64)
@@ -243,11 +243,7 @@ impl<'a> Icp<'a> {
             IcpMethod::PointToPlane => self.solve_point_to_plane(&pairs),
             IcpMethod::PointToPoint => self.solve_point_to_point(&pairs),
         }
-        .ok_or_else(|| {
-            Error::Registration(
-                "the correspondences do not determine a pose (the visible surfaces are too few or all parallel)".into(),
-            )
-        })?;
+        .ok_or(Error::Registration(RegistrationFailure::Underdetermined))?;
         let motion_mm = self
             .corners_in_cad
             .iter()

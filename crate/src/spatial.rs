@@ -10,6 +10,7 @@ use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 
 mod bvh;
+pub(crate) mod voxel;
 
 use crate::linalg::fit_plane;
 use crate::mesh::Mesh;

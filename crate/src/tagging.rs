@@ -54,9 +54,17 @@ pub struct EulerAngles {
 }
 
 impl EulerAngles {
-    /// The angles of a tool frame: phi = asin(u_y), theta = atan2(u_z, u_x), and beta from the
-    /// frame's y axis (METHOD.md, eq. 5 worked out). At the gimbal case (u along ±y) theta is 0
-    /// and beta takes the whole roll.
+    /// The angles of a tool frame (x = u, the unit approach direction; y = q made orthogonal
+    /// to u, the path direction).
+    ///
+    /// Eq. 5 inverted: the first column of R = Ry(-θ) Rz(φ) Rx(β) is R e_x = (cos θ cos φ,
+    /// sin φ, sin θ cos φ), since Rx(β) leaves e_x alone, Rz(φ) turns it to (cos φ, sin φ, 0)
+    /// and Ry(-θ) turns that about y. Setting it equal to u gives φ = asin(u_y) and
+    /// θ = atan2(u_z, u_x). With R' = Ry(-θ) Rz(φ) fixed, Rx(β) turns R' e_y towards R' e_z by β
+    /// about u, so the frame's y axis (q⊥) gives β = atan2(q⊥ · R' e_z, q⊥ · R' e_y); then
+    /// R e_y = q⊥ and R e_z = u × q⊥. ([`EulerAngles::to_matrix`] rebuilds the frame; the tests
+    /// check the round trip on random frames.) At the gimbal case (u along ±y, φ = ±90°) θ is
+    /// undefined: it is set to 0 and β takes the whole roll.
     pub fn from_frame(frame: &DMat3) -> EulerAngles {
         let u = frame.x_axis;
         let phi = u.y.clamp(-1.0, 1.0).asin();

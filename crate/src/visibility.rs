@@ -7,10 +7,13 @@
 //! follows the same conventions (pixel centres at +0.5, depth interpolated linearly in window
 //! space, near-plane clipping).
 //!
-//! Entry points: [`rasterize`], [`visible`], [`sample_surface`], [`visible_surface`].
+//! Entry points: [`rasterize`], [`visible`], [`sample_surface`], [`visible_surface`],
+//! [`agreement`] (two depth buffers, e.g. the GPU's and the core's, compared on the CAD's
+//! samples), [`DepthBuffer::new`] (a buffer handed over, checked).
 
 use glam::{DMat4, DVec3, DVec4, Vec3};
 
+use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::rng::Rng;
 
@@ -26,6 +29,25 @@ pub struct DepthBuffer {
 }
 
 impl DepthBuffer {
+    /// A buffer handed over (the browser's readback), checked to hold `width x height` values.
+    pub fn new(depth: Vec<f32>, width: u32, height: u32) -> Result<DepthBuffer> {
+        if width == 0 || height == 0 || depth.len() != width as usize * height as usize {
+            return Err(Error::DepthBuffer {
+                fault: format!(
+                    "the depth buffer has {} values, not width x height = {} x {}",
+                    depth.len(),
+                    width,
+                    height
+                ),
+            });
+        }
+        Ok(DepthBuffer {
+            width,
+            height,
+            depth,
+        })
+    }
+
     /// A cleared buffer (every pixel at the far plane).
     pub fn cleared(width: u32, height: u32) -> DepthBuffer {
         DepthBuffer {
@@ -324,6 +346,27 @@ impl Surface {
         self.normals.push(n);
         self.triangles.push(t);
     }
+}
+
+/// Seed of the samples [`agreement`] compares on.
+const AGREEMENT_SEED: u64 = 0xa9ee;
+
+/// The fraction of `count` area-uniform samples of `mesh` (seen through `clip_from_mesh`) on
+/// which two depth buffers of the same view agree about visibility (`tolerance_mm` as for
+/// [`visible`]): how well the GPU's buffer matches the core's rasterizer.
+pub fn agreement(
+    mesh: &Mesh,
+    a: &DepthBuffer,
+    b: &DepthBuffer,
+    clip_from_mesh: &DMat4,
+    count: usize,
+    tolerance_mm: f64,
+) -> f64 {
+    let samples = sample_surface(mesh, count, AGREEMENT_SEED);
+    let va = visible(a, clip_from_mesh, &samples.points, tolerance_mm);
+    let vb = visible(b, clip_from_mesh, &samples.points, tolerance_mm);
+    let same = va.iter().zip(&vb).filter(|(x, y)| x == y).count();
+    same as f64 / va.len().max(1) as f64
 }
 
 /// `count` area-uniform random samples of the mesh's triangles (deterministic for a seed).

@@ -30,16 +30,19 @@ use serde::Serialize;
 use wasm_bindgen::prelude::*;
 use wasm_bindgen_futures::{future_to_promise, JsFuture};
 
-use crate::error::Error;
+use crate::checks::Check;
+use crate::error::{Error, Sequence};
 use crate::export::{self, Sources};
-use crate::io::{self, Units};
+use crate::io::Units;
 use crate::job::{Click, Config, Job, Thresholds, View};
-use crate::mesh::Mesh;
-use crate::plan::{self, Cad, Outcome, Scan};
-use crate::registration::{Icp, Registration};
-use crate::scanner::{self, Calibration};
+use crate::plan::{
+    self, Cad, GpuDepth, Mode, NoHooks, Outcome, Pipeline, Scan, ScanBuilder, Stage, StageTimer,
+    Visible,
+};
+use crate::registration::Registration;
+use crate::scanner::Calibration;
 use crate::tagging::ControlPoint;
-use crate::visibility::{self, DepthBuffer, Surface};
+use crate::visibility::DepthBuffer;
 
 /// How the tapped points are named in error messages.
 const TAPS: &str = "the tapped points";
@@ -141,20 +144,6 @@ impl From<Error> for JsValue {
     }
 }
 
-/// Scan patches merged as [`Scan::from_patches`] merges them, one file at a time.
-#[derive(Default)]
-struct Patches {
-    mesh: Mesh,
-    digests: Vec<String>,
-    names: Vec<String>,
-}
-
-/// The visible CAD surface and the view it was computed from.
-struct Visible {
-    surface: Surface,
-    robot_from_cad: DAffine3,
-}
-
 /// A finished plan, kept for re-evaluation and export.
 struct Planned {
     outcome: Outcome,
@@ -164,29 +153,81 @@ struct Planned {
     generation: u64,
 }
 
-#[derive(Default)]
+/// The page's clock, in seconds (`performance.now()` in a window or a worker).
+fn now_s() -> f64 {
+    let performance = Reflect::get(&js_sys::global(), &JsValue::from_str("performance")).ok();
+    let now = performance
+        .as_ref()
+        .and_then(|p| Reflect::get(p, &JsValue::from_str("now")).ok())
+        .and_then(|f| f.dyn_into::<js_sys::Function>().ok());
+    match (performance, now) {
+        (Some(p), Some(f)) => f.call0(&p).ok().and_then(|v| v.as_f64()).unwrap_or(0.0) / 1e3,
+        _ => js_sys::Date::now() / 1e3,
+    }
+}
+
+type Timer = StageTimer<fn() -> f64>;
+
 struct State {
     config: Config,
     cad: Option<Rc<Cad>>,
-    patches: Patches,
+    patches: ScanBuilder,
+    /// The scan made from `patches`, once something needs it.
     scan: Option<Rc<Scan>>,
     visible: Option<Rc<Visible>>,
     planned: Option<Planned>,
     /// Bumped whenever an input file changes: a plan made before is stale.
     generation: u64,
+    /// The stages' times since the files were loaded (the same hook the CLI's report uses).
+    timer: Timer,
+}
+
+impl Default for State {
+    fn default() -> Self {
+        State {
+            config: Config::default(),
+            cad: None,
+            patches: ScanBuilder::new(),
+            scan: None,
+            visible: None,
+            planned: None,
+            generation: 0,
+            timer: StageTimer::new(now_s),
+        }
+    }
 }
 
 impl State {
     fn cad(&self) -> Result<Rc<Cad>, JsValue> {
         self.cad
             .clone()
-            .ok_or_else(|| js_error("no CAD model is loaded: open a CAD model first"))
+            .ok_or_else(|| Error::Sequence(Sequence::NoCad).into())
     }
 
-    fn scan(&self) -> Result<Rc<Scan>, JsValue> {
+    /// The scan, prepared from its patches on first use after a patch was added.
+    fn scan(&mut self) -> Result<Rc<Scan>, JsValue> {
+        if self.patches.is_empty() {
+            return Err(Error::Sequence(Sequence::NoScan).into());
+        }
+        if self.scan.is_none() {
+            let patches = &self.patches;
+            let scan = self.timer.time(Stage::LoadScan, || patches.build());
+            self.scan = Some(Rc::new(scan));
+        }
         self.scan
             .clone()
-            .ok_or_else(|| js_error("no scan is loaded: open a scan first"))
+            .ok_or_else(|| Error::Sequence(Sequence::NoScan).into())
+    }
+
+    /// The scan's name and digest (no preparation needed).
+    fn scan_source(&self) -> Result<(String, String), JsValue> {
+        if self.patches.is_empty() {
+            return Err(Error::Sequence(Sequence::NoScan).into());
+        }
+        Ok((
+            export::base_name(&self.patches.name()).to_string(),
+            self.patches.sha256(),
+        ))
     }
 
     fn invalidate(&mut self) {
@@ -198,15 +239,12 @@ impl State {
     fn planned(&self) -> Result<&Planned, JsValue> {
         match &self.planned {
             Some(p) if p.generation == self.generation => Ok(p),
-            _ => Err(js_error(
-                "there is no verdict yet: register the CAD to the scan first",
-            )),
+            _ => Err(Error::Sequence(Sequence::NoVerdict).into()),
         }
     }
 
     fn sources(&self, outcome: &Outcome) -> Result<Sources, JsValue> {
-        let scan = self.scan()?;
-        let cad = if outcome.registration.is_some() {
+        let cad = if outcome.mode == Mode::Offline {
             let cad = self.cad()?;
             Some((export::base_name(&cad.name).to_string(), cad.sha256.clone()))
         } else {
@@ -214,10 +252,7 @@ impl State {
         };
         Ok(Sources {
             cad,
-            scan: (
-                export::base_name(&scan.name).to_string(),
-                scan.sha256.clone(),
-            ),
+            scan: self.scan_source()?,
         })
     }
 }
@@ -273,7 +308,10 @@ struct Verdict {
     verdict: &'static str,
     /// "offline" or "online".
     mode: &'static str,
+    /// One sentence per failed check.
     failed: Vec<String>,
+    /// The failed checks as data (`{check, ...figures}`).
+    checks: Vec<Check>,
     global_rmse_mm: Option<f64>,
     local_rmse_mm: Option<f64>,
     overlap: Option<f64>,
@@ -285,18 +323,20 @@ struct Verdict {
     /// Registered robot_from_cad, column-major.
     robot_from_cad: Option<Vec<f64>>,
     points: Vec<VerdictPoint>,
+    /// Seconds per stage of the chain since the files were loaded (`{tag: s, ...}`).
+    timings: std::collections::BTreeMap<&'static str, f64>,
 }
 
-fn verdict(outcome: &Outcome) -> Verdict {
+fn verdict(outcome: &Outcome, timer: &Timer) -> Verdict {
     Verdict {
         go: outcome.go,
         verdict: if outcome.go { "GO" } else { "NO-GO" },
-        mode: if outcome.registration.is_some() {
-            "offline"
-        } else {
-            "online"
+        mode: match outcome.mode {
+            Mode::Offline => "offline",
+            Mode::Online => "online",
         },
-        failed: outcome.failed.clone(),
+        failed: outcome.sentences(),
+        checks: outcome.checks.clone(),
         global_rmse_mm: outcome.global.map(|g| g.rmse_mm),
         local_rmse_mm: outcome.local_rmse_mm,
         overlap: outcome.global.map(|g| g.overlap),
@@ -319,6 +359,11 @@ fn verdict(outcome: &Outcome) -> Verdict {
                 deviation_mm: p.deviation_mm,
                 failure: p.failure.map(|f| f.to_string()),
             })
+            .collect(),
+        timings: timer
+            .seconds()
+            .iter()
+            .map(|(stage, s)| (stage.name(), *s))
             .collect(),
     }
 }
@@ -351,27 +396,28 @@ impl Default for Session {
 }
 
 impl Session {
-    /// Merges a patch read from `bytes` into the scan; the merged scan for the page.
-    fn add_patch(&self, patch: Mesh, sha256: String, name: &str) -> Result<Object, JsValue> {
-        let mut s = self.state.borrow_mut();
-        s.invalidate();
-        s.patches.mesh.merge(&patch);
-        s.patches.digests.push(sha256);
-        s.patches.names.push(name.to_string());
-        let sha = plan::combined_sha256(&s.patches.digests);
-        let scan = Scan::from_mesh(s.patches.mesh.clone(), &s.patches.names.join(" + "), sha);
+    /// The merged scan after a patch was added, for the page (the scan itself is prepared when
+    /// a step needs it).
+    fn scan_summary(s: &State) -> Result<Object, JsValue> {
+        let mesh = s.patches.mesh();
         let out = Object::new();
-        set(&out, "name", &JsValue::from_str(&scan.name))?;
-        set(&out, "sha256", &JsValue::from_str(&scan.sha256))?;
-        set(&out, "points", &JsValue::from(scan.mesh.positions.len()))?;
-        set(&out, "patches", &JsValue::from(s.patches.names.len()))?;
-        if let Some(b) = scan.mesh.aabb() {
+        set(&out, "name", &JsValue::from_str(&s.patches.name()))?;
+        set(&out, "sha256", &JsValue::from_str(&s.patches.sha256()))?;
+        set(&out, "points", &JsValue::from(mesh.positions.len()))?;
+        set(&out, "patches", &JsValue::from(s.patches.len()))?;
+        if let Some(b) = mesh.aabb() {
             set(&out, "aabbMin", &to_js(&b.min.to_array())?)?;
             set(&out, "aabbMax", &to_js(&b.max.to_array())?)?;
         }
-        set(&out, "positions", &flat(&scan.mesh.positions))?;
-        s.scan = Some(Rc::new(scan));
+        set(&out, "positions", &flat(&mesh.positions))?;
         Ok(out)
+    }
+
+    /// A file changed: what was computed from the files is stale.
+    fn files_changed(s: &mut State) {
+        s.invalidate();
+        s.scan = None;
+        s.timer.clear();
     }
 }
 
@@ -448,8 +494,11 @@ impl Session {
         sha256: Option<String>,
     ) -> Result<JsValue, JsValue> {
         let units = units(units_text)?;
+        let mut timer = StageTimer::new(now_s as fn() -> f64);
         // The bytes are freed once parsed, before the ray index is built.
-        let cad = Cad::from_owned_bytes(bytes, name, units, sha256.as_deref())?;
+        let cad = timer.time(Stage::LoadCad, || {
+            Cad::from_owned_bytes(bytes, name, units, sha256.as_deref())
+        })?;
         let out = Object::new();
         set(&out, "name", &JsValue::from_str(&cad.name))?;
         set(&out, "sha256", &JsValue::from_str(&cad.sha256))?;
@@ -462,6 +511,7 @@ impl Session {
         let mut s = self.state.borrow_mut();
         s.invalidate();
         s.cad = Some(Rc::new(cad));
+        s.timer = timer;
         Ok(out.into())
     }
 
@@ -474,10 +524,10 @@ impl Session {
     }
 
     /// Adds a scan patch (PLY, XYZ/CSV/TXT, STL, OBJ; robot frame) from its bytes; patches are
-    /// merged in load order exactly as the CLI merges repeated `--scan` files. Returns the
-    /// merged scan: `{name, sha256, points, patches, aabbMin, aabbMax, positions:
-    /// Float32Array}`. `sha256`: the file's digest, as for [`Session::load_cad`]; the merged
-    /// scan's is [`plan::combined_sha256`] of its patches'.
+    /// merged in load order exactly as the CLI merges repeated `--scan` files
+    /// ([`ScanBuilder`]). Returns the merged scan: `{name, sha256, points, patches, aabbMin,
+    /// aabbMax, positions: Float32Array}`. `sha256`: the file's digest, as for
+    /// [`Session::load_cad`]; the merged scan's is [`plan::combined_sha256`] of its patches'.
     #[wasm_bindgen(js_name = addScan)]
     pub fn add_scan(
         &self,
@@ -487,10 +537,10 @@ impl Session {
         sha256: Option<String>,
     ) -> Result<JsValue, JsValue> {
         let units = units(units_text)?;
-        let sha = plan::file_sha256(&bytes, name, sha256.as_deref())?;
-        let patch = io::read_scan(&bytes, name, units)?;
-        drop(bytes);
-        Ok(self.add_patch(patch, sha, name)?.into())
+        let mut s = self.state.borrow_mut();
+        s.patches.add_file(bytes, name, units, sha256.as_deref())?;
+        Session::files_changed(&mut s);
+        Ok(Session::scan_summary(&s)?.into())
     }
 
     /// Adds a scan patch from a PNG stripe image of the structured-light scanner (eq. 7): the
@@ -515,25 +565,29 @@ impl Session {
         pose_name: &str,
         sha256: Option<String>,
     ) -> Result<JsValue, JsValue> {
-        let sha = plan::file_sha256(bytes, name, sha256.as_deref())?;
         let calibration = Calibration::from_json(calibration_text, calibration_name)?;
         let robot_from_scanner = DAffine3::from_mat4(crate::job::parse_pose(pose_text, pose_name)?);
-        let image = io::image::read(bytes, name)?;
-        let reconstruction = scanner::reconstruct(&image, &calibration, &robot_from_scanner, name)?;
-        let traces = reconstruction.traces();
-        let stats = reconstruction.stats;
-        let patch = scanner::patch(reconstruction, name)?;
-        let out = self.add_patch(patch, sha, name)?;
+        let mut s = self.state.borrow_mut();
+        let found = s.patches.add_stripe_image(
+            bytes,
+            name,
+            &calibration,
+            &robot_from_scanner,
+            sha256.as_deref(),
+        )?;
+        Session::files_changed(&mut s);
+        let out = Session::scan_summary(&s)?;
+        let traces = found.traces;
         let detection = Object::new();
         set(&detection, "name", &JsValue::from_str(name))?;
-        set(&detection, "width", &JsValue::from(image.width))?;
-        set(&detection, "height", &JsValue::from(image.height))?;
+        set(&detection, "width", &JsValue::from(found.width))?;
+        set(&detection, "height", &JsValue::from(found.height))?;
         set(
             &detection,
             "referenceIndex",
             &JsValue::from(calibration.reference.index),
         )?;
-        set(&detection, "stats", &to_js(&stats)?)?;
+        set(&detection, "stats", &to_js(&found.stats)?)?;
         let stripes: Vec<i32> = traces
             .stripes
             .iter()
@@ -569,9 +623,8 @@ impl Session {
     #[wasm_bindgen(js_name = clearScan)]
     pub fn clear_scan(&self) {
         let mut s = self.state.borrow_mut();
-        s.invalidate();
-        s.patches = Patches::default();
-        s.scan = None;
+        s.patches = ScanBuilder::new();
+        Session::files_changed(&mut s);
     }
 
     /// Tags clicks (an array of `{origin, direction}`) for display: on the CAD model when one
@@ -580,37 +633,18 @@ impl Session {
     /// its index.
     pub fn tag(&self, clicks: JsValue) -> Result<JsValue, JsValue> {
         let clicks = parse_clicks(clicks)?;
-        let s = self.state.borrow();
-        if let Some(cad) = &s.cad {
-            let control = plan::tag_cad(cad, &clicks, &s.config, TAPS)?;
-            let points = control
-                .iter()
-                .map(|c| TaggedPoint::new(c.p1, c.p2, &c.frame))
-                .collect();
-            return to_js(&Tagged {
-                frame: "cad",
-                points,
-            });
-        }
-        let scan = s.scan()?;
-        let outcome = plan::plan_online(&scan, &clicks, TAPS, &s.config)?;
-        let points = outcome
-            .points
+        let mut s = self.state.borrow_mut();
+        let config = s.config.clone();
+        let pipeline = Pipeline::new(&config);
+        let (frame, control) = match s.cad.clone() {
+            Some(cad) => ("cad", pipeline.tag(&cad, &clicks, TAPS, &mut NoHooks)?),
+            None => ("robot", pipeline.tag_online(&*s.scan()?, &clicks, TAPS)?),
+        };
+        let points = control
             .iter()
-            .map(|p| {
-                let frame = glam::DMat3::from_quat(glam::DQuat::from_xyzw(
-                    p.weld.quaternion[1],
-                    p.weld.quaternion[2],
-                    p.weld.quaternion[3],
-                    p.weld.quaternion[0],
-                ));
-                TaggedPoint::new(p.approach.position, p.weld.position, &frame)
-            })
+            .map(|c| TaggedPoint::new(c.p1, c.p2, &c.frame))
             .collect();
-        to_js(&Tagged {
-            frame: "robot",
-            points,
-        })
+        to_js(&Tagged { frame, points })
     }
 
     /// The visible CAD surface from a GPU depth buffer (see the module docs for the
@@ -635,33 +669,14 @@ impl Session {
         view: JsValue,
     ) -> Result<JsValue, JsValue> {
         let view = parse_view(view)?;
-        if (width, height) != (view.width, view.height) {
-            return Err(js_error(format!(
-                "the depth buffer is {width} x {height} pixels but the view is {} x {}: render it at the view's size",
-                view.width, view.height
-            )));
-        }
-        let gpu = depth_buffer(depth, width, height)?;
+        let gpu = DepthBuffer::new(depth, width, height)?;
         let clip = mat4(clip_from_robot, "clipFromRobot")?;
         let placed = pose(robot_from_cad, "robotFromCad")?;
-        let mut s = self.state.borrow_mut();
-        let cad = s.cad()?;
-        let shown = plan::visible_cad(&cad, &gpu, &clip, &placed, &s.config);
-        let cpu = plan::render_cad(&cad, &view, &placed);
-        let reference = plan::visible_cad(&cad, &cpu, &view.clip_from_robot(), &placed, &s.config);
-        let agreement = agreement(&cad, &gpu, &cpu, &view, &placed, &s.config);
-        let out = Object::new();
-        set(&out, "samples", &JsValue::from(reference.len()))?;
-        set(&out, "gpuSamples", &JsValue::from(shown.len()))?;
-        set(&out, "agreement", &JsValue::from(agreement))?;
-        set(&out, "coverage", &JsValue::from(gpu.coverage()))?;
-        set(&out, "points", &flat(&shown.points))?;
-        s.planned = None;
-        s.visible = Some(Rc::new(Visible {
-            surface: reference,
-            robot_from_cad: placed,
-        }));
-        Ok(out.into())
+        let gpu = GpuDepth {
+            depth: &gpu,
+            clip_from_robot: &clip,
+        };
+        self.visibility(&view, placed, Some(gpu))
     }
 
     /// Like [`Session::compute_visibility`] with the depth buffer from the core's CPU
@@ -674,17 +689,13 @@ impl Session {
     ) -> Result<JsValue, JsValue> {
         let view = parse_view(view)?;
         let placed = pose(robot_from_cad, "robotFromCad")?;
-        let mut s = self.state.borrow_mut();
-        let cad = s.cad()?;
-        let depth = plan::render_cad(&cad, &view, &placed);
-        let surface = plan::visible_cad(&cad, &depth, &view.clip_from_robot(), &placed, &s.config);
-        store_visible(&mut s, surface, placed, depth.coverage())
+        self.visibility(&view, placed, None)
     }
 
     /// The fraction of CAD samples (the settings' `samples` count, area-uniform over the
-    /// whole model) on which a GPU depth buffer and the core's CPU rasterizer
-    /// ([`plan::render_cad`] for `view`, a job's view object) agree about visibility, the CAD
-    /// placed at `robot_from_cad`. The buffer must be `view.width` x `view.height`.
+    /// whole model) on which a GPU depth buffer and the core's CPU rasterizer (for `view`, a
+    /// job's view object) agree about visibility, the CAD placed at `robot_from_cad`. The
+    /// buffer must be `view.width` x `view.height`.
     #[wasm_bindgen(js_name = visibilityAgreement)]
     pub fn visibility_agreement(
         &self,
@@ -693,12 +704,17 @@ impl Session {
         robot_from_cad: &[f64],
     ) -> Result<f64, JsValue> {
         let view = parse_view(view)?;
-        let gpu = depth_buffer(depth, view.width, view.height)?;
+        let gpu = DepthBuffer::new(depth, view.width, view.height)?;
         let placed = pose(robot_from_cad, "robotFromCad")?;
         let s = self.state.borrow();
         let cad = s.cad()?;
-        let cpu = plan::render_cad(&cad, &view, &placed);
-        Ok(agreement(&cad, &gpu, &cpu, &view, &placed, &s.config))
+        let gpu = GpuDepth {
+            depth: &gpu,
+            clip_from_robot: &view.clip_from_robot(),
+        };
+        let visible =
+            Pipeline::new(&s.config).visibility(&cad, &view, placed, Some(gpu), &mut NoHooks)?;
+        Ok(visible.gpu.map_or(0.0, |g| g.agreement))
     }
 
     /// The core's `clip_from_robot` for a view object (column-major): what the GPU's camera
@@ -713,8 +729,9 @@ impl Session {
     /// `clicks`. Runs one ICP iteration at a time: after each it calls `on_step(progress)`
     /// (`{iteration, maxIterations, rmseMm, inliers, maxDistanceMm, motionMm, robotFromCad}`)
     /// and waits for the value it returns (a promise is awaited); `false` cancels. Resolves to
-    /// the verdict (`{go, verdict: "GO" | "NO-GO", failed, globalRmseMm, localRmseMm,
-    /// overlap, thresholds, iterations, robotFromCad, points, ...}`).
+    /// the verdict (`{go, verdict: "GO" | "NO-GO", failed, checks, globalRmseMm, localRmseMm,
+    /// overlap, thresholds, iterations, robotFromCad, points, timings, ...}`). A registration
+    /// that cannot be carried out rejects with its reason.
     pub fn register(
         &self,
         clicks: JsValue,
@@ -724,35 +741,35 @@ impl Session {
         let clicks = parse_clicks(clicks)?;
         let initial = pose(robot_from_cad, "robotFromCad")?;
         let (cad, scan, visible, config, generation) = {
-            let s = self.state.borrow();
+            let mut s = self.state.borrow_mut();
             let cad = s.cad()?;
             let scan = s.scan()?;
-            let visible = s.visible.clone().ok_or_else(|| {
-                js_error(
-                    "visibility is not computed: compute visibility from the scanner's view first",
-                )
-            })?;
+            let visible = s
+                .visible
+                .clone()
+                .ok_or(Error::Sequence(Sequence::NoVisibility))?;
             (cad, scan, visible, s.config.clone(), s.generation)
         };
         if !visible.robot_from_cad.abs_diff_eq(initial, 1e-9) {
-            return Err(js_error(
-                "the part was moved after visibility was computed: compute visibility again",
-            ));
+            return Err(Error::Sequence(Sequence::PartMoved).into());
         }
-        let control = plan::tag_cad(&cad, &clicks, &config, TAPS)?;
         let state = self.state.clone();
         Ok(future_to_promise(async move {
-            let mut icp = Icp::new(&visible.surface, scan.view(), initial, &config.icp)?;
-            while !icp.is_done() {
-                let report = icp.step()?;
+            let pipeline = Pipeline::new(&config);
+            let mut timer =
+                std::mem::replace(&mut state.borrow_mut().timer, StageTimer::new(now_s));
+            let control = pipeline.tag(&cad, &clicks, TAPS, &mut timer)?;
+            let mut fit =
+                pipeline.register(&scan, &visible, control, "the job's view", &mut timer)?;
+            while let Some(report) = fit.step(&mut timer)? {
                 let progress = to_js(&Progress {
                     iteration: report.iteration,
-                    max_iterations: config.icp.max_iterations,
+                    max_iterations: fit.max_iterations(),
                     rmse_mm: report.rmse_mm,
                     inliers: report.inliers,
                     max_distance_mm: report.max_distance_mm,
                     motion_mm: report.motion_mm,
-                    robot_from_cad: cols(&icp.robot_from_cad()),
+                    robot_from_cad: cols(&fit.robot_from_cad()),
                 })?;
                 let answer = on_step.call1(&JsValue::NULL, &progress)?;
                 let answer = JsFuture::from(Promise::resolve(&answer)).await?;
@@ -760,24 +777,21 @@ impl Session {
                     return Err(Error::Cancelled.into());
                 }
             }
-            let registration = icp.finish();
-            let outcome = plan::evaluate(
-                &scan,
-                &control,
-                &visible.surface,
-                registration.clone(),
-                &config,
-            );
-            let out = to_js(&verdict(&outcome))?;
+            let (outcome, kept) = fit.finish_keep(&mut timer);
+            if let (Some(failure @ Check::Registration { .. }), None) =
+                (outcome.checks.first(), &kept)
+            {
+                return Err(js_error(failure));
+            }
+            let out = to_js(&verdict(&outcome, &timer))?;
             let mut s = state.borrow_mut();
+            s.timer = timer;
             if s.generation != generation {
-                return Err(js_error(
-                    "the files changed during registration: register again",
-                ));
+                return Err(Error::Sequence(Sequence::FilesChanged).into());
             }
             s.planned = Some(Planned {
                 outcome,
-                offline: Some((registration, control, visible)),
+                offline: kept.map(|(registration, control)| (registration, control, visible)),
                 generation,
             });
             Ok(out)
@@ -791,8 +805,9 @@ impl Session {
         let clicks = parse_clicks(clicks)?;
         let mut s = self.state.borrow_mut();
         let scan = s.scan()?;
-        let outcome = plan::plan_online(&scan, &clicks, TAPS, &s.config)?;
-        let out = to_js(&verdict(&outcome))?;
+        let config = s.config.clone();
+        let outcome = Pipeline::new(&config).run_online(&scan, &clicks, TAPS, &mut s.timer)?;
+        let out = to_js(&verdict(&outcome, &s.timer))?;
         let generation = s.generation;
         s.planned = Some(Planned {
             outcome,
@@ -810,13 +825,14 @@ impl Session {
         let scan = s.scan()?;
         let generation = s.generation;
         let planned = s.planned()?;
-        let outcome = match &planned.offline {
-            Some((registration, control, visible)) => plan::evaluate(
+        let offline = planned.offline.clone();
+        let outcome = match &offline {
+            Some((registration, control, visible)) => Pipeline::new(&config).evaluate(
                 &scan,
                 control,
                 &visible.surface,
                 registration.clone(),
-                &config,
+                &mut NoHooks,
             ),
             None => {
                 let mut o = planned.outcome.clone();
@@ -824,8 +840,7 @@ impl Session {
                 o
             }
         };
-        let out = to_js(&verdict(&outcome))?;
-        let offline = planned.offline.clone();
+        let out = to_js(&verdict(&outcome, &s.timer))?;
         s.planned = Some(Planned {
             outcome,
             offline,
@@ -855,7 +870,7 @@ impl Session {
         ))
     }
 
-    /// The last plan's full outcome (path, registration, metrics), as plain data.
+    /// The last plan's full outcome (path, registration, metrics, checks), as plain data.
     pub fn outcome(&self) -> Result<JsValue, JsValue> {
         let s = self.state.borrow();
         to_js(&s.planned()?.outcome)
@@ -865,14 +880,16 @@ impl Session {
     /// of the surface, on the scanner's side), NaN beyond `max_mm`: the colour-scaled view.
     #[wasm_bindgen(js_name = scanDeviations)]
     pub fn scan_deviations(&self, max_mm: f64) -> Result<Vec<f32>, JsValue> {
-        let s = self.state.borrow();
+        let mut s = self.state.borrow_mut();
+        let scan = s.scan()?;
+        let cad = s.cad()?;
         let planned = s.planned()?;
         let Some((registration, _, visible)) = &planned.offline else {
-            return Err(js_error("there is no registration in online mode"));
+            return Err(Error::Sequence(Sequence::Online).into());
         };
         Ok(plan::scan_deviations(
-            &*s.cad()?,
-            &*s.scan()?,
+            &cad,
+            &scan,
             &visible.surface,
             &registration.robot_from_cad,
             max_mm,
@@ -880,81 +897,54 @@ impl Session {
     }
 }
 
+impl Session {
+    /// The pipeline's visibility stage for the page: `{samples, coverage, points}`, plus
+    /// `{gpuSamples, agreement}` and the GPU's samples as `points` when a GPU buffer is given.
+    fn visibility(
+        &self,
+        view: &View,
+        placed: DAffine3,
+        gpu: Option<GpuDepth<'_>>,
+    ) -> Result<JsValue, JsValue> {
+        let mut s = self.state.borrow_mut();
+        let cad = s.cad()?;
+        let config = s.config.clone();
+        let visible = Pipeline::new(&config).visibility(&cad, view, placed, gpu, &mut s.timer)?;
+        let out = Object::new();
+        set(&out, "samples", &JsValue::from(visible.surface.len()))?;
+        match &visible.gpu {
+            Some(g) => {
+                set(&out, "gpuSamples", &JsValue::from(g.surface.len()))?;
+                set(&out, "agreement", &JsValue::from(g.agreement))?;
+                set(&out, "coverage", &JsValue::from(g.coverage))?;
+                set(&out, "points", &flat(&g.surface.points))?;
+            }
+            None => {
+                set(&out, "coverage", &JsValue::from(visible.coverage))?;
+                set(&out, "points", &flat(&visible.surface.points))?;
+            }
+        }
+        s.planned = None;
+        s.visible = Some(Rc::new(visible));
+        Ok(out.into())
+    }
+}
+
 fn go_outcome(s: &State) -> Result<&Planned, JsValue> {
     let planned = s.planned()?;
     if !planned.outcome.go {
-        return Err(js_error(format!(
-            "NO-GO: nothing to export: {}",
-            planned.outcome.failed.join("; ")
-        )));
+        return Err(Error::NothingToExport {
+            reasons: planned.outcome.sentences().join("; "),
+        }
+        .into());
     }
     Ok(planned)
-}
-
-/// The fraction of area-uniform CAD samples (the settings' count) on which two depth buffers
-/// of the CAD placed at `placed`, seen from `view`, agree about visibility.
-fn agreement(
-    cad: &Cad,
-    a: &DepthBuffer,
-    b: &DepthBuffer,
-    view: &View,
-    placed: &DAffine3,
-    config: &Config,
-) -> f64 {
-    let clip_from_cad = view.clip_from_robot() * DMat4::from(*placed);
-    let samples = visibility::sample_surface(&cad.mesh, config.samples, 0xa9ee);
-    let tolerance = config.visibility.tolerance_mm;
-    let va = visibility::visible(a, &clip_from_cad, &samples.points, tolerance);
-    let vb = visibility::visible(b, &clip_from_cad, &samples.points, tolerance);
-    let same = va.iter().zip(&vb).filter(|(x, y)| x == y).count();
-    same as f64 / va.len().max(1) as f64
-}
-
-fn store_visible(
-    s: &mut State,
-    surface: Surface,
-    robot_from_cad: DAffine3,
-    coverage: f64,
-) -> Result<JsValue, JsValue> {
-    let out = Object::new();
-    set(&out, "samples", &JsValue::from(surface.len()))?;
-    set(&out, "coverage", &JsValue::from(coverage))?;
-    set(&out, "points", &flat(&surface.points))?;
-    s.planned = None;
-    s.visible = Some(Rc::new(Visible {
-        surface,
-        robot_from_cad,
-    }));
-    Ok(out.into())
-}
-
-fn depth_buffer(depth: Vec<f32>, width: u32, height: u32) -> Result<DepthBuffer, JsValue> {
-    if width == 0 || height == 0 || depth.len() != width as usize * height as usize {
-        return Err(js_error(format!(
-            "the depth buffer has {} values, not width x height = {} x {}",
-            depth.len(),
-            width,
-            height
-        )));
-    }
-    Ok(DepthBuffer {
-        width,
-        height,
-        depth,
-    })
 }
 
 fn parse_clicks(clicks: JsValue) -> Result<Vec<Click>, JsValue> {
     let clicks: Vec<Click> = serde_wasm_bindgen::from_value(clicks)
         .map_err(|e| js_error(format!("the clicks are unusable: {e} — {TAPS}")))?;
-    for (i, c) in clicks.iter().enumerate() {
-        let finite = c.origin.iter().chain(&c.direction).all(|v| v.is_finite());
-        if !finite || c.direction().length_squared() < 1e-24 {
-            return Err(js_error(format!(
-                "click {i} has no usable ray: origin and direction must be finite and the direction non-zero — {TAPS}"
-            )));
-        }
-    }
+    crate::job::check_clicks(&clicks, TAPS)?;
     Ok(clicks)
 }
 

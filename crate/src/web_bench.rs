@@ -406,8 +406,9 @@ impl Bench {
             stat.json(json!({"samples": surface.len()})),
         );
 
-        let control =
-            plan::tag_cad(&cad_fine, &self.clicks, &config, "clicks.json").map_err(js_error)?;
+        let control = plan::Pipeline::new(&config)
+            .tag(&cad_fine, &self.clicks, "clicks.json", &mut plan::NoHooks)
+            .map_err(js_error)?;
         self.shared = Some(Shared { control });
         Ok(Value::Object(out).to_string())
     }
@@ -636,26 +637,21 @@ impl Bench {
                 drop(scan_bytes);
                 let scan = Scan::from_mesh(mesh, &scan_file, sha);
                 let load_scan = split() + scan_hash_ms;
-                let control = plan::tag_cad(&cad, clicks, &config, "clicks.json")?;
-                let depth = plan::render_cad(&cad, view, &DAffine3::IDENTITY);
-                let visible = plan::visible_cad(
-                    &cad,
-                    &depth,
-                    &view.clip_from_robot(),
-                    &DAffine3::IDENTITY,
-                    &config,
-                );
-                let visibility = split();
-                let reg = crate::registration::register(
-                    &visible,
-                    scan.view(),
-                    DAffine3::IDENTITY,
-                    &config.icp,
-                    |_| true,
-                )?;
-                let register = split();
-                let outcome = plan::evaluate(&scan, &control, &visible, reg, &config);
-                let evaluate = split();
+                let request = plan::Request {
+                    clicks,
+                    clicks_file: "clicks.json",
+                    view,
+                    view_file: "view.json",
+                    initial: DAffine3::IDENTITY,
+                };
+                let start = clock.now();
+                let mut timer = plan::StageTimer::new(|| (clock.now() - start) / 1e3);
+                let outcome =
+                    plan::Pipeline::new(&config).run(&cad, &scan, &request, &mut timer)?;
+                let s = |stage| 1e3 * timer.of(stage);
+                let visibility = s(plan::Stage::Tag) + s(plan::Stage::Visibility);
+                let register = s(plan::Stage::Register);
+                let evaluate = s(plan::Stage::Evaluate);
                 Ok((
                     outcome,
                     [load_cad, load_scan, visibility, register, evaluate],
@@ -688,7 +684,7 @@ impl Bench {
             .as_ref()
             .ok_or_else(|| JsError::new("the offline plan has no registration"))?;
         let mut extra = json!({
-            "go": outcome.go, "failed": outcome.failed, "iterations": reg.iterations,
+            "go": outcome.go, "failed": outcome.sentences(), "iterations": reg.iterations,
             "file_mb": round((cad_js.length() + scan_js.length()) as f64 / (1024.0 * 1024.0), 2),
             "sha256": if cad_sha.is_some() { "Web Crypto, outside wasm" } else { "in wasm" },
             "web_crypto_ms": [round(cad_hash_ms, 3), round(scan_hash_ms, 3)],

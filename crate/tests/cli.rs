@@ -422,3 +422,64 @@ fn online_mode_writes_a_path_without_registration() {
         assert!((*w - *e).length() < 0.1, "online weld {w:?} vs {e:?}");
     }
 }
+
+/// A registration that cannot be carried out (the scan 300 mm away from where the CAD is
+/// placed: no scan point within the ICP's window) is a NO-GO like any other, and the report
+/// says why, in data.
+#[test]
+fn a_failed_registration_is_a_no_go_with_its_report() {
+    let dir = sample_dir("far-scan");
+    let scan = io::read_scan(
+        &std::fs::read(dir.join("scan.ply")).unwrap(),
+        "scan.ply",
+        io::Units::Mm,
+    )
+    .unwrap();
+    let far = scan.transformed(&glam::DAffine3::from_translation(DVec3::new(
+        300.0, 0.0, 0.0,
+    )));
+    std::fs::write(
+        dir.join("far.ply"),
+        io::ply::write_binary(&Mesh::from_points(far.positions)),
+    )
+    .unwrap();
+    let out = weldpath(
+        &[
+            "plan",
+            "--cad",
+            "tjoint.stl",
+            "--scan",
+            "far.ply",
+            "--job",
+            "job.json",
+            "--out",
+            "far.xml",
+            "--report",
+            "far-report.json",
+        ],
+        &dir,
+    );
+    assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
+    assert!(!dir.join("far.xml").exists());
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("far-report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["verdict"], "no-go");
+    let checks = report["checks"].as_array().unwrap();
+    assert_eq!(checks.len(), 1, "{checks:?}");
+    assert_eq!(checks[0]["check"], "registration");
+    assert_eq!(checks[0]["failure"]["reason"], "too_few_pairs");
+    assert!(checks[0]["failure"]["pairs"].as_u64().unwrap() < 12);
+    assert_eq!(report["failed"][0], stderr_line(&out));
+}
+
+/// The failed check the CLI printed (the line after "NO-GO: nothing written.").
+fn stderr_line(out: &Output) -> String {
+    let text = stderr(out);
+    let line = text
+        .lines()
+        .skip_while(|l| !l.starts_with("NO-GO"))
+        .nth(1)
+        .unwrap_or_default();
+    line.trim_start_matches("  - ").to_string()
+}

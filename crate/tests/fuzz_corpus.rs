@@ -96,13 +96,14 @@ fn export(data: &[u8]) {
         .collect();
     let outcome = Outcome {
         go: data.first().is_some_and(|b| b & 1 == 1),
-        failed: vec![get(5)],
+        mode: weldpath::plan::Mode::Offline,
+        checks: Vec::new(),
         points,
         registration: None,
         global: None,
         local_rmse_mm: Some(num(9)),
         thresholds: Thresholds::default(),
-        free_direction: None,
+        free_motion: None,
         spread_mm: None,
     };
     let sources = Sources {

@@ -18,8 +18,17 @@ fn data_file(relative: &str) -> Option<Vec<u8>> {
     );
     match std::fs::read(&path) {
         Ok(bytes) => Some(bytes),
+        // CI has shared/ beside the clone: there a missing file is a failure, not a skip.
+        Err(e) if std::env::var_os("CI").is_some() => {
+            panic!("{path} is not available ({e}); CI must have ../shared/data")
+        }
         Err(e) => {
-            eprintln!("note: skipping, {path} is not available ({e})");
+            // Straight to the terminal: libtest keeps a passing test's eprintln! to itself.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr().lock(),
+                "note: SKIPPED the checks on {path}: it is not available ({e})"
+            );
             None
         }
     }

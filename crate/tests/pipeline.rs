@@ -4,9 +4,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use glam::{DAffine3, DVec3};
+use weldpath::checks::{Check, FreeMotion};
 use weldpath::job::{Click, Config, IcpMethod, Matching};
 use weldpath::mesh::Mesh;
-use weldpath::plan::{self, Cad, Outcome, Scan};
+use weldpath::plan::{Cad, NoHooks, Outcome, Pipeline, Scan};
+
+mod common;
 use weldpath::sample::{self, ScanNoise, TJointParams};
 
 struct Case {
@@ -44,23 +47,21 @@ fn run_case(
         Mesh::from_points(scan_mesh.positions)
     };
     let cad = Cad::from_mesh(cad_mesh, "tjoint.stl", String::new()).unwrap();
-    let control = plan::tag_cad(&cad, &job.clicks, config, "clicks.json").unwrap();
+    let control = common::tag(&cad, &job.clicks, config);
     let truth = control
         .iter()
         .map(|c| robot_from_cad_true.transform_point3(c.p2))
         .collect();
     let scan = Scan::from_mesh(scan_mesh, "scan.ply", String::new());
     let view = job.view.unwrap();
-    let outcome = plan::plan(
+    let outcome = common::plan(
         &cad,
         &scan,
         &job.clicks,
         "clicks.json",
         &view,
-        None,
         &DAffine3::IDENTITY,
         config,
-        |_| true,
     )
     .unwrap();
     Case {
@@ -112,7 +113,7 @@ fn misplaced_part_weld_points_within_0_1_mm_point_cloud() {
         assert!(
             case.outcome.go,
             "{deg} deg {mm} mm: {:?}",
-            case.outcome.failed
+            case.outcome.checks
         );
         assert!(worst < 0.1, "{deg} deg {mm} mm: weld errors {errors:?}");
     }
@@ -129,7 +130,7 @@ fn misplaced_part_weld_points_within_0_1_mm_meshed_scan() {
         assert!(
             case.outcome.go,
             "{deg} deg {mm} mm: {:?}",
-            case.outcome.failed
+            case.outcome.checks
         );
         assert!(worst < 0.1, "{deg} deg {mm} mm: weld errors {errors:?}");
     }
@@ -174,9 +175,24 @@ fn leaning_web_is_refused() {
             case.outcome.global.unwrap().rmse_mm,
             case.outcome.local_rmse_mm,
             case.outcome.global.unwrap().overlap,
-            case.outcome.failed
+            case.outcome.checks
         );
         assert!(!case.outcome.go, "a web leaning {lean} deg must be refused");
+        // The leaning web is a shape difference: the global RMSE check is what refuses it.
+        let global = case.outcome.checks.iter().find_map(|c| match c {
+            Check::GlobalRmse {
+                rmse_mm,
+                threshold_mm,
+            } => Some((*rmse_mm, *threshold_mm)),
+            _ => None,
+        });
+        let (rmse, threshold) = global.unwrap_or_else(|| {
+            panic!(
+                "lean {lean} deg: no global RMSE check failed: {:?}",
+                case.outcome.checks
+            )
+        });
+        assert!(rmse > threshold, "lean {lean} deg: {rmse} <= {threshold}");
     }
 }
 
@@ -194,7 +210,9 @@ fn online_mode_picks_on_the_scan() {
             direction: (*p - eye).normalize().to_array(),
         })
         .collect();
-    let outcome = plan::plan_online(&scan, &clicks, "clicks.json", &Config::default()).unwrap();
+    let outcome = Pipeline::new(&Config::default())
+        .run_online(&scan, &clicks, "clicks.json", &mut NoHooks)
+        .unwrap();
     assert!(outcome.go && outcome.registration.is_none());
     for (p, truth) in outcome.points.iter().zip(&sj.expected_weld_points) {
         let e = (p.weld.position - *truth).length();
@@ -205,7 +223,8 @@ fn online_mode_picks_on_the_scan() {
         origin: [1000.0, 1000.0, 1000.0],
         direction: [1.0, 0.0, 0.0],
     }];
-    let e = plan::plan_online(&scan, &missed, "clicks.json", &Config::default())
+    let e = Pipeline::new(&Config::default())
+        .run_online(&scan, &missed, "clicks.json", &mut NoHooks)
         .unwrap_err()
         .to_string();
     assert!(e.contains("click 0") && e.contains("clicks.json"), "{e}");
@@ -231,31 +250,28 @@ fn scan_that_leaves_the_slide_free_is_refused() {
     );
     let scan = Scan::from_mesh(Mesh::from_points(scan.positions), "scan.ply", String::new());
     let job = sample::sample_job(1).job;
-    let outcome = plan::plan(
+    let outcome = common::plan(
         &cad,
         &scan,
         &job.clicks,
         "clicks.json",
         &job.view.unwrap(),
-        None,
         &DAffine3::IDENTITY,
         &Config::default(),
-        |_| true,
     )
     .unwrap();
     assert!(!outcome.go);
-    let free = outcome.free_direction.clone().expect("a free direction");
+    let Some(FreeMotion::Slide { direction }) = outcome.free_motion else {
+        panic!("a free slide expected: {:?}", outcome.free_motion);
+    };
+    // The weld runs along x: that is the slide nothing stops.
+    assert!(direction[0].abs() > 0.99, "{direction:?}");
     assert!(
-        free.contains("slide along (1.00, 0.0")
-            || free.contains("slide along (-1.00, 0.0")
-            || free.contains("slide along (-1.00, -0.0")
-            || free.contains("slide along (1.00, -0.0"),
-        "{free}"
-    );
-    assert!(
-        outcome.failed.iter().any(|f| f.contains("does not pin")),
+        outcome.checks.contains(&Check::FreeMotion {
+            motion: FreeMotion::Slide { direction }
+        }),
         "{:?}",
-        outcome.failed
+        outcome.checks
     );
 }
 
@@ -280,7 +296,7 @@ fn sample_cad_and_control() -> (Cad, Vec<weldpath::tagging::ControlPoint>) {
         String::new(),
     )
     .unwrap();
-    let control = plan::tag_cad(&cad, &job.clicks, &Config::default(), "c.json").unwrap();
+    let control = common::tag(&cad, &job.clicks, &Config::default());
     (cad, control)
 }
 
@@ -293,16 +309,14 @@ fn plan_sample_clicks(
     t: &DAffine3,
 ) -> (Outcome, f64) {
     let job = sample::sample_job(1).job;
-    let outcome = plan::plan(
+    let outcome = common::plan(
         cad,
         scan,
         &job.clicks,
         "c.json",
         &job.view.unwrap(),
-        None,
         &DAffine3::IDENTITY,
         &Config::default(),
-        |_| true,
     )
     .unwrap();
     let worst = outcome
@@ -343,7 +357,7 @@ fn scan_spacing_from_fine_to_coarse() {
         assert!(
             outcome.go,
             "spacing {:.2}: {:?}",
-            scan.spacing_mm, outcome.failed
+            scan.spacing_mm, outcome.checks
         );
         assert!(worst < 0.1, "spacing {:.2}: {worst}", scan.spacing_mm);
     }
@@ -372,8 +386,8 @@ fn a_dense_scan_is_thinned_with_normals_from_the_voxel_grid() {
     );
     assert!(s.positions.len() > 800_000, "{}", s.positions.len());
     let scan = Scan::from_mesh(Mesh::from_points(s.positions), "s.ply", String::new());
-    assert!(scan.points.len() <= plan::WORKING_POINTS);
-    assert!(scan.points.len() > plan::WORKING_POINTS / 2);
+    assert!(scan.points.len() <= weldpath::plan::WORKING_POINTS);
+    assert!(scan.points.len() > weldpath::plan::WORKING_POINTS / 2);
     let pca = weldpath::spatial::estimate_normals(
         &Mesh::from_points(scan.points.clone()),
         &scan.index,
@@ -425,6 +439,6 @@ fn a_dense_scan_is_thinned_with_normals_from_the_voxel_grid() {
     );
     let (outcome, worst) = plan_sample_clicks(&cad, &scan, &control, &t);
     eprintln!("dense scan: worst weld {worst:.4} mm");
-    assert!(outcome.go, "{:?}", outcome.failed);
+    assert!(outcome.go, "{:?}", outcome.checks);
     assert!(worst < 0.05, "{worst}");
 }

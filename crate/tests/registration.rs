@@ -29,14 +29,10 @@ fn random_rigid_transforms_are_recovered() {
     .unwrap();
     let view = sample::sample_job(1).job.view.unwrap();
     let config = Config::default();
-    let depth = plan::render_cad(&cad, &view, &DAffine3::IDENTITY);
-    let visible = plan::visible_cad(
-        &cad,
-        &depth,
-        &view.clip_from_robot(),
-        &DAffine3::IDENTITY,
-        &config,
-    );
+    let visible = plan::Pipeline::new(&config)
+        .visibility(&cad, &view, DAffine3::IDENTITY, None, &mut plan::NoHooks)
+        .unwrap()
+        .surface;
     let mut rng = Rng::new(99);
     for case in 0..12u64 {
         let deg = rng.uniform(0.5, 6.0);

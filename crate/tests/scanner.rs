@@ -371,23 +371,21 @@ fn plan_on_a_stripe_scan_matches_plan_on_the_truth() {
     let view = job.view.unwrap();
     let plan_on = |mesh: Mesh, name: &str| {
         let scan = Scan::from_mesh(mesh, name, String::new());
-        plan::plan(
-            &cad,
-            &scan,
-            &job.clicks,
-            "clicks.json",
-            &view,
-            None,
-            &DAffine3::IDENTITY,
-            &config,
-            |_| true,
-        )
-        .unwrap()
+        let request = plan::Request {
+            clicks: &job.clicks,
+            clicks_file: "clicks.json",
+            view: &view,
+            view_file: "view.json",
+            initial: DAffine3::IDENTITY,
+        };
+        plan::Pipeline::new(&config)
+            .run(&cad, &scan, &request, &mut plan::NoHooks)
+            .unwrap()
     };
     let on_stripes = plan_on(stripes, "stripes.png");
     let on_truth = plan_on(truth, "truth.ply");
-    assert!(on_stripes.go, "{:?}", on_stripes.failed);
-    assert!(on_truth.go, "{:?}", on_truth.failed);
+    assert!(on_stripes.go, "{:?}", on_stripes.checks);
+    assert!(on_truth.go, "{:?}", on_truth.checks);
     let expected = sample::sample_job(1).expected_weld_points;
     for (i, (a, b)) in on_stripes.points.iter().zip(&on_truth.points).enumerate() {
         let d = (a.weld.position - b.weld.position).length();

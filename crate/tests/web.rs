@@ -1,10 +1,16 @@
 //! The browser boundary ([`weldpath::web::Session`]) in headless Chromium:
-//! `cargo test -p weldpath --target wasm32-unknown-unknown --tests` (the runner is set in
-//! .cargo/config.toml). Skipped natively. The sample job is generated in-test.
+//! `cargo test -p weldpath --target wasm32-unknown-unknown --test web` (the runner is set in
+//! .cargo/config.toml). Skipped natively. The sample job is generated once, in-test.
+//!
+//! The tests run in a dedicated worker, as the app's session does, and every test is async and
+//! yields to the browser between its heavy steps ([`breathe`]): the runner polls the page over
+//! WebDriver with a fixed limit, and a test that held the thread for 20 s on a busy machine
+//! failed the run. No single step here takes more than about a second.
 #![cfg(target_arch = "wasm32")]
 #![allow(clippy::unwrap_used)]
 
 use std::collections::HashMap;
+use std::rc::Rc;
 
 use glam::{DAffine3, DMat4};
 use js_sys::{Function, Reflect};
@@ -14,23 +20,48 @@ use wasm_bindgen_test::*;
 use weldpath::export::{self, Sources};
 use weldpath::io::Units;
 use weldpath::job::{Config, Job};
-use weldpath::plan::{self, Cad, Scan};
+use weldpath::plan::{self, Cad, NoHooks, Pipeline, Request, Scan, ScanBuilder};
 use weldpath::web::Session;
 
-wasm_bindgen_test_configure!(run_in_browser);
+wasm_bindgen_test_configure!(run_in_dedicated_worker);
 
 struct Sample {
     files: HashMap<String, Vec<u8>>,
     job: Job,
 }
 
-fn sample() -> Sample {
-    let job = weldpath::sample::sample_job(1);
-    let files = weldpath::sample::files(&job).into_iter().collect();
-    Sample {
-        files,
-        job: job.job,
-    }
+thread_local! {
+    static SAMPLE: std::cell::OnceCell<Rc<Sample>> = const { std::cell::OnceCell::new() };
+}
+
+/// The sample job (seed 1, as `weldpath sample` writes it), made once for all tests.
+fn sample() -> Rc<Sample> {
+    SAMPLE.with(|s| {
+        s.get_or_init(|| {
+            let job = weldpath::sample::sample_job(1);
+            let files = weldpath::sample::files(&job).into_iter().collect();
+            Rc::new(Sample {
+                files,
+                job: job.job,
+            })
+        })
+        .clone()
+    })
+}
+
+/// Lets the browser run its own tasks (the test runner's polling) before going on.
+async fn breathe() {
+    let promise = js_sys::Promise::new(&mut |resolve, _| {
+        let global = js_sys::global();
+        let set_timeout: Function = Reflect::get(&global, &JsValue::from_str("setTimeout"))
+            .unwrap()
+            .dyn_into()
+            .unwrap();
+        set_timeout
+            .call2(&global, &resolve, &JsValue::from(0))
+            .unwrap();
+    });
+    JsFuture::from(promise).await.unwrap();
 }
 
 fn get(value: &JsValue, key: &str) -> JsValue {
@@ -75,22 +106,24 @@ fn loaded(s: &Sample) -> Session {
     session
 }
 
-/// What `weldpath plan --cad tjoint.stl --scan scan.ply --job job.json` computes, by calling
-/// the core directly.
+/// What `weldpath plan --cad tjoint.stl --scan scan.ply --job job.json` computes: the core's
+/// pipeline on the same bytes.
 fn core_plan(s: &Sample) -> (String, String) {
     let config = &s.job.config;
     let cad = Cad::from_bytes(&s.files["tjoint.stl"], "tjoint.stl", Units::Mm).unwrap();
     let scan = Scan::from_bytes(&s.files["scan.ply"], "scan.ply", Units::Mm).unwrap();
     let view = s.job.view.unwrap();
-    let initial = DAffine3::IDENTITY;
-    let control = plan::tag_cad(&cad, &s.job.clicks, config, "job.json").unwrap();
-    let depth = plan::render_cad(&cad, &view, &initial);
-    let visible = plan::visible_cad(&cad, &depth, &view.clip_from_robot(), &initial, config);
-    let reg =
-        weldpath::registration::register(&visible, scan.view(), initial, &config.icp, |_| true)
-            .unwrap();
-    let outcome = plan::evaluate(&scan, &control, &visible, reg, config);
-    assert!(outcome.go, "{:?}", outcome.failed);
+    let request = Request {
+        clicks: &s.job.clicks,
+        clicks_file: "job.json",
+        view: &view,
+        view_file: "job.json",
+        initial: DAffine3::IDENTITY,
+    };
+    let outcome = Pipeline::new(config)
+        .run(&cad, &scan, &request, &mut NoHooks)
+        .unwrap();
+    assert!(outcome.go, "{:?}", outcome.checks);
     let sources = Sources {
         cad: Some(("tjoint.stl".into(), cad.sha256.clone())),
         scan: ("scan.ply".into(), scan.sha256.clone()),
@@ -101,6 +134,44 @@ fn core_plan(s: &Sample) -> (String, String) {
     )
 }
 
+/// A session with the sample's CAD, `scan` as its scan (a file of the sample, or a stripe
+/// image with the sample's calibration and pose) and the job's settings, registered from
+/// the job's view: the verdict.
+async fn registered(s: &Sample, scan: &str) -> (Session, JsValue) {
+    let session = Session::new();
+    session
+        .load_cad(s.files["tjoint.stl"].clone(), "tjoint.stl", "mm", None)
+        .unwrap();
+    if scan.ends_with(".png") {
+        let text = |name: &str| String::from_utf8(s.files[name].clone()).unwrap();
+        session
+            .add_stripe_scan(
+                &s.files[scan],
+                scan,
+                &text("scanner-calibration.json"),
+                "scanner-calibration.json",
+                &text("scanner-pose.json"),
+                "scanner-pose.json",
+                None,
+            )
+            .unwrap();
+    } else {
+        session
+            .add_scan(s.files[scan].clone(), scan, "mm", None)
+            .unwrap();
+    }
+    let text = String::from_utf8(s.files["job.json"].clone()).unwrap();
+    session.parse_job(&text, "job.json").unwrap();
+    breathe().await;
+    session
+        .compute_visibility_cpu(view(&s.job), &identity())
+        .unwrap();
+    breathe().await;
+    let on_step = Function::new_with_args("p", "return true;");
+    let verdict = register(&session, s, &on_step).await.unwrap();
+    (session, verdict)
+}
+
 async fn register(session: &Session, s: &Sample, on_step: &Function) -> Result<JsValue, String> {
     let promise = session
         .register(clicks(&s.job), &identity(), on_step.clone())
@@ -109,15 +180,18 @@ async fn register(session: &Session, s: &Sample, on_step: &Function) -> Result<J
 }
 
 #[wasm_bindgen_test]
-fn tags_the_sample_clicks_like_the_core() {
+async fn tags_the_sample_clicks_like_the_core() {
     let s = sample();
+    breathe().await;
     let session = loaded(&s);
     let tagged = session.tag(clicks(&s.job)).unwrap();
     assert_eq!(get(&tagged, "frame").as_string().as_deref(), Some("cad"));
     let points: js_sys::Array = get(&tagged, "points").dyn_into().unwrap();
     assert_eq!(points.length(), 5);
     let cad = Cad::from_bytes(&s.files["tjoint.stl"], "tjoint.stl", Units::Mm).unwrap();
-    let control = plan::tag_cad(&cad, &s.job.clicks, &Config::default(), "c").unwrap();
+    let control = Pipeline::new(&Config::default())
+        .tag(&cad, &s.job.clicks, "c", &mut NoHooks)
+        .unwrap();
     for (k, c) in control.iter().enumerate() {
         let p2: Vec<f64> =
             serde_wasm_bindgen::from_value(get(&points.get(k as u32), "p2")).unwrap();
@@ -126,7 +200,7 @@ fn tags_the_sample_clicks_like_the_core() {
 }
 
 #[wasm_bindgen_test]
-fn errors_are_js_errors_with_the_core_message() {
+async fn errors_are_js_errors_with_the_core_message() {
     let session = Session::new();
     let e = message(
         session
@@ -159,7 +233,9 @@ fn errors_are_js_errors_with_the_core_message() {
     assert!(e.contains("no verdict"), "{e}");
 
     let s = sample();
+    breathe().await;
     let session = loaded(&s);
+    breathe().await;
     let away = serde_wasm_bindgen::to_value(&[weldpath::job::Click {
         origin: [0.0, 0.0, 1000.0],
         direction: [0.0, 0.0, 1.0],
@@ -179,47 +255,83 @@ fn errors_are_js_errors_with_the_core_message() {
 #[wasm_bindgen_test]
 async fn cpu_visibility_registration_and_export_match_the_core() {
     let s = sample();
+    breathe().await;
     let session = loaded(&s);
     let visible = session
         .compute_visibility_cpu(view(&s.job), &identity())
         .unwrap();
     assert!(get(&visible, "samples").as_f64().unwrap() > 10_000.0);
+    breathe().await;
     let steps = js_sys::Array::new();
     let on_step = Function::new_with_args("p", "this.push(p); return Promise.resolve(true);");
     let on_step: Function = on_step.bind0(&steps);
     let verdict = register(&session, &s, &on_step).await.unwrap();
     assert_eq!(get(&verdict, "verdict").as_string().as_deref(), Some("GO"));
+    let checks = js_sys::Array::from(&get(&verdict, "checks"));
+    assert_eq!(checks.length(), 0);
     assert!(steps.length() >= 3, "progress after every step");
     let last = steps.get(steps.length() - 1);
     assert_eq!(
         get(&last, "iteration").as_f64(),
         get(&verdict, "iterations").as_f64()
     );
+    // The stages' times come from the pipeline's hook, as the CLI's report does.
+    let timings = get(&verdict, "timings");
+    for stage in [
+        "load_cad",
+        "load_scan",
+        "visibility",
+        "tag",
+        "register",
+        "evaluate",
+    ] {
+        let t = get(&timings, stage).as_f64();
+        assert!(t.is_some_and(|t| t >= 0.0), "{stage}: {t:?}");
+    }
+    breathe().await;
     let (xml, rapid) = core_plan(&s);
     assert_eq!(session.export_xml().unwrap(), xml);
     assert_eq!(session.export_rapid().unwrap(), rapid);
     assert!(xml.contains("verdict=\"go\""));
+}
 
-    // A threshold the fit cannot meet: NO-GO, and nothing to export.
+#[wasm_bindgen_test]
+async fn a_threshold_the_fit_cannot_meet_is_no_go_with_its_check() {
+    let s = sample();
+    let (session, verdict) = registered(&s, "scan.ply").await;
+    assert_eq!(get(&verdict, "verdict").as_string().as_deref(), Some("GO"));
     let mut config = s.job.config.clone();
     config.thresholds.global_mm = 1e-6;
     session
         .set_config(serde_wasm_bindgen::to_value(&config).unwrap())
         .unwrap();
+    breathe().await;
     let verdict = session.reevaluate().unwrap();
     assert_eq!(
         get(&verdict, "verdict").as_string().as_deref(),
         Some("NO-GO")
     );
+    let checks = js_sys::Array::from(&get(&verdict, "checks"));
+    assert_eq!(checks.length(), 1);
+    let check = checks.get(0);
+    assert_eq!(
+        get(&check, "check").as_string().as_deref(),
+        Some("global_rmse")
+    );
+    assert_eq!(get(&check, "threshold_mm").as_f64(), Some(1e-6));
+    let rmse = get(&check, "rmse_mm").as_f64().unwrap();
+    assert!(rmse > 0.001 && rmse < 0.1, "{rmse}");
     let failed: Vec<String> = serde_wasm_bindgen::from_value(get(&verdict, "failed")).unwrap();
-    assert!(failed[0].contains("global RMSE"), "{failed:?}");
+    assert_eq!(failed.len(), 1);
+    assert!(failed[0].starts_with("global RMSE"), "{failed:?}");
     let e = message(session.export_xml().unwrap_err());
     assert!(e.starts_with("NO-GO"), "{e}");
+}
 
-    // The distance view: one value per scan point, most of them close to the CAD.
-    session
-        .set_config(serde_wasm_bindgen::to_value(&s.job.config).unwrap())
-        .unwrap();
+#[wasm_bindgen_test]
+async fn the_distance_view_has_one_value_per_scan_point() {
+    let s = sample();
+    let (session, _) = registered(&s, "scan.ply").await;
     let d = session.scan_deviations(5.0).unwrap();
     let points = weldpath::io::read_scan(&s.files["scan.ply"], "scan.ply", Units::Mm).unwrap();
     assert_eq!(d.len(), points.positions.len());
@@ -231,9 +343,81 @@ async fn cpu_visibility_registration_and_export_match_the_core() {
     );
 }
 
+/// The browser's exports of a golden case (crate/tests/cases/<case>) are its expected files.
+async fn golden(case: &str, scan: &str, xml: &str, rapid: &str) {
+    let s = sample();
+    let (session, verdict) = registered(&s, scan).await;
+    assert_eq!(
+        get(&verdict, "verdict").as_string().as_deref(),
+        Some("GO"),
+        "{case}"
+    );
+    assert_eq!(session.export_xml().unwrap(), xml, "{case}: path.xml");
+    assert_eq!(session.export_rapid().unwrap(), rapid, "{case}: path.mod");
+}
+
+#[wasm_bindgen_test]
+async fn golden_sample() {
+    golden(
+        "sample",
+        "scan.ply",
+        include_str!("cases/sample/path.xml"),
+        include_str!("cases/sample/path.mod"),
+    )
+    .await;
+}
+
+#[wasm_bindgen_test]
+async fn golden_meshed_scan() {
+    golden(
+        "meshed-scan",
+        "scan-meshed.ply",
+        include_str!("cases/meshed-scan/path.xml"),
+        include_str!("cases/meshed-scan/path.mod"),
+    )
+    .await;
+}
+
+#[wasm_bindgen_test]
+async fn golden_stripe_image() {
+    golden(
+        "stripe-image",
+        "stripes.png",
+        include_str!("cases/stripe-image/path.xml"),
+        include_str!("cases/stripe-image/path.mod"),
+    )
+    .await;
+}
+
+#[wasm_bindgen_test]
+async fn golden_online() {
+    let s = sample();
+    let session = Session::new();
+    session
+        .add_scan(s.files["scan.ply"].clone(), "scan.ply", "mm", None)
+        .unwrap();
+    breathe().await;
+    let clicks: weldpath::job::Clicks =
+        weldpath::job::Clicks::from_json(include_str!("cases/online/clicks.json"), "clicks.json")
+            .unwrap();
+    let verdict = session
+        .plan_online(serde_wasm_bindgen::to_value(&clicks.clicks).unwrap())
+        .unwrap();
+    assert_eq!(get(&verdict, "verdict").as_string().as_deref(), Some("GO"));
+    assert_eq!(
+        session.export_xml().unwrap(),
+        include_str!("cases/online/path.xml")
+    );
+    assert_eq!(
+        session.export_rapid().unwrap(),
+        include_str!("cases/online/path.mod")
+    );
+}
+
 #[wasm_bindgen_test]
 async fn registration_can_be_cancelled_between_steps() {
     let s = sample();
+    breathe().await;
     let session = loaded(&s);
     session
         .compute_visibility_cpu(view(&s.job), &identity())
@@ -257,8 +441,9 @@ async fn registration_can_be_cancelled_between_steps() {
 }
 
 #[wasm_bindgen_test]
-fn a_depth_buffer_equal_to_the_cpu_one_agrees_fully() {
+async fn a_depth_buffer_equal_to_the_cpu_one_agrees_fully() {
     let s = sample();
+    breathe().await;
     let session = loaded(&s);
     let cad = Cad::from_bytes(&s.files["tjoint.stl"], "tjoint.stl", Units::Mm).unwrap();
     let v = s.job.view.unwrap();
@@ -273,6 +458,7 @@ fn a_depth_buffer_equal_to_the_cpu_one_agrees_fully() {
         .visibility_agreement(empty, view(&s.job), &identity())
         .unwrap();
     assert!(agreement < 0.9, "{agreement}");
+    breathe().await;
     // The GPU path with the CPU's buffer is the CPU path.
     let clip = Session::clip_from_robot(view(&s.job)).unwrap();
     assert_eq!(clip, v.clip_from_robot().to_cols_array().to_vec());
@@ -311,7 +497,7 @@ fn a_depth_buffer_equal_to_the_cpu_one_agrees_fully() {
 }
 
 #[wasm_bindgen_test]
-fn a_job_round_trips_to_the_same_file() {
+async fn a_job_round_trips_to_the_same_file() {
     let s = sample();
     let session = Session::new();
     let text = String::from_utf8(s.files["job.json"].clone()).unwrap();
@@ -320,8 +506,9 @@ fn a_job_round_trips_to_the_same_file() {
 }
 
 #[wasm_bindgen_test]
-fn scan_patches_merge_like_the_cli() {
+async fn scan_patches_merge_like_the_cli() {
     let s = sample();
+    breathe().await;
     let session = Session::new();
     let bytes = &s.files["scan.ply"];
     session
@@ -332,7 +519,13 @@ fn scan_patches_merge_like_the_cli() {
     let info = session
         .add_scan(bytes.clone(), "b.ply", "mm", Some(given))
         .unwrap();
-    let scan = Scan::from_patches(&[(bytes, "a.ply"), (bytes, "b.ply")], Units::Mm).unwrap();
+    let mut builder = ScanBuilder::new();
+    for name in ["a.ply", "b.ply"] {
+        builder
+            .add_file(bytes.clone(), name, Units::Mm, None)
+            .unwrap();
+    }
+    let scan = builder.finish();
     assert_eq!(get(&info, "sha256").as_string().unwrap(), scan.sha256);
     // `sha256sum a.ply b.ply | cut -d' ' -f1 | sha256sum`.
     let one = plan::sha256_hex(bytes);
@@ -355,8 +548,9 @@ fn scan_patches_merge_like_the_cli() {
 }
 
 #[wasm_bindgen_test]
-fn a_stripe_image_becomes_the_cores_patch_with_its_detection() {
+async fn a_stripe_image_becomes_the_cores_patch_with_its_detection() {
     let s = sample();
+    breathe().await;
     let text = |name: &str| String::from_utf8(s.files[name].clone()).unwrap();
     let (calibration, pose) = (text("scanner-calibration.json"), text("scanner-pose.json"));
     let image = &s.files["stripes.png"];
@@ -377,6 +571,7 @@ fn a_stripe_image_becomes_the_cores_patch_with_its_detection() {
     let p = DAffine3::from_mat4(weldpath::job::parse_pose(&pose, "p").unwrap());
     let patch = weldpath::scanner::scan_png(image, "stripes.png", &c, &p).unwrap();
     let scan = Scan::from_mesh(patch, "stripes.png", plan::sha256_hex(image));
+    breathe().await;
     assert_eq!(get(&info, "name").as_string().unwrap(), "stripes.png");
     assert_eq!(get(&info, "sha256").as_string().unwrap(), scan.sha256);
     assert_eq!(

@@ -149,3 +149,35 @@ pub fn line_diff(expected: &str, got: &str) -> Option<String> {
     }
     Some(out.join("\n"))
 }
+
+/// The offline chain as `weldpath plan` runs it ([`weldpath::plan::Pipeline::run`]), with
+/// `file` naming the clicks and the view in messages.
+pub fn plan(
+    cad: &weldpath::plan::Cad,
+    scan: &weldpath::plan::Scan,
+    clicks: &[weldpath::job::Click],
+    file: &str,
+    view: &weldpath::job::View,
+    initial: &glam::DAffine3,
+    config: &weldpath::job::Config,
+) -> weldpath::Result<weldpath::plan::Outcome> {
+    let request = weldpath::plan::Request {
+        clicks,
+        clicks_file: file,
+        view,
+        view_file: file,
+        initial: *initial,
+    };
+    weldpath::plan::Pipeline::new(config).run(cad, scan, &request, &mut weldpath::plan::NoHooks)
+}
+
+/// The clicks tagged on the CAD model (eqs. 1-6), as the pipeline's first stage does.
+pub fn tag(
+    cad: &weldpath::plan::Cad,
+    clicks: &[weldpath::job::Click],
+    config: &weldpath::job::Config,
+) -> Vec<weldpath::tagging::ControlPoint> {
+    weldpath::plan::Pipeline::new(config)
+        .tag(cad, clicks, "clicks.json", &mut weldpath::plan::NoHooks)
+        .unwrap()
+}

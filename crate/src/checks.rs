@@ -1,0 +1,230 @@
+//! The trust checks of a plan as data: each failed check with its figures, turned into a
+//! sentence only where a person reads it (the CLI, the page, the report's `failed`).
+//!
+//! Entry points: [`Check`] (one failed check; its `Display` is the sentence), [`FreeMotion`]
+//! and [`free_motion`] (the motion a scan leaves unconstrained, from the registration's normal
+//! equations).
+//!
+//! The checks, in the order a verdict lists them (paper section 6 and what the paper's method
+//! needs to be trusted): the registration ran; global RMSE; local RMSE; overlap; no free
+//! motion; repeatable from nearby starts; every weld point moved onto the scan.
+
+use std::fmt;
+
+use glam::DVec3;
+use serde::Serialize;
+
+use crate::error::RegistrationFailure;
+use crate::registration::Registration;
+use crate::translation::TranslationFailure;
+
+/// One failed check, with the figures behind it. Lengths in mm, directions in the robot frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "check", rename_all = "snake_case")]
+pub enum Check {
+    /// The ICP could not be carried out at all.
+    Registration {
+        /// Why.
+        failure: RegistrationFailure,
+    },
+    /// The global RMSE (visible CAD to scan) exceeds its threshold (NaN fails too).
+    GlobalRmse {
+        /// The figure, mm.
+        rmse_mm: f64,
+        /// The threshold, mm.
+        threshold_mm: f64,
+    },
+    /// The local RMSE at the weld points exceeds its threshold.
+    LocalRmse {
+        /// The figure, mm.
+        rmse_mm: f64,
+        /// The threshold, mm.
+        threshold_mm: f64,
+    },
+    /// The scan covers too little of the visible CAD.
+    Overlap {
+        /// Fraction of visible CAD samples inside the scan's coverage.
+        overlap: f64,
+        /// The minimum.
+        minimum: f64,
+    },
+    /// The scan leaves a motion of the part unconstrained.
+    FreeMotion {
+        /// The motion.
+        motion: FreeMotion,
+    },
+    /// Registrations from nearby starts end too far apart at the weld points.
+    NotRepeatable {
+        /// Largest distance at the weld points, mm (infinite when a start failed).
+        spread_mm: f64,
+        /// The local threshold it is held against, mm.
+        threshold_mm: f64,
+        /// How far the starts were turned, degrees.
+        start_deg: f64,
+        /// How far the starts were shifted, mm.
+        start_mm: f64,
+    },
+    /// A weld point could not be moved onto the scan.
+    PointNotMoved {
+        /// 0-based index of the point in path order.
+        index: usize,
+        /// Why.
+        reason: TranslationFailure,
+    },
+}
+
+/// A motion the scan does not pin down.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum FreeMotion {
+    /// No direction is usable (no correspondences carry information).
+    Every,
+    /// A slide along `direction` (unit, robot frame).
+    Slide {
+        /// Unit direction, robot frame.
+        direction: [f64; 3],
+    },
+    /// A turn about `axis` (unit, robot frame).
+    Turn {
+        /// Unit axis, robot frame.
+        axis: [f64; 3],
+    },
+}
+
+impl fmt::Display for FreeMotion {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let v = |d: &[f64; 3]| format!("({:.2}, {:.2}, {:.2})", d[0], d[1], d[2]);
+        match self {
+            FreeMotion::Every => write!(f, "every direction (no usable correspondences)"),
+            FreeMotion::Slide { direction } => {
+                write!(f, "a slide along {} (robot frame)", v(direction))
+            }
+            FreeMotion::Turn { axis } => {
+                write!(f, "a turn about the axis {} (robot frame)", v(axis))
+            }
+        }
+    }
+}
+
+impl fmt::Display for Check {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Check::Registration { failure } => write!(f, "registration failed: {failure}"),
+            Check::GlobalRmse { rmse_mm, threshold_mm } => write!(
+                f,
+                "global RMSE {rmse_mm:.3} mm is above the threshold {threshold_mm:.3} mm: the part differs from its CAD model or is misplaced beyond reach; re-place the part, re-scan, or check the CAD"
+            ),
+            Check::LocalRmse { rmse_mm, threshold_mm } => write!(
+                f,
+                "local RMSE {rmse_mm:.3} mm at the weld points is above the threshold {threshold_mm:.3} mm: the weld area differs from the CAD model"
+            ),
+            Check::Overlap { overlap, minimum } => write!(
+                f,
+                "overlap {overlap:.3} is below the minimum {minimum:.3}: the scan covers too little of the visible CAD; scan the weld area or compute visibility from the scanner's side"
+            ),
+            Check::FreeMotion { motion } => write!(
+                f,
+                "the scan does not pin the part down: it leaves {motion} free, so ICP cannot find the pose; scan a face that stops that motion (a plate's end, a rib, a hole) or compute visibility from a view that sees one"
+            ),
+            Check::NotRepeatable {
+                spread_mm,
+                threshold_mm,
+                start_deg,
+                start_mm,
+            } => write!(
+                f,
+                "the registration is not repeatable: starting {start_deg} deg and {start_mm} mm away ends up to {spread_mm:.3} mm apart at the weld points (more than the local threshold {threshold_mm:.3} mm); pre-orient the CAD closer to the part or scan more of it"
+            ),
+            Check::PointNotMoved { index, reason } => {
+                write!(f, "point {index} could not be moved onto the scan: {reason}")
+            }
+        }
+    }
+}
+
+/// Stiffness of the weakest direction relative to the strongest below which the scan is taken
+/// not to constrain that direction (measured: 0.045 for the sample T-joint with its rib, 1e-16
+/// for the same part without the rib, whose slide along the weld nothing stops).
+const FREE_DIRECTION_RATIO: f64 = 1e-3;
+
+/// The motion the registration's normal equations leave free, or `None` when every direction
+/// is pinned down.
+pub fn free_motion(registration: &Registration) -> Option<FreeMotion> {
+    let ev = registration.constraint_eigenvalues;
+    let strongest = ev[5];
+    let usable = strongest > 0.0; // false for NaN too
+    if !usable {
+        return Some(FreeMotion::Every);
+    }
+    if ev[0] >= FREE_DIRECTION_RATIO * strongest {
+        return None;
+    }
+    let v = registration.weakest_direction;
+    let rotation = DVec3::new(v[0], v[1], v[2]);
+    let translation = DVec3::new(v[3], v[4], v[5]);
+    let unit = |d: DVec3| d.normalize_or_zero().to_array();
+    Some(if translation.length() >= rotation.length() {
+        FreeMotion::Slide {
+            direction: unit(translation),
+        }
+    } else {
+        FreeMotion::Turn {
+            axis: unit(rotation),
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sentences_carry_the_figures() {
+        let c = Check::GlobalRmse {
+            rmse_mm: 0.41234,
+            threshold_mm: 0.3,
+        };
+        assert!(c
+            .to_string()
+            .starts_with("global RMSE 0.412 mm is above the threshold 0.300 mm"));
+        let c = Check::FreeMotion {
+            motion: FreeMotion::Slide {
+                direction: [0.0, 1.0, 0.0],
+            },
+        };
+        assert!(c
+            .to_string()
+            .contains("it leaves a slide along (0.00, 1.00, 0.00) (robot frame) free"));
+        let c = Check::PointNotMoved {
+            index: 3,
+            reason: TranslationFailure::Missed,
+        };
+        assert!(c
+            .to_string()
+            .starts_with("point 3 could not be moved onto the scan: its approach ray"));
+    }
+
+    #[test]
+    fn checks_serialise_as_tagged_data() {
+        let c = Check::PointNotMoved {
+            index: 2,
+            reason: TranslationFailure::Sparse,
+        };
+        let v = serde_json::to_value(c).unwrap();
+        assert_eq!(
+            v,
+            serde_json::json!({"check": "point_not_moved", "index": 2, "reason": "Sparse"})
+        );
+        let c = Check::Registration {
+            failure: RegistrationFailure::TooFewPairs {
+                pairs: 0,
+                window_mm: 25.0,
+            },
+        };
+        let v = serde_json::to_value(c).unwrap();
+        assert_eq!(
+            v,
+            serde_json::json!({"check": "registration", "failure": {"reason": "too_few_pairs", "pairs": 0, "window_mm": 25.0}})
+        );
+    }
+}
