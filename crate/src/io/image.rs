@@ -1,8 +1,9 @@
-//! PNG stripe images of the structured-light scanner ([`crate::scanner`]): 8- and 16-bit
-//! grayscale in and out.
+//! Grayscale stripe images (what the structured-light scanner reads) and their PNG files: 8- and
+//! 16-bit grayscale in and out.
 //!
-//! Entry points: [`read`] (PNG bytes to a [`StripeImage`]; colour images are converted to their
-//! luma, 16-bit stays 16-bit) and [`write_png`].
+//! Entry points: [`StripeImage`] (with its [`Pixels`]), the image the scanner reads and the
+//! simulator writes; [`read`] (PNG bytes to a [`StripeImage`]; colour images are converted to
+//! their luma, 16-bit stays 16-bit) and [`write_png`].
 
 use std::io::Cursor;
 
@@ -10,7 +11,57 @@ use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{DynamicImage, ExtendedColorType, ImageEncoder, ImageFormat};
 
 use crate::error::{Error, Result};
-use crate::scanner::{Pixels, StripeImage};
+
+/// Pixel values of a grayscale image, row-major, row 0 at the top.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Pixels {
+    /// 8-bit, full scale 255.
+    Gray8(Vec<u8>),
+    /// 16-bit, full scale 65535.
+    Gray16(Vec<u16>),
+    /// Floating point, full scale 1 (noise-free simulations; written as 16-bit PNG).
+    Float(Vec<f32>),
+}
+
+/// A grayscale stripe image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StripeImage {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// `width * height` values.
+    pub pixels: Pixels,
+}
+
+impl StripeImage {
+    /// The value at (`column`, `row`) as a fraction of full scale; `None` outside the image.
+    pub fn value(&self, column: u32, row: u32) -> Option<f64> {
+        if column >= self.width || row >= self.height {
+            return None;
+        }
+        let i = row as usize * self.width as usize + column as usize;
+        match &self.pixels {
+            Pixels::Gray8(p) => p.get(i).map(|&x| x as f64 / 255.0),
+            Pixels::Gray16(p) => p.get(i).map(|&x| x as f64 / 65535.0),
+            Pixels::Float(p) => p.get(i).map(|&x| x as f64),
+        }
+    }
+
+    /// The number of values, which must be `width * height`.
+    pub fn len(&self) -> usize {
+        match &self.pixels {
+            Pixels::Gray8(p) => p.len(),
+            Pixels::Gray16(p) => p.len(),
+            Pixels::Float(p) => p.len(),
+        }
+    }
+
+    /// True when the image has no pixels.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
 
 /// The eight bytes every PNG file starts with.
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];

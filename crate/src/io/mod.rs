@@ -10,7 +10,7 @@
 //! | OBJ | [`obj`] | yes | |
 //! | glTF 2.0 `.glb` / `.gltf` (data URIs) | [`gltf`] | yes | `.glb` |
 //! | XYZ / CSV / TXT point lists | [`xyz`] | yes | |
-//! | PNG stripe images (8/16-bit gray) | [`image`] | yes | yes |
+//! | PNG stripe images (8/16-bit gray; [`image::StripeImage`]) | [`image`] | yes | yes |
 
 pub mod gltf;
 pub mod image;

@@ -82,6 +82,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 
+pub use crate::io::image::{Pixels, StripeImage};
 pub use reconstruct::{reconstruct, Centre, Detection, Reconstruction, Segment, Stats, Traces};
 pub use simulate::{
     simulate, BitDepth, ImageModel, Score, Simulation, TruthSample, MATCH_PX, NO_STRIPE,
@@ -355,57 +356,6 @@ impl Calibration {
             });
         }
         Ok(())
-    }
-}
-
-/// Pixel values of a grayscale image, row-major, row 0 at the top.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Pixels {
-    /// 8-bit, full scale 255.
-    Gray8(Vec<u8>),
-    /// 16-bit, full scale 65535.
-    Gray16(Vec<u16>),
-    /// Floating point, full scale 1 (noise-free simulations; written as 16-bit PNG).
-    Float(Vec<f32>),
-}
-
-/// A grayscale stripe image.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StripeImage {
-    /// Width, pixels.
-    pub width: u32,
-    /// Height, pixels.
-    pub height: u32,
-    /// `width * height` values.
-    pub pixels: Pixels,
-}
-
-impl StripeImage {
-    /// The value at (`column`, `row`) as a fraction of full scale; `None` outside the image.
-    pub fn value(&self, column: u32, row: u32) -> Option<f64> {
-        if column >= self.width || row >= self.height {
-            return None;
-        }
-        let i = row as usize * self.width as usize + column as usize;
-        match &self.pixels {
-            Pixels::Gray8(p) => p.get(i).map(|&x| x as f64 / 255.0),
-            Pixels::Gray16(p) => p.get(i).map(|&x| x as f64 / 65535.0),
-            Pixels::Float(p) => p.get(i).map(|&x| x as f64),
-        }
-    }
-
-    /// The number of values, which must be `width * height`.
-    pub fn len(&self) -> usize {
-        match &self.pixels {
-            Pixels::Gray8(p) => p.len(),
-            Pixels::Gray16(p) => p.len(),
-            Pixels::Float(p) => p.len(),
-        }
-    }
-
-    /// True when the image has no pixels.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
 }
 
