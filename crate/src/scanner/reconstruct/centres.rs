@@ -1,0 +1,140 @@
+//! Step 1 of [`super::reconstruct()`], centres: the stripe centres of every image column, with
+//! their sub-pixel rows (a Gaussian fit) and widths.
+//!
+//! Entry points: [`detect`] (the centres, row by row) and [`by_column`] (the same, column by
+//! column), giving [`Peak`]s.
+
+/// The least fraction of its fitted Gaussian that the pixels two rows from a centre must keep
+/// (less half the least contrast).
+const PROFILE_TOLERANCE: f64 = 0.5;
+
+/// A centre during detection.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Peak {
+    pub(super) column: u32,
+    pub(super) row: f64,
+    pub(super) amplitude: f32,
+    pub(super) sigma: f32,
+    /// The profile is whole (not cut by a silhouette, a shadow's edge or a sharp fold).
+    pub(super) whole: bool,
+}
+
+/// Step 1: the stripe centres, row by row (so sorted by row within each column).
+pub(super) fn detect<T: Copy + PartialOrd + Into<f32>>(
+    pixels: &[T],
+    w: usize,
+    h: usize,
+    scale: f32,
+    min_contrast: f32,
+    radius: usize,
+) -> Vec<Peak> {
+    let mut peaks = Vec::new();
+    if h < 3 {
+        return peaks;
+    }
+    let lesser = |a: T, b: T| if a < b { a } else { b };
+    // Candidates first, branch-free over a whole row (the compiler vectorises it): brighter
+    // than the pixel above, at least as bright as the one below and the two two rows away, and
+    // half the least contrast above the darker of those two.
+    let quick = 0.5 * min_contrast / scale;
+    let mut candidate = vec![0u8; w];
+    for r in 1..h - 1 {
+        let up = &pixels[(r - 1) * w..r * w];
+        let mid = &pixels[r * w..(r + 1) * w];
+        let down = &pixels[(r + 1) * w..(r + 2) * w];
+        let up2 = &pixels[r.saturating_sub(2) * w..][..w];
+        let down2 = &pixels[(r + 2).min(h - 1) * w..][..w];
+        for (k, flag) in candidate.iter_mut().enumerate() {
+            let (x, u, d, u2, d2) = (mid[k], up[k], down[k], up2[k], down2[k]);
+            let x_f: f32 = x.into();
+            let near: f32 = lesser(u2, d2).into();
+            *flag = ((x > u) & (x >= d) & (x >= u2) & (x >= d2) & (x_f - near >= quick)) as u8;
+        }
+        let lo = r.saturating_sub(radius);
+        let hi = (r + radius).min(h - 1);
+        for (chunk_index, chunk) in candidate.chunks(8).enumerate() {
+            if chunk.iter().all(|&f| f == 0) {
+                continue;
+            }
+            for (offset, &flag) in chunk.iter().enumerate() {
+                if flag == 0 {
+                    continue;
+                }
+                let c = chunk_index * 8 + offset;
+                let x = mid[c];
+                let xf: f32 = x.into() * scale;
+                let mut background = x;
+                for rr in lo..=hi {
+                    background = lesser(background, pixels[rr * w + c]);
+                }
+                let b: f32 = background.into() * scale;
+                let m = (xf - b) as f64;
+                if m < min_contrast as f64 {
+                    continue;
+                }
+                let a = (up[c].into() * scale - b) as f64;
+                let z = (down[c].into() * scale - b) as f64;
+                // A stripe's profile: both neighbours above the background, log-concave.
+                if !(a > 0.0 && z > 0.0) {
+                    continue;
+                }
+                let (la, lm, lz) = (a.ln(), m.ln(), z.ln());
+                let curvature = la + lz - 2.0 * lm;
+                if curvature.is_nan() || curvature >= 0.0 {
+                    continue;
+                }
+                let delta = 0.5 * (la - lz) / curvature;
+                let sigma = (-1.0 / curvature).sqrt();
+                // The pixels two rows away must not fall far below the fitted Gaussian: a profile
+                // cut by a silhouette or a shadow's edge gives a biased centre. Such a centre still
+                // takes its place among the stripes of its column, but gives no point.
+                let mut whole = true;
+                if r >= 2 && r + 2 < h {
+                    let fits = |k: f64, value: f32| {
+                        let predicted = m * (0.5 * (k - delta).powi(2) * curvature).exp();
+                        (value * scale - b) as f64
+                            >= PROFILE_TOLERANCE * predicted - 0.5 * min_contrast as f64
+                    };
+                    whole = fits(-2.0, up2[c].into()) && fits(2.0, down2[c].into());
+                }
+                peaks.push(Peak {
+                    column: c as u32,
+                    row: r as f64 + delta.clamp(-1.0, 1.0),
+                    amplitude: m as f32,
+                    sigma: sigma as f32,
+                    whole,
+                });
+            }
+        }
+    }
+    peaks
+}
+
+/// Sorts the centres by column (stable: rows stay sorted); returns them and each column's
+/// start (`w + 1` entries).
+pub(super) fn by_column(peaks: Vec<Peak>, w: usize) -> (Vec<Peak>, Vec<u32>) {
+    let mut start = vec![0u32; w + 1];
+    for p in &peaks {
+        start[p.column as usize + 1] += 1;
+    }
+    for c in 0..w {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut sorted = vec![
+        Peak {
+            column: 0,
+            row: 0.0,
+            amplitude: 0.0,
+            sigma: 0.0,
+            whole: false,
+        };
+        peaks.len()
+    ];
+    for p in peaks {
+        let slot = &mut fill[p.column as usize];
+        sorted[*slot as usize] = p;
+        *slot += 1;
+    }
+    (sorted, start)
+}

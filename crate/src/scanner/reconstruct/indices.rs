@@ -1,0 +1,370 @@
+//! Step 4 of [`super::reconstruct()`], indices: the stripe index of every segment, spread from
+//! the reference segments over the edges between segments, never guessed.
+//!
+//! Entry point: [`index_segments`].
+
+use super::adjacency::Edge;
+use super::{Detection, Segment, Stats, NONE};
+
+/// An edge is strong when its segments are stacked over at least this fraction of the columns
+/// they share, and over [`STRONG_COLUMNS`] times `min_segment_px` columns: two neighbouring
+/// stripes of one surface are stacked wherever both exist, a near and a far stripe at an
+/// occluding edge only briefly.
+const STRONG_FRACTION: f64 = 0.5;
+
+/// See [`STRONG_FRACTION`].
+const STRONG_COLUMNS: u32 = 3;
+
+/// The share of the weight of the weak edges between two groups that one offset needs for the
+/// groups to be joined.
+const UNANIMITY: f64 = 0.9;
+
+/// Most rounds of joining groups through weak edges.
+const MAX_ROUNDS: usize = 256;
+
+/// Most restarts of the joining step; beyond them, every group still in conflict is left
+/// unindexed.
+const MAX_RESTARTS: usize = 400;
+
+/// A conflicting edge weaker than this fraction of the weakest edge it contradicts is taken as
+/// noise and dropped alone.
+const WEAK_EDGE_FRACTION: u32 = 4;
+
+/// Union-find keeping `label(x) - label(parent(x))`.
+struct OffsetSets {
+    parent: Vec<u32>,
+    offset: Vec<i32>,
+    size: Vec<u32>,
+    path: Vec<u32>,
+}
+
+/// What joining two segments did.
+enum Join {
+    Merged,
+    Consistent,
+    Conflict,
+}
+
+impl OffsetSets {
+    fn new(n: usize) -> OffsetSets {
+        OffsetSets {
+            parent: (0..n as u32).collect(),
+            offset: vec![0; n],
+            size: vec![1; n],
+            path: Vec::new(),
+        }
+    }
+
+    /// The root of `x` and `label(x) - label(root)`.
+    fn find(&mut self, x: u32) -> (u32, i32) {
+        let mut r = x;
+        self.path.clear();
+        while self.parent[r as usize] != r {
+            self.path.push(r);
+            r = self.parent[r as usize];
+        }
+        for &n in self.path.iter().rev() {
+            let p = self.parent[n as usize];
+            if p != r {
+                self.offset[n as usize] += self.offset[p as usize];
+            }
+            self.parent[n as usize] = r;
+        }
+        (r, if x == r { 0 } else { self.offset[x as usize] })
+    }
+
+    /// Records `label(b) = label(a) + d`.
+    fn join(&mut self, a: u32, b: u32, d: i32) -> Join {
+        let (ra, pa) = self.find(a);
+        let (rb, pb) = self.find(b);
+        if ra == rb {
+            return if pb - pa == d {
+                Join::Consistent
+            } else {
+                Join::Conflict
+            };
+        }
+        // label(rb) - label(ra) = pa + d - pb.
+        let delta = pa + d - pb;
+        if self.size[ra as usize] >= self.size[rb as usize] {
+            self.parent[rb as usize] = ra;
+            self.offset[rb as usize] = delta;
+            self.size[ra as usize] += self.size[rb as usize];
+        } else {
+            self.parent[ra as usize] = rb;
+            self.offset[ra as usize] = -delta;
+            self.size[rb as usize] += self.size[ra as usize];
+        }
+        Join::Merged
+    }
+}
+
+/// The tree edges (indices into `edges`) on the path from `from` to `to`, `None` if they are
+/// not connected by `tree`.
+fn tree_path(
+    node_count: usize,
+    edges: &[Edge],
+    tree: &[usize],
+    from: u32,
+    to: u32,
+) -> Option<Vec<usize>> {
+    let mut adjacency: Vec<Vec<(u32, usize)>> = vec![Vec::new(); node_count];
+    for &e in tree {
+        let Edge { a, b, .. } = edges[e];
+        adjacency[a as usize].push((b, e));
+        adjacency[b as usize].push((a, e));
+    }
+    let mut via = vec![(NONE, usize::MAX); node_count];
+    via[from as usize] = (from, usize::MAX);
+    let mut queue = std::collections::VecDeque::from([from]);
+    while let Some(n) = queue.pop_front() {
+        if n == to {
+            break;
+        }
+        for &(m, e) in &adjacency[n as usize] {
+            if via[m as usize].0 == NONE {
+                via[m as usize] = (n, e);
+                queue.push_back(m);
+            }
+        }
+    }
+    if via[to as usize].0 == NONE {
+        return None;
+    }
+    let mut path = Vec::new();
+    let mut n = to;
+    while n != from {
+        let (p, e) = via[n as usize];
+        path.push(e);
+        n = p;
+    }
+    Some(path)
+}
+
+/// The nodes reachable from `start` over `tree` without crossing edge `cut`.
+fn tree_side(
+    node_count: usize,
+    edges: &[Edge],
+    tree: &[usize],
+    cut: usize,
+    start: u32,
+) -> Vec<bool> {
+    let mut adjacency: Vec<Vec<u32>> = vec![Vec::new(); node_count];
+    for &e in tree {
+        if e != cut {
+            let Edge { a, b, .. } = edges[e];
+            adjacency[a as usize].push(b);
+            adjacency[b as usize].push(a);
+        }
+    }
+    let mut seen = vec![false; node_count];
+    seen[start as usize] = true;
+    let mut stack = vec![start];
+    while let Some(n) = stack.pop() {
+        for &m in &adjacency[n as usize] {
+            if !seen[m as usize] {
+                seen[m as usize] = true;
+                stack.push(m);
+            }
+        }
+    }
+    seen
+}
+
+/// Step 4 continued: joins groups through the weak edges between them, where those edges
+/// agree: for each pair of groups, the offsets the edges between them imply are weighed, and
+/// the groups are joined when one offset carries at least [`UNANIMITY`] of the weight (and
+/// `min_votes`); a pair whose edges disagree (the links across an occluding edge do) stays
+/// apart. In rounds, strongest agreement first, each group joining at most once per round (its
+/// votes change when it grows), until nothing changes.
+fn merge_unanimous(sets: &mut OffsetSets, weak: &[Edge], min_votes: u64) {
+    use std::collections::HashMap;
+    for _ in 0..MAX_ROUNDS {
+        // (root a, root b) with a < b -> offset label(b) - label(a) -> weight.
+        let mut votes: HashMap<(u32, u32), HashMap<i32, u64>> = HashMap::new();
+        for e in weak {
+            let (ra, pa) = sets.find(e.a);
+            let (rb, pb) = sets.find(e.b);
+            if ra == rb {
+                continue;
+            }
+            let delta = pa + e.offset - pb;
+            let (key, delta) = if ra < rb {
+                ((ra, rb), delta)
+            } else {
+                ((rb, ra), -delta)
+            };
+            *votes.entry(key).or_default().entry(delta).or_default() += e.support as u64;
+        }
+        let mut decided: Vec<(u64, u32, u32, i32)> = votes
+            .into_iter()
+            .filter_map(|((a, b), ballot)| {
+                let total: u64 = ballot.values().sum();
+                let (&delta, &best) = ballot
+                    .iter()
+                    .max_by(|x, y| x.1.cmp(y.1).then(y.0.cmp(x.0)))?;
+                (best as f64 >= UNANIMITY * total as f64 && best >= min_votes)
+                    .then_some((best, a, b, delta))
+            })
+            .collect();
+        if decided.is_empty() {
+            return;
+        }
+        decided.sort_by(|x, y| y.0.cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        // One merge per group and round: a group's votes change when it grows.
+        let mut touched = std::collections::HashSet::new();
+        let mut merged = false;
+        for (_, a, b, delta) in decided {
+            if touched.contains(&a) || touched.contains(&b) {
+                continue;
+            }
+            touched.insert(a);
+            touched.insert(b);
+            if matches!(sets.join(a, b, delta), Join::Merged) {
+                merged = true;
+            }
+        }
+        if !merged {
+            return;
+        }
+    }
+}
+
+/// Step 4: the stripe index of every segment.
+pub(super) fn index_segments(
+    segments: &[Segment],
+    all_edges: &[Edge],
+    reference: &[bool],
+    reference_index: i32,
+    det: &Detection,
+    stats: &mut Stats,
+) -> Vec<Option<i32>> {
+    let count = segments.len();
+    // Strong edges: two segments stacked over most of the columns they share.
+    let strong = |e: &Edge| {
+        let (sa, sb) = (&segments[e.a as usize], &segments[e.b as usize]);
+        let shared = sa.last_column.min(sb.last_column) as i64
+            - sa.first_column.max(sb.first_column) as i64
+            + 1;
+        e.offset != 0
+            && e.support >= STRONG_COLUMNS * det.min_segment_px
+            && e.support as f64 >= STRONG_FRACTION * shared as f64
+    };
+    let edges: Vec<Edge> = all_edges.iter().copied().filter(|e| strong(e)).collect();
+    let weak: Vec<Edge> = all_edges.iter().copied().filter(|e| !strong(e)).collect();
+    let edges = &edges[..];
+    let mut banned = vec![false; edges.len()];
+    let mut unresolved = Vec::new();
+    let mut restart = 0;
+    let mut sets = loop {
+        let mut sets = OffsetSets::new(count);
+        let mut tree: Vec<usize> = Vec::new();
+        let mut again = false;
+        unresolved.clear();
+        for (e, &edge) in edges.iter().enumerate() {
+            if banned[e] {
+                continue;
+            }
+            let Edge {
+                a,
+                b,
+                support,
+                offset,
+            } = edge;
+            match sets.join(a, b, offset) {
+                Join::Merged => tree.push(e),
+                Join::Consistent => {}
+                Join::Conflict => {
+                    let Some(path) = tree_path(count, edges, &tree, a, b) else {
+                        banned[e] = true;
+                        continue;
+                    };
+                    let weakest = path
+                        .iter()
+                        .copied()
+                        .min_by(|&x, &y| edges[x].support.cmp(&edges[y].support).then(y.cmp(&x)));
+                    let Some(weakest) = weakest else {
+                        banned[e] = true;
+                        continue;
+                    };
+                    if support * WEAK_EDGE_FRACTION < edges[weakest].support {
+                        banned[e] = true;
+                        continue;
+                    }
+                    if restart == MAX_RESTARTS {
+                        unresolved.push(a);
+                        continue;
+                    }
+                    stats.conflicts += 1;
+                    let Edge { a: wa, b: wb, .. } = edges[weakest];
+                    let side_a = tree_side(count, edges, &tree, weakest, wa);
+                    let side_b = tree_side(count, edges, &tree, weakest, wb);
+                    for (f, edge) in edges.iter().enumerate() {
+                        let (x, y) = (edge.a as usize, edge.b as usize);
+                        if (side_a[x] && side_b[y]) || (side_b[x] && side_a[y]) {
+                            banned[f] = true;
+                        }
+                    }
+                    banned[weakest] = true;
+                    banned[e] = true;
+                    again = true;
+                    break;
+                }
+            }
+        }
+        if !again {
+            break sets;
+        }
+        restart += 1;
+    };
+    merge_unanimous(&mut sets, &weak, det.min_segment_px as u64);
+    // Each group's offset from its reference segments.
+    let mut group_offset: Vec<Option<Option<i32>>> = vec![None; count];
+    for s in 0..count as u32 {
+        if !reference[s as usize] {
+            continue;
+        }
+        let (root, offset) = sets.find(s);
+        let implied = reference_index - offset;
+        let slot = &mut group_offset[root as usize];
+        *slot = match *slot {
+            None => Some(Some(implied)),
+            Some(Some(o)) if o == implied => Some(Some(o)),
+            _ => Some(None),
+        };
+    }
+    for a in unresolved.iter().copied() {
+        let (root, _) = sets.find(a);
+        group_offset[root as usize] = Some(None);
+    }
+    // Group sizes, to count the groups left unindexed (fragments of a few centres aside).
+    let mut group_centres = vec![0u32; count];
+    for s in 0..count as u32 {
+        let (root, _) = sets.find(s);
+        group_centres[root as usize] += segments[s as usize].centres;
+    }
+    let mut roots_seen = vec![false; count];
+    let mut labels = Vec::with_capacity(count);
+    for s in 0..count as u32 {
+        let (root, offset) = sets.find(s);
+        let first = !roots_seen[root as usize]
+            && group_centres[root as usize] >= det.min_segment_px * STRONG_COLUMNS;
+        roots_seen[root as usize] = true;
+        match group_offset[root as usize] {
+            Some(Some(o)) => labels.push(Some(o + offset)),
+            Some(None) => {
+                if first {
+                    stats.groups_with_disagreeing_references += 1;
+                }
+                labels.push(None);
+            }
+            None => {
+                if first {
+                    stats.groups_without_reference += 1;
+                }
+                labels.push(None);
+            }
+        }
+    }
+    labels
+}
