@@ -138,3 +138,80 @@ pub(super) fn by_column(peaks: Vec<Peak>, w: usize) -> (Vec<Peak>, Vec<u32>) {
     }
     (sorted, start)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Stripe width of the sample scanner: 2.5 px full width at half maximum.
+    const SIGMA: f64 = 2.5 / 2.354_820_045;
+
+    /// `w` identical columns of `h` rows: background 0.05 plus a Gaussian of height 0.8
+    /// centred on row `centre`; rows from `cut` on (if any) keep only the background.
+    fn columns(w: usize, h: usize, centre: f64, cut: Option<usize>) -> Vec<f32> {
+        let mut pixels = Vec::with_capacity(w * h);
+        for r in 0..h {
+            let g = (-(r as f64 - centre).powi(2) / (2.0 * SIGMA * SIGMA)).exp();
+            let value = if cut.is_some_and(|c| r >= c) {
+                0.05
+            } else {
+                0.05 + 0.8 * g
+            };
+            pixels.extend(std::iter::repeat_n(value as f32, w));
+        }
+        pixels
+    }
+
+    #[test]
+    fn a_gaussian_profile_gives_its_sub_pixel_row_and_width() {
+        for centre in [20.0, 20.3, 20.45, 20.7, 21.15] {
+            let peaks = detect(&columns(3, 40, centre, None), 3, 40, 1.0, 0.04, 6);
+            assert_eq!(peaks.len(), 3, "centre {centre}: {peaks:?}");
+            for (c, p) in peaks.iter().enumerate() {
+                assert_eq!(p.column, c as u32);
+                assert!((p.row - centre).abs() < 0.05, "{} for {centre}", p.row);
+                assert!((p.sigma as f64 - SIGMA).abs() < 0.02, "sigma {}", p.sigma);
+                // The height is the brightest pixel's, above the background.
+                let nearest = (centre.round() - centre).powi(2) / (2.0 * SIGMA * SIGMA);
+                let height = 0.8 * (-nearest).exp();
+                assert!(
+                    (p.amplitude as f64 - height).abs() < 1e-3,
+                    "{}",
+                    p.amplitude
+                );
+                assert!(p.whole);
+            }
+        }
+    }
+
+    #[test]
+    fn a_cut_profile_is_found_but_not_whole() {
+        // The Gaussian of row 20.3 stops two rows under its peak (row 22 and on are dark).
+        let peaks = detect(&columns(2, 40, 20.3, Some(22)), 2, 40, 1.0, 0.04, 6);
+        assert_eq!(peaks.len(), 2, "{peaks:?}");
+        assert!(peaks
+            .iter()
+            .all(|p| !p.whole && (p.row - 20.3).abs() < 0.05));
+        // Too faint: under the least contrast, nothing.
+        let faint: Vec<f32> = columns(2, 40, 20.3, None)
+            .iter()
+            .map(|v| v * 0.04)
+            .collect();
+        assert!(detect(&faint, 2, 40, 1.0, 0.04, 6).is_empty());
+    }
+
+    #[test]
+    fn by_column_keeps_rows_sorted_within_columns() {
+        let peak = |column, row| Peak {
+            column,
+            row,
+            amplitude: 0.5,
+            sigma: 1.0,
+            whole: true,
+        };
+        let (sorted, start) = by_column(vec![peak(1, 3.0), peak(0, 5.0), peak(1, 9.0)], 3);
+        assert_eq!(start, vec![0, 1, 3, 3]);
+        let rows: Vec<(u32, f64)> = sorted.iter().map(|p| (p.column, p.row)).collect();
+        assert_eq!(rows, vec![(0, 5.0), (1, 3.0), (1, 9.0)]);
+    }
+}

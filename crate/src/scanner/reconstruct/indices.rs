@@ -368,3 +368,137 @@ pub(super) fn index_segments(
     }
     labels
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A segment over columns `first..=last`, one centre per column.
+    fn segment(first: u32, last: u32) -> Segment {
+        Segment {
+            first_column: first,
+            last_column: last,
+            centres: last - first + 1,
+            reference: false,
+            stripe: None,
+        }
+    }
+
+    /// `label(b) = label(a) + offset`, seen in `support` columns.
+    fn edge(a: u32, b: u32, offset: i32, support: u32) -> Edge {
+        Edge {
+            a,
+            b,
+            support,
+            offset,
+        }
+    }
+
+    /// Strong edges need 3 x 2 = 6 columns; weak edges join with at least 2 votes.
+    fn detection() -> Detection {
+        Detection {
+            min_segment_px: 2,
+            ..Detection::default()
+        }
+    }
+
+    /// [`index_segments`] with the edges sorted as `reconstruct` sorts them (strongest first)
+    /// and reference index 45.
+    fn index(
+        segments: &[Segment],
+        mut edges: Vec<Edge>,
+        reference: &[bool],
+    ) -> (Vec<Option<i32>>, Stats) {
+        edges.sort_by(|x, y| {
+            y.support
+                .cmp(&x.support)
+                .then((x.a, x.b, x.offset).cmp(&(y.a, y.b, y.offset)))
+        });
+        let mut stats = Stats::default();
+        let labels = index_segments(segments, &edges, reference, 45, &detection(), &mut stats);
+        (labels, stats)
+    }
+
+    #[test]
+    fn indices_count_down_from_the_reference() {
+        let segments = vec![segment(0, 99); 4];
+        // 1 under 0, 2 under 1, 3 under 2; the reference is 1.
+        let edges = vec![edge(0, 1, -1, 100), edge(1, 2, -1, 90), edge(2, 3, -1, 80)];
+        let (labels, stats) = index(&segments, edges, &[false, true, false, false]);
+        assert_eq!(labels, vec![Some(46), Some(45), Some(44), Some(43)]);
+        assert_eq!(stats.conflicts, 0);
+        assert_eq!(stats.groups_without_reference, 0);
+        assert_eq!(stats.groups_with_disagreeing_references, 0);
+    }
+
+    #[test]
+    fn a_much_weaker_contradicting_edge_is_dropped() {
+        // 0 and 2 share no column, so the edge 0 -> 2 (10 columns) is strong, but it says 2 is
+        // one under 0 where the path through 1 (100 columns each) says two.
+        let segments = vec![segment(0, 99), segment(0, 199), segment(100, 199)];
+        let edges = vec![edge(0, 1, -1, 100), edge(1, 2, -1, 100), edge(0, 2, -1, 10)];
+        let (labels, stats) = index(&segments, edges, &[true, false, false]);
+        assert_eq!(labels, vec![Some(45), Some(44), Some(43)]);
+        assert_eq!(stats.conflicts, 0);
+    }
+
+    #[test]
+    fn a_contradiction_of_comparable_strength_cuts_the_weakest_link() {
+        // The path 0 -> 1 -> 2 (100 and 40 columns) says 2 is two under 0; the edge 0 -> 2
+        // (30 columns, more than a quarter of 40) says one. The weakest edge of the path (1 -> 2)
+        // is cut with every edge between {0, 1} and {2}, so 2 keeps no link to the reference.
+        let segments = vec![segment(0, 99), segment(0, 199), segment(150, 199)];
+        let edges = vec![edge(0, 1, -1, 100), edge(1, 2, -1, 40), edge(0, 2, -1, 30)];
+        let (labels, stats) = index(&segments, edges, &[true, false, false]);
+        assert_eq!(labels, vec![Some(45), Some(44), None]);
+        assert_eq!(stats.conflicts, 1);
+        assert_eq!(stats.groups_without_reference, 1);
+    }
+
+    #[test]
+    fn a_group_without_the_reference_stays_unindexed() {
+        let segments = vec![segment(0, 99); 4];
+        let edges = vec![edge(0, 1, -1, 100), edge(2, 3, -1, 100)];
+        let (labels, stats) = index(&segments, edges, &[true, false, false, false]);
+        assert_eq!(labels, vec![Some(45), Some(44), None, None]);
+        assert_eq!(stats.groups_without_reference, 1);
+        assert_eq!(stats.groups_with_disagreeing_references, 0);
+    }
+
+    #[test]
+    fn disagreeing_reference_candidates_leave_the_group_unindexed() {
+        // Two candidates two stripes apart in one group: either could be the reference.
+        let segments = vec![segment(0, 99); 4];
+        let edges = vec![
+            edge(0, 1, -1, 100),
+            edge(1, 2, -1, 100),
+            edge(2, 3, -1, 100),
+        ];
+        let (labels, stats) = index(&segments, edges, &[true, false, true, false]);
+        assert_eq!(labels, vec![None; 4]);
+        assert_eq!(stats.groups_with_disagreeing_references, 1);
+        assert_eq!(stats.groups_without_reference, 0);
+        // Two candidates that agree (0 is 45, so 1 is 44) index the group.
+        let edges = vec![
+            edge(0, 1, -1, 100),
+            edge(1, 2, -1, 100),
+            edge(2, 3, -1, 100),
+        ];
+        let (labels, _) = index(&segments, edges, &[true, false, false, false]);
+        assert_eq!(labels, vec![Some(45), Some(44), Some(43), Some(42)]);
+    }
+
+    #[test]
+    fn weak_edges_join_groups_only_where_they_agree() {
+        // Group {0, 1} holds the reference; 2 continues 1 (a "same stripe" weak link).
+        let segments = vec![segment(0, 99), segment(0, 99), segment(100, 199)];
+        let edges = vec![edge(0, 1, -1, 100), edge(1, 2, 0, 25)];
+        let (labels, _) = index(&segments, edges, &[true, false, false]);
+        assert_eq!(labels, vec![Some(45), Some(44), Some(44)]);
+        // Equal weight for "same stripe" and "one under": no offset has 90 %, 2 stays apart.
+        let edges = vec![edge(0, 1, -1, 100), edge(1, 2, 0, 25), edge(0, 2, 0, 25)];
+        let (labels, stats) = index(&segments, edges, &[true, false, false]);
+        assert_eq!(labels, vec![Some(45), Some(44), None]);
+        assert_eq!(stats.groups_without_reference, 1);
+    }
+}

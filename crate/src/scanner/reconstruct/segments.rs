@@ -188,3 +188,51 @@ pub(super) fn segments_of(
     }
     (segment, segments)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::centres::by_column;
+    use super::*;
+
+    #[test]
+    fn centres_link_into_segments_strongly_weakly_or_not_at_all() {
+        // Ten columns, three stripes: A climbs 0.1 px a column (one segment); B steps 0.8 px
+        // between columns 4 and 5 (more than max_join_bend_px: a weak link between two
+        // segments of 5, kept as their run has 10 centres); C jumps 3 px there (more than
+        // max_step_px: no link, and two chains of 5, under min_segment_px = 6, are dropped).
+        let mut peaks = Vec::new();
+        for c in 0..10u32 {
+            let after = c >= 5;
+            for row in [
+                10.0 + 0.1 * c as f64,
+                if after { 30.8 } else { 30.0 },
+                if after { 53.0 } else { 50.0 },
+            ] {
+                peaks.push(Peak {
+                    column: c,
+                    row,
+                    amplitude: 0.5,
+                    sigma: 1.0,
+                    whole: true,
+                });
+            }
+        }
+        let (peaks, start) = by_column(peaks, 10);
+        let det = Detection::default();
+        let (next, weak) = link_columns(&peaks, &start, 10, &det);
+        // Column c holds A, B, C as centres 3c, 3c + 1, 3c + 2.
+        assert_eq!(weak, vec![(13, 16)]);
+        assert_eq!(next[0], 3);
+        assert_eq!(next[13], NONE);
+        assert_eq!(next[14], NONE);
+        assert_eq!(next[11], 14);
+        let (segment, segments) = segments_of(&peaks, &start, &next, &weak, 10, &det);
+        let spans: Vec<(u32, u32, u32)> = segments
+            .iter()
+            .map(|s| (s.first_column, s.last_column, s.centres))
+            .collect();
+        assert_eq!(spans, vec![(0, 9, 10), (0, 4, 5), (5, 9, 5)]);
+        assert_eq!(&segment[12..18], &[0, 1, NONE, 0, 2, NONE]);
+        assert!(segment.iter().skip(2).step_by(3).all(|&s| s == NONE));
+    }
+}
