@@ -8,7 +8,7 @@
 // SHELL lists every file the app loads; tests/offline.test.mjs fails when the app asks for a
 // file that is not in it. Bump VERSION when the list changes: older caches are deleted.
 
-const VERSION = 3;
+const VERSION = 4;
 const CACHE = `weldpath-shell-v${VERSION}`;
 
 const SHELL = [
@@ -22,6 +22,7 @@ const SHELL = [
 	'./web/commands.js',
 	'./web/depth.js',
 	'./web/history.js',
+	'./web/intake.js',
 	'./web/model.js',
 	'./web/names.js',
 	'./web/panels.js',

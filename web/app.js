@@ -14,44 +14,10 @@ import { Strings } from './strings.js';
 import { AddPointCommand, ReplacePointCommand, SetPoseCommand, commandFromJSON } from './commands.js';
 import { JobStore, Autosave } from './storage.js';
 import { safeStem } from './names.js';
-
-const CAD_EXTENSIONS = [ 'stl', 'obj', 'glb', 'gltf' ];
-const SCAN_EXTENSIONS = [ 'ply', 'xyz', 'csv', 'txt', 'pts', 'asc' ];
-/** Stripe images of the structured-light scanner (with a calibration and a pose, JSON). */
-const STRIPE_EXTENSIONS = [ 'png' ];
+import { sortFiles, readFile, patchOf, scanSource } from './intake.js';
 
 /** Scan points farther than this from the CAD are shown grey in the distance view, mm. */
 const DEVIATION_CUTOFF_MM = 10;
-
-function extension( name ) {
-	const dot = name.lastIndexOf( '.' );
-	return dot < 0 ? '' : name.slice( dot + 1 ).toLowerCase();
-}
-
-/** What a JSON file is, from its content: a scanner calibration ("weldpath_scanner"), a
- * scanner pose (16 numbers, rows, or {matrix}) or else a job (the core checks it). */
-async function jsonKind( blob ) {
-	let value;
-	try {
-		value = JSON.parse( await blob.text() );
-	} catch {
-		return 'job';
-	}
-	if ( value && typeof value === 'object' && ! Array.isArray( value ) && 'weldpath_scanner' in value ) return 'calibration';
-	if ( Array.isArray( value ) || ( value && typeof value === 'object' && 'matrix' in value && ! ( 'clicks' in value ) ) ) return 'pose';
-	return 'job';
-}
-
-/** A scan source as the job keeps it: {blob, name} and, for a stripe image, its
- * calibration and pose ({blob, name, text} each; `patch` is what the core read). */
-function scanSource( { blob, name, calibration = null, pose = null }, patch ) {
-	if ( ! calibration ) return { blob, name };
-	return {
-		blob, name,
-		calibration: { blob: calibration.blob, name: calibration.name, text: patch.stripe.calibration },
-		pose: { blob: pose.blob, name: pose.name, text: patch.stripe.pose },
-	};
-}
 
 function download( text, name, type ) {
 	const url = URL.createObjectURL( new Blob( [ text ], { type } ) );
@@ -88,6 +54,8 @@ export class App {
 		this.store.addEventListener( 'statusChanged', () => this.storageChanged() );
 		this.autosave = new Autosave( model, this.store, { snapshot: () => this.snapshot(), files: () => this.jobFiles() } );
 		this.pending = null; // a restored job waiting for files the device could not keep
+		// A file intake.js cannot tell (it is left out): said as an error.
+		this.unknownFile = ( message ) => model.message( message, 'error' );
 	}
 
 	/** The job's state record for the autosave. While a restored job waits for a file the
@@ -268,7 +236,7 @@ export class App {
 		if ( m.cad ) await core.loadCad( await m.cad.source.blob.arrayBuffer(), m.cad.source.name, m.config.units.cad );
 		else await core.clearCad();
 		if ( m.scan ) {
-			const patches = await Promise.all( m.scan.sources.map( ( s ) => this.patchOf( s, { progress: false } ) ) );
+			const patches = await Promise.all( m.scan.sources.map( ( s ) => patchOf( s ) ) );
 			await core.replaceScans( patches, m.config.units.scan );
 		} else {
 			await core.clearScan();
@@ -295,7 +263,7 @@ export class App {
 	 * calibration and pose. */
 	openScans( files ) {
 		return this.guard( async () => {
-			const set = await this.sortFiles( files, { jobs: false } );
+			const set = await sortFiles( files, { jobs: false, onUnknownFile: this.unknownFile } );
 			if ( set ) await this.openSet( set );
 		} );
 	}
@@ -309,54 +277,9 @@ export class App {
 	 * pose, else a job). */
 	openDropped( files ) {
 		return this.guard( async () => {
-			const set = await this.sortFiles( files, { jobs: true } );
+			const set = await sortFiles( files, { jobs: true, onUnknownFile: this.unknownFile } );
 			if ( set ) await this.openSet( set );
 		} );
-	}
-
-	/** Sorts files into {cad, scans, job} for openSet. A stripe image takes the one
-	 * calibration among the files and a pose: one for all images, or one per image (both
-	 * sorted by name). Missing or extra scanner files are an error, and nothing opens. */
-	async sortFiles( files, { jobs } ) {
-		const set = { scans: [] };
-		const images = [];
-		const calibrations = [];
-		const poses = [];
-		for ( const file of files ) {
-			const ext = extension( file.name );
-			const item = { blob: file, name: file.name };
-			if ( ext === 'json' ) {
-				const kind = await jsonKind( file );
-				if ( kind === 'calibration' ) calibrations.push( item );
-				else if ( kind === 'pose' ) poses.push( item );
-				else if ( jobs ) set.job = item;
-				else throw new Error( Strings.unknownJson( file.name ) );
-			} else if ( CAD_EXTENSIONS.includes( ext ) && jobs ) set.cad = item;
-			else if ( SCAN_EXTENSIONS.includes( ext ) || ( ! jobs && CAD_EXTENSIONS.includes( ext ) ) ) set.scans.push( item );
-			else if ( STRIPE_EXTENSIONS.includes( ext ) ) images.push( item );
-			else this.model.message( Strings.unknownFile( file.name ), 'error' );
-		}
-		if ( ! images.length ) {
-			if ( calibrations.length || poses.length ) throw new Error( Strings.strayScannerFiles( [ ...calibrations, ...poses ].map( ( f ) => f.name ) ) );
-			return set;
-		}
-		const byName = ( a, b ) => a.name.localeCompare( b.name, undefined, { numeric: true } );
-		images.sort( byName );
-		poses.sort( byName );
-		if ( calibrations.length === 0 ) throw new Error( Strings.stripeNeedsCalibration( images.map( ( f ) => f.name ) ) );
-		if ( calibrations.length > 1 ) throw new Error( Strings.stripeCalibrations( calibrations.map( ( f ) => f.name ) ) );
-		if ( poses.length !== 1 && poses.length !== images.length ) throw new Error( Strings.stripeNeedsPose( images.map( ( f ) => f.name ), poses.map( ( f ) => f.name ) ) );
-		images.forEach( ( image, i ) => set.scans.push( { ...image, calibration: calibrations[ 0 ], pose: poses[ poses.length === 1 ? 0 : i ] } ) );
-		return set;
-	}
-
-	/** A scan source's bytes for the core (with its calibration and pose texts for a stripe
-	 * image). */
-	async patchOf( source, { progress = true } = {} ) {
-		const bytes = progress ? await this.readFile( source.blob, source.name ) : await source.blob.arrayBuffer();
-		if ( ! source.calibration ) return { bytes, name: source.name };
-		const [ calibration, pose ] = await Promise.all( [ source.calibration.blob.text(), source.pose.blob.text() ] );
-		return { bytes, name: source.name, stripe: { calibration, calibrationName: source.calibration.name, pose, poseName: source.pose.name } };
 	}
 
 	/** Opens a job, a CAD model and scan patches (any of them), the job's settings first so the
@@ -369,6 +292,7 @@ export class App {
 		const m = this.model;
 		const old = { config: m.config };
 		const touched = { config: false, files: false };
+		const onProgress = ( p ) => m.setProgress( p );
 		m.setBusy( 'load' );
 		try {
 			let parsed = null;
@@ -383,7 +307,7 @@ export class App {
 			}
 			let cadInfo = null;
 			if ( cad ) {
-				const bytes = await this.readFile( cad.blob, cad.name );
+				const bytes = await readFile( cad.blob, cad.name, onProgress );
 				cadInfo = await this.client.loadCad( bytes, cad.name, config.units.cad );
 				touched.files = true;
 				cadInfo.source = { blob: cad.blob, name: cad.name };
@@ -392,7 +316,7 @@ export class App {
 			let scanInfo = null;
 			if ( scans.length ) {
 				const patches = [];
-				for ( const source of scans ) patches.push( await this.patchOf( source ) );
+				for ( const source of scans ) patches.push( await patchOf( source, onProgress ) );
 				// With a verdict to lose, the new patches are read in a scratch session first.
 				const check = Boolean( m.scan && ( m.verdict || m.visibility ) && ! touched.files );
 				try {
@@ -567,29 +491,6 @@ export class App {
 			return;
 		}
 		m.history.execute( retap ? new ReplacePointCommand( m, m.selected, click ) : new AddPointCommand( m, click ) );
-	}
-
-	/** A file's bytes, reporting progress for large ones (a tablet reads slowly). */
-	async readFile( blob, name ) {
-		const m = this.model;
-		const total = blob.size;
-		if ( ! blob.stream || total < 2e6 ) return blob.arrayBuffer();
-		const bytes = new Uint8Array( total );
-		const reader = blob.stream().getReader();
-		let done = 0;
-		let shown = 0;
-		for ( ;; ) {
-			const chunk = await reader.read();
-			if ( chunk.done ) break;
-			bytes.set( chunk.value, done );
-			done += chunk.value.length;
-			if ( done - shown > total / 50 ) {
-				shown = done;
-				m.setProgress( { kind: 'read', fraction: done / total, text: Strings.reading( name, done, total ) } );
-			}
-		}
-		m.setProgress( { kind: 'read', fraction: 1, text: Strings.parsing( name, total / 1e6 ) } );
-		return bytes.buffer;
 	}
 
 	// ---- views ----
