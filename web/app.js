@@ -10,7 +10,7 @@ import { WeldpathClient } from './client.js';
 import { Viewer } from './viewer.js';
 import { Panels } from './panels.js';
 import { StripePanel } from './stripes.js';
-import { Strings } from './strings.js';
+import { Strings, applyStrings } from './strings.js';
 import { AddPointCommand, ReplacePointCommand, SetPoseCommand, commandFromJSON } from './commands.js';
 import { JobStore, Autosave } from './storage.js';
 import { safeStem } from './names.js';
@@ -633,6 +633,8 @@ export class App {
 	}
 }
 
+// The page's labels first: the page is shown with them (strings.js).
+applyStrings( document );
 const app = new App();
 window.weldpath = app;
 app.start();

@@ -47,8 +47,6 @@ export class Panels {
 		s.busyChanged.add( () => this.showProgress() );
 		s.restoredChanged.add( () => this.showVerdict() );
 		s.storageChanged.add( () => this.showStorage() );
-		$( 'drop-hint' ).textContent = Strings.dropHint;
-		$( 'stripe-key' ).textContent = Strings.stripeKey;
 		this.showFiles();
 		this.showPoints();
 		this.showPose();
@@ -340,7 +338,6 @@ export class Panels {
 		const d = this.model.deviations;
 		$( 'legend' ).hidden = ! d;
 		if ( ! d ) return;
-		$( 'legend' ).querySelector( '.legend-title' ).textContent = Strings.legendTitle;
 		$( 'legend-min' ).textContent = `−${d.rangeMm.toFixed( 2 )}`;
 		$( 'legend-max' ).textContent = `+${d.rangeMm.toFixed( 2 )}`;
 	}

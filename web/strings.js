@@ -1,9 +1,14 @@
 // Every user-facing text of the page, in one place (the three.js editor's Strings).
 // Button and input names are part of the page's contract (tests find controls by them).
+// The page's own labels (index.html) name their key and are filled from here at startup by
+// applyStrings: data-string="key" is an element's text, data-string-aria-label="key" (and
+// -title, -placeholder, -alt) an attribute. tests/strings.test.mjs checks that every key is
+// read somewhere and that every key read is here.
 
 const en = {
-	title: 'weldpath',
-	tagline: 'Weld paths checked against a 3D scan',
+	appName: 'weldpath',
+	toolsLabel: 'Tools',
+	viewportLabel: '3D view: drag to orbit, two fingers to pan and zoom; with Add points on, tap the part to add a weld point',
 
 	// file inputs (accessible names)
 	cadInput: 'CAD model',
@@ -13,6 +18,7 @@ const en = {
 	scanUnits: 'Point cloud units',
 	filesHeading: 'Files',
 	dropHint: 'Files stay on this device. Drop files anywhere on the page.',
+	dropZone: 'Drop CAD model, scan (or stripe image with its calibration and pose) or job files',
 	noCad: 'no CAD model (taps go on the scan: online mode)',
 	noScan: 'no scan',
 	cadInfo: ( c ) => `${c.name}: ${c.triangles.toLocaleString()} triangles`,
@@ -41,7 +47,6 @@ const en = {
 	parsing: ( name, mb ) => `Reading ${name} (${mb.toFixed( 1 )} MB): parsing and indexing…`,
 	retapHint: 'Tap the part where the selected point should go.',
 	selectFirst: 'Select a point first (tap it or pick it in the list), then tap its new place.',
-	translatedTitle: 'Weld points moved onto the scan (cyan), along their approach lines',
 
 	// points
 	pointsHeading: 'Weld points',
@@ -160,3 +165,32 @@ const en = {
 };
 
 export const Strings = en;
+
+/** The attributes a label can fill: data-string-NAME="key" sets NAME. */
+export const STRING_ATTRIBUTES = [ 'aria-label', 'title', 'placeholder', 'alt' ];
+
+/**
+ * Fills the page's labels from Strings: each element's text from its data-string key, its
+ * attributes from data-string-aria-label (and the other STRING_ATTRIBUTES). The app runs it
+ * first thing, before the page is shown (style.css keeps the body hidden until
+ * html[data-strings] is set here) and before any control is used.
+ * @param {Document} doc
+ */
+export function applyStrings( doc ) {
+	const text = ( key ) => {
+		if ( typeof en[ key ] === 'string' ) return en[ key ];
+		console.error( `strings.js has no text "${key}"` );
+		return null;
+	};
+	for ( const el of doc.querySelectorAll( '[data-string]' ) ) {
+		const value = text( el.dataset.string );
+		if ( value !== null ) el.textContent = value;
+	}
+	for ( const name of STRING_ATTRIBUTES ) {
+		for ( const el of doc.querySelectorAll( `[data-string-${name}]` ) ) {
+			const value = text( el.getAttribute( `data-string-${name}` ) );
+			if ( value !== null ) el.setAttribute( name, value );
+		}
+	}
+	doc.documentElement.dataset.strings = 'applied';
+}
