@@ -3,6 +3,7 @@
 
 import { test, before, after, afterEach } from 'node:test';
 import assert from 'node:assert/strict';
+import { createHash } from 'node:crypto';
 import { readFileSync } from 'node:fs';
 import { join } from 'node:path';
 import { openApp, waitForVerdict, download, parseXml, SAMPLE, OUTPUT, assertClean } from './helpers.mjs';
@@ -26,17 +27,18 @@ test( 'a broken CAD file gives the core\'s message naming the file', async () =>
 	await page.getByLabel( 'CAD model', { exact: true } ).setInputFiles( { name: 'bracket.stl', mimeType: 'model/stl', buffer: Buffer.from( 'solid bracket\nfacet normal 0 0 1\n' ) } );
 	const alert = page.getByRole( 'alert' );
 	await alert.filter( { hasText: /bracket\.stl/ } ).waitFor( { timeout: 30_000 } );
-	assert.match( await alert.innerText(), /cannot read|STL/i );
+	// What is wrong first (the file name alone would match a loose pattern), the file name last.
+	assert.match( await alert.innerText(), /^cannot read STL file\b.* — bracket\.stl$/ );
 	await page.getByLabel( 'Job', { exact: true } ).setInputFiles( { name: 'broken-job.json', mimeType: 'application/json', buffer: Buffer.from( '{"weldpath_job": 1,\n "clicks": 7}' ) } );
 	await alert.filter( { hasText: /broken-job\.json/ } ).waitFor( { timeout: 30_000 } );
-	assert.match( await alert.innerText(), /line 2/ );
+	assert.match( await alert.innerText(), /\bline 2 — broken-job\.json$/ );
 } );
 
 test( 'online mode: taps on the scan define the path', async () => {
 	const page = app.page;
 	await page.getByLabel( 'Scan', { exact: true } ).setInputFiles( join( SAMPLE, 'scan.ply' ) );
 	await page.locator( '#scan-info' ).filter( { hasText: /scan\.ply/ } ).waitFor( { timeout: 60_000 } );
-	await page.getByRole( 'button', { name: 'Scanner view', exact: true } ).isDisabled();
+	assert.equal( await page.getByRole( 'button', { name: 'Scanner view', exact: true } ).isDisabled(), true, 'no job: no scanner view' );
 	await page.getByRole( 'button', { name: 'Add points', exact: true } ).click();
 	const box = await page.locator( 'canvas' ).boundingBox();
 	for ( const dx of [ - 40, 0, 40 ] ) {
@@ -46,15 +48,16 @@ test( 'online mode: taps on the scan define the path', async () => {
 	await page.waitForFunction( () => document.querySelectorAll( '#points li' ).length === 3, null, { timeout: 30_000 } );
 	await page.getByRole( 'button', { name: 'Register', exact: true } ).click();
 	const text = await waitForVerdict( page );
-	assert.match( text, /\bGO\b/ );
+	assert.match( text, /^GO\b/ );
 	assert.match( text, /online/ );
 	const xml = await download( page, 'Export XML' );
 	assert.equal( xml.name, 'scan.xml' );
 	const parsed = parseXml( xml.text );
 	assert.equal( parsed.points, 3 );
 	assert.equal( parsed.registration, null, 'no registration in online mode' );
-	assert.match( xml.text, new RegExp( `scan="scan.ply" scanSha256="` ) );
-	readFileSync( join( SAMPLE, 'scan.ply' ) );
+	// scanSha256 is the SHA-256 of the file as read (README).
+	const sha256 = createHash( 'sha256' ).update( readFileSync( join( SAMPLE, 'scan.ply' ) ) ).digest( 'hex' );
+	assert.match( xml.text, new RegExp( `scan="scan\\.ply" scanSha256="${sha256}"` ) );
 	await page.screenshot( { path: join( OUTPUT, 'online.png' ) } );
 } );
 

@@ -45,7 +45,7 @@ test( 'after registration: translated weld points shown, before / after toggle',
 	const page = app.page;
 	await button( 'Register' ).click();
 	const text = await waitForVerdict( page );
-	assert.match( text, /\bGO\b/ );
+	assert.match( text, /^GO\b/ );
 	const state = () => page.evaluate( () => ( {
 		pose: Array.from( window.weldpath.viewer.cadGroup.matrix.elements ),
 		welds: window.weldpath.viewer.weldMarkers.children.filter( ( c ) => c.isMesh ).length,

@@ -129,7 +129,7 @@ test( 'a stripe image without its calibration or pose is refused; the open job s
 	await page.waitForFunction( () => /pose/.test( document.getElementById( 'message' ).textContent ) );
 	assert.match( await message(), /1 stripe image \(stripes\.png\) came with 0 scanner pose files/ );
 	assert.equal( await scanInfo(), before );
-	assert.match( await page.getByRole( 'status' ).innerText(), /\bGO\b/, 'the verdict is kept' );
+	assert.match( await page.getByRole( 'status' ).innerText(), /^GO\b/, 'the verdict is kept' );
 	// A bad calibration: the core's error names the file.
 	const file = ( path, name ) => ( { name, mimeType: name.endsWith( '.png' ) ? 'image/png' : 'application/json', buffer: readFileSync( path ) } );
 	await input.setInputFiles( [
@@ -138,7 +138,7 @@ test( 'a stripe image without its calibration or pose is refused; the open job s
 	] );
 	await page.waitForFunction( () => /bad-calibration\.json/.test( document.getElementById( 'message' ).textContent ) );
 	assert.equal( await scanInfo(), before );
-	assert.match( await page.getByRole( 'status' ).innerText(), /\bGO\b/, 'the verdict is kept' );
+	assert.match( await page.getByRole( 'status' ).innerText(), /^GO\b/, 'the verdict is kept' );
 } );
 
 test( 'dropped image + calibration + pose open as the scan', async () => {
