@@ -12,7 +12,8 @@ import { Strings, STRING_ATTRIBUTES } from '../web/strings.js';
 
 const ROOT = join( dirname( fileURLToPath( import.meta.url ) ), '..' );
 const WEB = join( ROOT, 'web' );
-const HTML = readFileSync( join( ROOT, 'static', 'index.html' ), 'utf8' );
+/** The page without its comments (they may name the markup). */
+const HTML = readFileSync( join( ROOT, 'static', 'index.html' ), 'utf8' ).replace( /<!--[\s\S]*?-->/g, '' );
 
 /** The modules that read Strings, by name (strings.js itself defines them). */
 const modules = readdirSync( WEB ).filter( ( f ) => f.endsWith( '.js' ) && f !== 'strings.js' )
@@ -51,7 +52,7 @@ test( 'index.html writes no text of its own', () => {
 	const filled = [ ...HTML.matchAll( /<(\w+)\b[^>]*\sdata-string="[^"]*"[^>]*>([^<]*)</g ) ].filter( ( m ) => m[ 2 ] !== '' ).map( ( m ) => m[ 0 ] );
 	assert.deepEqual( filled, [], 'text beside a data-string key' );
 	// No text between tags in the body but unit symbols and the legend's 0.
-	const body = /<body>([\s\S]*)<\/body>/.exec( HTML )[ 1 ].replace( /<!--[\s\S]*?-->/g, '' );
+	const body = /<body>([\s\S]*)<\/body>/.exec( HTML )[ 1 ];
 	const texts = [ ...body.matchAll( />([^<]+)</g ) ].map( ( m ) => m[ 1 ].trim() ).filter( Boolean );
 	assert.deepEqual( texts.filter( ( t ) => ! [ 'mm', 'm', 'in', '0' ].includes( t ) ), [], 'text written in index.html' );
 	// No label written as an attribute (alt="" marks a decorative image).
