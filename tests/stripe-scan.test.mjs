@@ -122,11 +122,12 @@ test( 'a stripe image without its calibration or pose is refused; the open job s
 	const before = await scanInfo();
 	const input = page.getByLabel( 'Scan', { exact: true } );
 	await input.setInputFiles( [ IMAGE ] );
-	await page.waitForFunction( () => /calibration/.test( document.getElementById( 'message' ).textContent ) );
+	// Each wait is for its own message: the first one also speaks of a calibration and a pose.
+	await page.waitForFunction( () => /is a stripe image/.test( document.getElementById( 'message' ).textContent ) );
 	assert.match( await message(), /stripes\.png is a stripe image .*calibration/ );
 	assert.equal( await scanInfo(), before );
 	await input.setInputFiles( [ IMAGE, CALIBRATION ] );
-	await page.waitForFunction( () => /pose/.test( document.getElementById( 'message' ).textContent ) );
+	await page.waitForFunction( () => /came with \d+ scanner pose file/.test( document.getElementById( 'message' ).textContent ) );
 	assert.match( await message(), /1 stripe image \(stripes\.png\) came with 0 scanner pose files/ );
 	assert.equal( await scanInfo(), before );
 	assert.match( await page.getByRole( 'status' ).innerText(), /^GO\b/, 'the verdict is kept' );
