@@ -122,14 +122,15 @@ test( 'a stripe image without its calibration or pose is refused; the open job s
 	const before = await scanInfo();
 	const input = page.getByLabel( 'Scan', { exact: true } );
 	await input.setInputFiles( [ IMAGE ] );
-	await page.waitForFunction( () => /calibration/.test( document.getElementById( 'message' ).textContent ) );
+	// Each wait is for its own message: the first one also speaks of a calibration and a pose.
+	await page.waitForFunction( () => /is a stripe image/.test( document.getElementById( 'message' ).textContent ) );
 	assert.match( await message(), /stripes\.png is a stripe image .*calibration/ );
 	assert.equal( await scanInfo(), before );
 	await input.setInputFiles( [ IMAGE, CALIBRATION ] );
-	await page.waitForFunction( () => /pose/.test( document.getElementById( 'message' ).textContent ) );
+	await page.waitForFunction( () => /came with \d+ scanner pose file/.test( document.getElementById( 'message' ).textContent ) );
 	assert.match( await message(), /1 stripe image \(stripes\.png\) came with 0 scanner pose files/ );
 	assert.equal( await scanInfo(), before );
-	assert.match( await page.getByRole( 'status' ).innerText(), /\bGO\b/, 'the verdict is kept' );
+	assert.match( await page.getByRole( 'status' ).innerText(), /^GO\b/, 'the verdict is kept' );
 	// A bad calibration: the core's error names the file.
 	const file = ( path, name ) => ( { name, mimeType: name.endsWith( '.png' ) ? 'image/png' : 'application/json', buffer: readFileSync( path ) } );
 	await input.setInputFiles( [
@@ -138,7 +139,7 @@ test( 'a stripe image without its calibration or pose is refused; the open job s
 	] );
 	await page.waitForFunction( () => /bad-calibration\.json/.test( document.getElementById( 'message' ).textContent ) );
 	assert.equal( await scanInfo(), before );
-	assert.match( await page.getByRole( 'status' ).innerText(), /\bGO\b/, 'the verdict is kept' );
+	assert.match( await page.getByRole( 'status' ).innerText(), /^GO\b/, 'the verdict is kept' );
 } );
 
 test( 'dropped image + calibration + pose open as the scan', async () => {
