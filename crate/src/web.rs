@@ -413,11 +413,10 @@ impl Session {
         Ok(out)
     }
 
-    /// A file changed: what was computed from the files is stale.
+    /// A scan patch was added or the scan cleared: what was computed from it is stale.
     fn files_changed(s: &mut State) {
         s.invalidate();
         s.scan = None;
-        s.timer.clear();
     }
 }
 
@@ -494,9 +493,10 @@ impl Session {
         sha256: Option<String>,
     ) -> Result<JsValue, JsValue> {
         let units = units(units_text)?;
-        let mut timer = StageTimer::new(now_s as fn() -> f64);
+        let mut s = self.state.borrow_mut();
+        s.timer.forget(Stage::LoadCad);
         // The bytes are freed once parsed, before the ray index is built.
-        let cad = timer.time(Stage::LoadCad, || {
+        let cad = s.timer.time(Stage::LoadCad, || {
             Cad::from_owned_bytes(bytes, name, units, sha256.as_deref())
         })?;
         let out = Object::new();
@@ -508,10 +508,8 @@ impl Session {
         set(&out, "aabbMax", &to_js(&cad.aabb.max.to_array())?)?;
         set(&out, "positions", &flat(&cad.mesh.positions))?;
         set(&out, "indices", &flat_triangles(&cad.mesh.triangles))?;
-        let mut s = self.state.borrow_mut();
         s.invalidate();
         s.cad = Some(Rc::new(cad));
-        s.timer = timer;
         Ok(out.into())
     }
 
@@ -538,7 +536,13 @@ impl Session {
     ) -> Result<JsValue, JsValue> {
         let units = units(units_text)?;
         let mut s = self.state.borrow_mut();
-        s.patches.add_file(bytes, name, units, sha256.as_deref())?;
+        if s.patches.is_empty() {
+            s.timer.forget(Stage::LoadScan);
+        }
+        let State { patches, timer, .. } = &mut *s;
+        timer.time(Stage::LoadScan, || {
+            patches.add_file(bytes, name, units, sha256.as_deref())
+        })?;
         Session::files_changed(&mut s);
         Ok(Session::scan_summary(&s)?.into())
     }
@@ -568,13 +572,19 @@ impl Session {
         let calibration = Calibration::from_json(calibration_text, calibration_name)?;
         let robot_from_scanner = DAffine3::from_mat4(crate::job::parse_pose(pose_text, pose_name)?);
         let mut s = self.state.borrow_mut();
-        let found = s.patches.add_stripe_image(
-            bytes,
-            name,
-            &calibration,
-            &robot_from_scanner,
-            sha256.as_deref(),
-        )?;
+        if s.patches.is_empty() {
+            s.timer.forget(Stage::LoadScan);
+        }
+        let State { patches, timer, .. } = &mut *s;
+        let found = timer.time(Stage::LoadScan, || {
+            patches.add_stripe_image(
+                bytes,
+                name,
+                &calibration,
+                &robot_from_scanner,
+                sha256.as_deref(),
+            )
+        })?;
         Session::files_changed(&mut s);
         let out = Session::scan_summary(&s)?;
         let traces = found.traces;
@@ -624,6 +634,7 @@ impl Session {
     pub fn clear_scan(&self) {
         let mut s = self.state.borrow_mut();
         s.patches = ScanBuilder::new();
+        s.timer.forget(Stage::LoadScan);
         Session::files_changed(&mut s);
     }
 
@@ -756,36 +767,49 @@ impl Session {
         let state = self.state.clone();
         Ok(future_to_promise(async move {
             let pipeline = Pipeline::new(&config);
+            // The session's timer, lent to the run and given back however it ends (the state
+            // itself is not borrowed across the awaits: the page may call in meanwhile).
             let mut timer =
                 std::mem::replace(&mut state.borrow_mut().timer, StageTimer::new(now_s));
-            let control = pipeline.tag(&cad, &clicks, TAPS, &mut timer)?;
-            let mut fit =
-                pipeline.register(&scan, &visible, control, "the job's view", &mut timer)?;
-            while let Some(report) = fit.step(&mut timer)? {
-                let progress = to_js(&Progress {
-                    iteration: report.iteration,
-                    max_iterations: fit.max_iterations(),
-                    rmse_mm: report.rmse_mm,
-                    inliers: report.inliers,
-                    max_distance_mm: report.max_distance_mm,
-                    motion_mm: report.motion_mm,
-                    robot_from_cad: cols(&fit.robot_from_cad()),
-                })?;
-                let answer = on_step.call1(&JsValue::NULL, &progress)?;
-                let answer = JsFuture::from(Promise::resolve(&answer)).await?;
-                if answer.as_bool() == Some(false) {
-                    return Err(Error::Cancelled.into());
+            for stage in [Stage::Tag, Stage::Register, Stage::Evaluate] {
+                timer.forget(stage);
+            }
+            let run = async {
+                let control = pipeline.tag(&cad, &clicks, TAPS, &mut timer)?;
+                let mut fit =
+                    pipeline.register(&scan, &visible, control, "the job's view", &mut timer)?;
+                while let Some(report) = fit.step(&mut timer)? {
+                    let progress = to_js(&Progress {
+                        iteration: report.iteration,
+                        max_iterations: fit.max_iterations(),
+                        rmse_mm: report.rmse_mm,
+                        inliers: report.inliers,
+                        max_distance_mm: report.max_distance_mm,
+                        motion_mm: report.motion_mm,
+                        robot_from_cad: cols(&fit.robot_from_cad()),
+                    })?;
+                    let answer = on_step.call1(&JsValue::NULL, &progress)?;
+                    let answer = JsFuture::from(Promise::resolve(&answer)).await?;
+                    if answer.as_bool() == Some(false) {
+                        return Err(Error::Cancelled.into());
+                    }
                 }
+                Ok::<_, JsValue>(fit.finish_keep(&mut timer))
             }
-            let (outcome, kept) = fit.finish_keep(&mut timer);
-            if let (Some(failure @ Check::Registration { .. }), None) =
-                (outcome.checks.first(), &kept)
-            {
-                return Err(js_error(failure));
-            }
-            let out = to_js(&verdict(&outcome, &timer))?;
+            .await;
+            let out = run.and_then(|(outcome, kept)| {
+                // The page reports a registration that could not run as an error, with its
+                // reason (the CLI as a NO-GO with its report).
+                if let (Some(failure @ Check::Registration { .. }), None) =
+                    (outcome.checks.first(), &kept)
+                {
+                    return Err(js_error(failure));
+                }
+                Ok((to_js(&verdict(&outcome, &timer))?, outcome, kept))
+            });
             let mut s = state.borrow_mut();
             s.timer = timer;
+            let (out, outcome, kept) = out?;
             if s.generation != generation {
                 return Err(Error::Sequence(Sequence::FilesChanged).into());
             }
@@ -806,6 +830,7 @@ impl Session {
         let mut s = self.state.borrow_mut();
         let scan = s.scan()?;
         let config = s.config.clone();
+        s.timer.forget(Stage::Online);
         let outcome = Pipeline::new(&config).run_online(&scan, &clicks, TAPS, &mut s.timer)?;
         let out = to_js(&verdict(&outcome, &s.timer))?;
         let generation = s.generation;
@@ -909,6 +934,7 @@ impl Session {
         let mut s = self.state.borrow_mut();
         let cad = s.cad()?;
         let config = s.config.clone();
+        s.timer.forget(Stage::Visibility);
         let visible = Pipeline::new(&config).visibility(&cad, view, placed, gpu, &mut s.timer)?;
         let out = Object::new();
         set(&out, "samples", &JsValue::from(visible.surface.len()))?;

@@ -49,6 +49,20 @@ fn sample() -> Rc<Sample> {
     })
 }
 
+/// Logs how long a test took when dropped (`-- --nocapture` shows it): no test may hold the
+/// runner for long.
+struct Timed(&'static str, f64);
+
+fn timed(name: &'static str) -> Timed {
+    Timed(name, js_sys::Date::now())
+}
+
+impl Drop for Timed {
+    fn drop(&mut self) {
+        console_log!("{}: {:.0} ms", self.0, js_sys::Date::now() - self.1);
+    }
+}
+
 /// Lets the browser run its own tasks (the test runner's polling) before going on.
 async fn breathe() {
     let promise = js_sys::Promise::new(&mut |resolve, _| {
@@ -181,6 +195,7 @@ async fn register(session: &Session, s: &Sample, on_step: &Function) -> Result<J
 
 #[wasm_bindgen_test]
 async fn tags_the_sample_clicks_like_the_core() {
+    let _t = timed("tags_the_sample_clicks_like_the_core");
     let s = sample();
     breathe().await;
     let session = loaded(&s);
@@ -201,6 +216,7 @@ async fn tags_the_sample_clicks_like_the_core() {
 
 #[wasm_bindgen_test]
 async fn errors_are_js_errors_with_the_core_message() {
+    let _t = timed("errors_are_js_errors_with_the_core_message");
     let session = Session::new();
     let e = message(
         session
@@ -254,6 +270,7 @@ async fn errors_are_js_errors_with_the_core_message() {
 
 #[wasm_bindgen_test]
 async fn cpu_visibility_registration_and_export_match_the_core() {
+    let _t = timed("cpu_visibility_registration_and_export_match_the_core");
     let s = sample();
     breathe().await;
     let session = loaded(&s);
@@ -297,6 +314,7 @@ async fn cpu_visibility_registration_and_export_match_the_core() {
 
 #[wasm_bindgen_test]
 async fn a_threshold_the_fit_cannot_meet_is_no_go_with_its_check() {
+    let _t = timed("a_threshold_the_fit_cannot_meet_is_no_go_with_its_check");
     let s = sample();
     let (session, verdict) = registered(&s, "scan.ply").await;
     assert_eq!(get(&verdict, "verdict").as_string().as_deref(), Some("GO"));
@@ -330,6 +348,7 @@ async fn a_threshold_the_fit_cannot_meet_is_no_go_with_its_check() {
 
 #[wasm_bindgen_test]
 async fn the_distance_view_has_one_value_per_scan_point() {
+    let _t = timed("the_distance_view_has_one_value_per_scan_point");
     let s = sample();
     let (session, _) = registered(&s, "scan.ply").await;
     let d = session.scan_deviations(5.0).unwrap();
@@ -358,6 +377,7 @@ async fn golden(case: &str, scan: &str, xml: &str, rapid: &str) {
 
 #[wasm_bindgen_test]
 async fn golden_sample() {
+    let _t = timed("golden_sample");
     golden(
         "sample",
         "scan.ply",
@@ -369,6 +389,7 @@ async fn golden_sample() {
 
 #[wasm_bindgen_test]
 async fn golden_meshed_scan() {
+    let _t = timed("golden_meshed_scan");
     golden(
         "meshed-scan",
         "scan-meshed.ply",
@@ -380,6 +401,7 @@ async fn golden_meshed_scan() {
 
 #[wasm_bindgen_test]
 async fn golden_stripe_image() {
+    let _t = timed("golden_stripe_image");
     golden(
         "stripe-image",
         "stripes.png",
@@ -391,6 +413,7 @@ async fn golden_stripe_image() {
 
 #[wasm_bindgen_test]
 async fn golden_online() {
+    let _t = timed("golden_online");
     let s = sample();
     let session = Session::new();
     session
@@ -416,6 +439,7 @@ async fn golden_online() {
 
 #[wasm_bindgen_test]
 async fn registration_can_be_cancelled_between_steps() {
+    let _t = timed("registration_can_be_cancelled_between_steps");
     let s = sample();
     breathe().await;
     let session = loaded(&s);
@@ -442,6 +466,7 @@ async fn registration_can_be_cancelled_between_steps() {
 
 #[wasm_bindgen_test]
 async fn a_depth_buffer_equal_to_the_cpu_one_agrees_fully() {
+    let _t = timed("a_depth_buffer_equal_to_the_cpu_one_agrees_fully");
     let s = sample();
     breathe().await;
     let session = loaded(&s);
@@ -498,6 +523,7 @@ async fn a_depth_buffer_equal_to_the_cpu_one_agrees_fully() {
 
 #[wasm_bindgen_test]
 async fn a_job_round_trips_to_the_same_file() {
+    let _t = timed("a_job_round_trips_to_the_same_file");
     let s = sample();
     let session = Session::new();
     let text = String::from_utf8(s.files["job.json"].clone()).unwrap();
@@ -507,6 +533,7 @@ async fn a_job_round_trips_to_the_same_file() {
 
 #[wasm_bindgen_test]
 async fn scan_patches_merge_like_the_cli() {
+    let _t = timed("scan_patches_merge_like_the_cli");
     let s = sample();
     breathe().await;
     let session = Session::new();
@@ -549,6 +576,7 @@ async fn scan_patches_merge_like_the_cli() {
 
 #[wasm_bindgen_test]
 async fn a_stripe_image_becomes_the_cores_patch_with_its_detection() {
+    let _t = timed("a_stripe_image_becomes_the_cores_patch_with_its_detection");
     let s = sample();
     breathe().await;
     let text = |name: &str| String::from_utf8(s.files[name].clone()).unwrap();

@@ -132,10 +132,9 @@ impl<C: FnMut() -> f64> StageTimer<C> {
             .map_or(0.0, |(_, t)| *t)
     }
 
-    /// Forgets every figure.
-    pub fn clear(&mut self) {
-        self.open.clear();
-        self.seconds.clear();
+    /// Forgets one stage's figure (before it runs again, when only the last run counts).
+    pub fn forget(&mut self, stage: Stage) {
+        self.seconds.retain(|(s, _)| *s != stage);
     }
 }
 
