@@ -104,24 +104,23 @@ const NORMAL_NEIGHBOURS: usize = 16;
 pub const WORKING_POINTS: usize = 250_000;
 
 impl Scan {
-    /// Reads one scan file.
+    /// Reads one scan file ([`ScanBuilder`] with one patch).
     pub fn from_bytes(bytes: &[u8], name: &str, units: Units) -> Result<Scan> {
-        let mesh = io::read_scan(bytes, name, units)?;
-        Ok(Scan::from_mesh(mesh, name, sha256_hex(bytes)))
+        Scan::from_owned_bytes(bytes.to_vec(), name, units, None)
     }
 
     /// Reads one scan file, taking its bytes: freed once parsed, before the working points,
-    /// normals and index are made. `sha256` as for [`Cad::from_owned_bytes`].
+    /// normals and index are made. `sha256` as for [`Cad::from_owned_bytes`]. The same as a
+    /// [`ScanBuilder`] with this one file.
     pub fn from_owned_bytes(
         bytes: Vec<u8>,
         name: &str,
         units: Units,
         sha256: Option<&str>,
     ) -> Result<Scan> {
-        let sha = file_sha256(&bytes, name, sha256)?;
-        let mesh = io::read_scan(&bytes, name, units)?;
-        drop(bytes);
-        Ok(Scan::from_mesh(mesh, name, sha))
+        let mut builder = ScanBuilder::new();
+        builder.add_file(bytes, name, units, sha256)?;
+        Ok(builder.finish())
     }
 
     /// Wraps points already in mm (robot frame).

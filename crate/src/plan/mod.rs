@@ -924,3 +924,86 @@ fn evaluate(
         spread_mm,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sample;
+
+    #[test]
+    fn the_stage_timer_reads_the_callers_clock() {
+        let ticks = std::cell::Cell::new(0.0);
+        let mut timer = StageTimer::new(|| {
+            ticks.set(ticks.get() + 0.25);
+            ticks.get()
+        });
+        let out = timer.time(Stage::Tag, || 7);
+        assert_eq!(out, 7);
+        assert_eq!(timer.of(Stage::Tag), 0.25);
+        // A stage run again adds up; forgetting it starts over.
+        timer.time(Stage::Tag, || ());
+        assert_eq!(timer.of(Stage::Tag), 0.5);
+        timer.forget(Stage::Tag);
+        assert_eq!(timer.of(Stage::Tag), 0.0);
+        assert!(timer.seconds().is_empty());
+        // Nested stages each get their own span.
+        timer.started(Stage::Register);
+        timer.time(Stage::Evaluate, || ());
+        timer.finished(Stage::Register);
+        assert_eq!(timer.of(Stage::Evaluate), 0.25);
+        assert_eq!(timer.of(Stage::Register), 0.75);
+        assert_eq!(Stage::LoadScan.name(), "load_scan");
+    }
+
+    #[test]
+    fn a_cad_outside_the_view_is_refused_before_registration() {
+        let job = sample::sample_job(1);
+        let cad = Cad::from_mesh(job.cad.clone(), "tjoint.stl", String::new()).unwrap();
+        let scan = Scan::from_mesh(job.scan.clone(), "scan.ply", String::new());
+        let view = job.job.view.unwrap();
+        // The part placed 10 m to the side: nothing of it in the picture.
+        let away = DAffine3::from_translation(DVec3::new(10_000.0, 0.0, 0.0));
+        let request = Request {
+            clicks: &job.job.clicks,
+            clicks_file: "job.json",
+            view: &view,
+            view_file: "view.json",
+            initial: away,
+        };
+        let config = Config::default();
+        let e = Pipeline::new(&config)
+            .run(&cad, &scan, &request, &mut NoHooks)
+            .unwrap_err();
+        assert!(
+            matches!(&e, Error::NotInView { samples, file } if *samples < MIN_VISIBLE && file == "view.json"),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn patches_added_one_by_one_are_the_merged_scan() {
+        let job = sample::sample_job(2);
+        let (a, b) = (
+            job.scan.clone(),
+            job.scan.transformed(&DAffine3::from_translation(DVec3::X)),
+        );
+        let mut builder = ScanBuilder::new();
+        builder.add_patch(a.clone(), "dir/a.ply", "aa".into());
+        assert_eq!(builder.name(), "a.ply");
+        assert_eq!(builder.sha256(), "aa");
+        builder.add_patch(b.clone(), "b.ply", "bb".into());
+        let scan = builder.finish();
+        let mut merged = a;
+        merged.merge(&b);
+        let direct = Scan::from_mesh(
+            merged,
+            "dir/a.ply + b.ply",
+            combined_sha256(&["aa".into(), "bb".into()]),
+        );
+        assert_eq!(scan.name, direct.name);
+        assert_eq!(scan.sha256, direct.sha256);
+        assert_eq!(scan.points, direct.points);
+        assert_eq!(scan.normals, direct.normals);
+        assert_eq!(scan.spacing_mm, direct.spacing_mm);
+    }
+}
