@@ -17,6 +17,15 @@ use weldpath::plan::{
 use weldpath::registration::IterationReport;
 use weldpath::scanner::{self, BitDepth, Calibration, ImageModel};
 
+/// `println!` that ignores a closed standard output (`weldpath plan ... | head -1`): a closed
+/// pipe is not a bug of weldpath, and the files and the exit code stay what they are.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 /// Exit code: GO, XML written.
 const EXIT_GO: i32 = 0;
 /// Exit code: internal error.
@@ -422,13 +431,13 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
             export::rapid::write(&outcome, &sources, &config.rapid).as_bytes(),
         )?;
     }
-    println!("GO: wrote {}", display(&args.out));
+    say!("GO: wrote {}", display(&args.out));
     Ok(EXIT_GO)
 }
 
 fn print_summary(o: &Outcome) {
     if let (Some(reg), Some(g)) = (&o.registration, &o.global) {
-        println!(
+        say!(
             "registration: {} in {} iterations ({}), global RMSE {:.4} mm over {:.1} % overlap",
             reg.method.name(),
             reg.iterations,
@@ -442,16 +451,18 @@ fn print_summary(o: &Outcome) {
         );
     }
     if let Some(l) = o.local_rmse_mm {
-        println!("local RMSE {l:.4} mm over {} points", o.points.len());
+        say!("local RMSE {l:.4} mm over {} points", o.points.len());
     }
     for (i, p) in o.points.iter().enumerate() {
         let w = p.weld.position;
         match p.deviation_mm {
-            Some(d) => println!(
+            Some(d) => say!(
                 "  point {i}: weld ({:.3}, {:.3}, {:.3}) mm, moved {d:.3} mm from the CAD",
-                w.x, w.y, w.z
+                w.x,
+                w.y,
+                w.z
             ),
-            None => println!("  point {i}: weld ({:.3}, {:.3}, {:.3}) mm", w.x, w.y, w.z),
+            None => say!("  point {i}: weld ({:.3}, {:.3}, {:.3}) mm", w.x, w.y, w.z),
         }
     }
 }
@@ -553,7 +564,7 @@ fn run_simulate(args: &SimulateArgs) -> Result<i32, Failure> {
     let sim = scanner::simulate(&part, &calibration, &pose, &model, args.seed);
     write_file(&args.image, &weldpath::io::image::write_png(&sim.image))?;
     let visible = sim.visible_samples().count();
-    println!(
+    say!(
         "simulated {} x {} stripe image: {visible} visible stripe samples; wrote {}",
         calibration.width_px,
         calibration.height_px,
@@ -562,7 +573,7 @@ fn run_simulate(args: &SimulateArgs) -> Result<i32, Failure> {
     if let Some(path) = &args.truth {
         let truth = sim.truth_mesh(&calibration);
         write_file(path, &weldpath::io::ply::write_binary(&truth))?;
-        println!(
+        say!(
             "wrote the truth ({} points, robot frame) to {}",
             truth.positions.len(),
             display(path)
@@ -583,7 +594,7 @@ fn run_reconstruct(args: &ReconstructArgs) -> Result<i32, Failure> {
     let stats = reconstruction.stats;
     let patch = scanner::patch(reconstruction, &shown)?;
     write_file(&args.out, &weldpath::io::ply::write_binary(&patch))?;
-    println!(
+    say!(
         "{} stripe centres in {} segments ({} recognised as the reference), {} indexed: {} points, {} triangles in {elapsed_ms:.1} ms",
         stats.centres,
         stats.segments,
@@ -593,12 +604,12 @@ fn run_reconstruct(args: &ReconstructArgs) -> Result<i32, Failure> {
         stats.triangles
     );
     if stats.groups_without_reference + stats.groups_with_disagreeing_references > 0 {
-        println!(
+        say!(
             "left unindexed: {} groups of stripes not tied to the reference (beyond an occlusion), {} whose reference candidates disagree",
             stats.groups_without_reference, stats.groups_with_disagreeing_references
         );
     }
-    println!("wrote {}", display(&args.out));
+    say!("wrote {}", display(&args.out));
     Ok(EXIT_GO)
 }
 
@@ -610,7 +621,7 @@ fn run_scan_sample(out: &Path, seed: u64) -> Result<i32, Failure> {
     for (name, bytes) in files {
         write_file(&out.join(&name), &bytes)?;
     }
-    println!(
+    say!(
         "wrote the sample scanner and a stripe image of the sample part (misplaced as in `weldpath sample --seed {seed}`) to {}",
         display(out)
     );
@@ -624,6 +635,6 @@ fn run_sample(out: &Path, seed: u64) -> Result<i32, Failure> {
     for (name, bytes) in weldpath::sample::files(&job) {
         write_file(&out.join(&name), &bytes)?;
     }
-    println!("wrote the sample job to {}", display(out));
+    say!("wrote the sample job to {}", display(out));
     Ok(EXIT_GO)
 }
