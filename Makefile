@@ -43,7 +43,7 @@ cli:
 
 # The release wasm: `cargo rustc --crate-type cdylib` so that LTO applies (it is ignored for a
 # crate that is both cdylib and rlib), then wasm-bindgen, then wasm-opt from npm binaryen.
-# Rebuilt only when the crate changes.
+# Rebuilt only when the crate changes (crate/src, not the benches).
 WASM_SOURCES := $(shell find crate/src -name '*.rs') crate/Cargo.toml Cargo.toml Cargo.lock
 
 wasm: $(PKG)/weldpath_bg.wasm
@@ -89,9 +89,11 @@ test-native:
 golden-bless:
 	WELDPATH_BLESS=1 $(CARGO) test -p weldpath --test golden
 
-# The Session boundary in headless Chromium (the runner is set in .cargo/config.toml).
+# The Session boundary in headless Chromium (the runner is set in .cargo/config.toml), and the
+# wasm bench harness compiled and linted (natively it is empty).
 test-wasm: deps-rust deps-browser
 	$(CARGO) clippy -p weldpath --lib --target $(WASM_TARGET) -- -D warnings
+	$(CARGO) clippy -p weldpath-bench-wasm --target $(WASM_TARGET) -- -D warnings
 	$(CARGO) test -p weldpath --target $(WASM_TARGET) --test web
 
 # End-to-end journeys in headless Chromium against dist/ (they run the CLI for comparison).
@@ -146,19 +148,22 @@ $(BENCH_VENV)/.open3d-$(OPEN3D_VERSION):
 
 # The wasm side: the same stages in headless Chromium (crate/benches/wasm_bench.mjs drives
 # crate/benches/wasm/, a page that is not part of dist/) on the cases the native bench wrote ->
-# bench-output/wasm.json. The module is built as `wasm` builds the shipped one, plus the `bench`
-# feature, in a target dir and package of its own (target/wasm-bench, target/pkg-bench), so the
-# shipped module never carries the bench.
+# bench-output/wasm.json. The module is the bench-only crate weldpath-bench-wasm
+# (crate/benches/wasm-harness: a `Bench` handle over weldpath's public API, with the cases of
+# crate/benches/cases.rs), built as `wasm` builds the shipped one, in a target dir and package of
+# its own (target/wasm-bench, target/pkg-bench), so the shipped module never carries the bench.
 BENCH_PKG := target/pkg-bench
 BENCH_TARGET_DIR := target/wasm-bench
-BENCH_WASM_RAW := $(BENCH_TARGET_DIR)/$(WASM_TARGET)/release/weldpath.wasm
+BENCH_WASM_RAW := $(BENCH_TARGET_DIR)/$(WASM_TARGET)/release/weldpath_bench_wasm.wasm
+BENCH_WASM_SOURCES := $(WASM_SOURCES) crate/benches/cases.rs crate/benches/wasm-harness/Cargo.toml \
+  $(shell find crate/benches/wasm-harness/src -name '*.rs')
 
-bench-wasm-pkg: $(BENCH_PKG)/weldpath_bg.wasm
+bench-wasm-pkg: $(BENCH_PKG)/weldpath_bench_wasm_bg.wasm
 
-$(BENCH_PKG)/weldpath_bg.wasm: $(WASM_SOURCES) | deps
-	CARGO_TARGET_DIR=$(BENCH_TARGET_DIR) RUSTFLAGS="-C target-feature=+simd128" $(CARGO) rustc -p weldpath --lib --release --target $(WASM_TARGET) --crate-type cdylib --features bench
+$(BENCH_PKG)/weldpath_bench_wasm_bg.wasm: $(BENCH_WASM_SOURCES) | deps
+	CARGO_TARGET_DIR=$(BENCH_TARGET_DIR) RUSTFLAGS="-C target-feature=+simd128" $(CARGO) rustc -p weldpath-bench-wasm --lib --release --target $(WASM_TARGET) --crate-type cdylib
 	rm -rf $(BENCH_PKG).tmp && wasm-bindgen --target web --no-typescript --out-dir $(BENCH_PKG).tmp $(BENCH_WASM_RAW)
-	npx --no-install wasm-opt -O3 --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext --enable-mutable-globals $(BENCH_PKG).tmp/weldpath_bg.wasm -o $(BENCH_PKG).tmp/weldpath_bg.wasm
+	npx --no-install wasm-opt -O3 --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext --enable-mutable-globals $(BENCH_PKG).tmp/weldpath_bench_wasm_bg.wasm -o $(BENCH_PKG).tmp/weldpath_bench_wasm_bg.wasm
 	rm -rf $(BENCH_PKG) && mv $(BENCH_PKG).tmp $(BENCH_PKG)
 
 bench-wasm: bench-wasm-pkg deps-npm deps-browser

@@ -26,19 +26,29 @@
 #![allow(unsafe_code)]
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+// The cases, shared with the wasm harness (crate/benches/wasm-harness).
+#[path = "cases.rs"]
+mod cases;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
+use cases::{
+    cad_file, corners_of, icp_cap, icp_config, median, merge, plan_steps, pose_error, read_surface,
+    round, scan_file, surface_file, visible_file, Scene, Stripes, CADS, CLICKS_FILE,
+    MAX_CORRESPONDENCE_MM, MAX_ITERATIONS, SIZES, STRIPE_FILE, TRUTH_DEG, TRUTH_MM, TRUTH_SEED,
+    VARIANTS, VIEW_FILE,
+};
 use glam::{DAffine3, DMat3, DMat4, DQuat, DVec3, Vec3};
 use serde_json::{json, Map, Value};
 use weldpath::io::{self, Units};
-use weldpath::job::{row_major, Click, Config, IcpConfig, IcpMethod, Matching, View};
+use weldpath::job::{row_major, Config, Matching, View};
 use weldpath::mesh::Mesh;
 use weldpath::plan::{self, Cad, NoHooks, Pipeline, Request, Scan, ScanBuilder, Stage, StageTimer};
 use weldpath::registration::{Icp, Registration};
-use weldpath::sample::{self, ScanNoise, Scanner, TJointParams};
+use weldpath::sample::{self, ScanNoise, Scanner};
 use weldpath::spatial::{MeshIndex, PointIndex};
 use weldpath::visibility::{self, Surface};
 
@@ -120,25 +130,8 @@ impl Stat {
     }
 }
 
-fn round(x: f64, digits: i32) -> f64 {
-    let s = 10f64.powi(digits);
-    (x * s).round() / s
-}
-
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 struct Bench {
@@ -151,21 +144,9 @@ struct Bench {
 }
 
 impl Bench {
-    /// How many runs a measurement whose first run took `first` gets.
+    /// How many runs a measurement whose first run took `first` gets (the shared rule).
     fn reps(&self, first: Duration) -> usize {
-        let s = first.as_secs_f64();
-        let reps = if self.quick || s > 20.0 {
-            1
-        } else if s > 3.0 {
-            3
-        } else if s > 0.5 {
-            5
-        } else if s > 0.05 {
-            9
-        } else {
-            15
-        };
-        reps.min(self.max_reps)
+        cases::reps(ms(first), self.quick).min(self.max_reps)
     }
 
     /// Times `run(setup())` (the setup is not timed): a first run (kept only when it took over
@@ -184,7 +165,7 @@ impl Bench {
         let peak_bytes = PEAK.load(Ordering::Relaxed).saturating_sub(before);
         let reps = self.reps(first);
         let mut times = Vec::with_capacity(reps);
-        if first.as_secs_f64() > 0.5 || self.quick {
+        if cases::keep_first(ms(first), self.quick) {
             times.push(ms(first));
         }
         while times.len() < reps {
@@ -272,65 +253,8 @@ fn subdivide(mesh: &Mesh, n: usize) -> Mesh {
     out
 }
 
-fn corners_of(mesh: &Mesh) -> [DVec3; 8] {
-    let b = mesh.aabb().expect("a non-empty mesh");
-    std::array::from_fn(|i| {
-        DVec3::new(
-            if i & 1 == 0 { b.min.x } else { b.max.x },
-            if i & 2 == 0 { b.min.y } else { b.max.y },
-            if i & 4 == 0 { b.min.z } else { b.max.z },
-        )
-    })
-}
-
-/// Rotation (deg) and translation (mm) of `estimate * inv(truth)`, and the largest distance
-/// between the two placements of the part's bounding-box corners (mm).
-fn pose_error(estimate: &DAffine3, truth: &DAffine3, corners: &[DVec3; 8]) -> Value {
-    let d = *estimate * truth.inverse();
-    let q = DQuat::from_mat3(&d.matrix3).normalize();
-    let angle_deg = (2.0 * q.w.abs().min(1.0).acos()).to_degrees();
-    let corner_mm = corners
-        .iter()
-        .map(|c| (estimate.transform_point3(*c) - truth.transform_point3(*c)).length())
-        .fold(0.0, f64::max);
-    json!({
-        "rot_err_deg": round(angle_deg, 6),
-        "trans_err_mm": round(d.translation.length(), 6),
-        "corner_err_mm": round(corner_mm, 6),
-    })
-}
-
-fn merge(a: Value, b: Value) -> Value {
-    match (a, b) {
-        (Value::Object(mut a), Value::Object(b)) => {
-            a.extend(b);
-            Value::Object(a)
-        }
-        (a, _) => a,
-    }
-}
-
 fn pose_json(m: &DAffine3) -> Value {
     json!(row_major(&DMat4::from(*m)).to_vec())
-}
-
-fn surface_file(surface: &Surface) -> Vec<u8> {
-    io::ply::write_binary(&Mesh {
-        positions: surface.points.clone(),
-        triangles: Vec::new(),
-        normals: Some(surface.normals.clone()),
-    })
-}
-
-/// The visible samples back from their PLY file (what both sides register).
-fn read_surface(bytes: &[u8], name: &str) -> Surface {
-    let mesh = io::ply::read(bytes, name).expect("visible samples");
-    let normals = mesh.normals.expect("the visible samples have normals");
-    Surface {
-        triangles: vec![0; mesh.positions.len()],
-        points: mesh.positions,
-        normals,
-    }
 }
 
 /// The sample scanner with its image scaled by `scale` in both directions (same field of view:
@@ -347,19 +271,8 @@ fn scaled_scanner(scale: f64) -> Scanner {
 // ---------------------------------------------------------------------------------------------
 // Cases
 
-/// Seed of the T-joint cases' true misplacement.
-const TRUTH_SEED: u64 = 2025;
-const TRUTH_DEG: f64 = 3.0;
-const TRUTH_MM: f64 = 5.0;
-/// Settings shared with Open3D.
-const MAX_CORRESPONDENCE_MM: f64 = 10.0;
-const MAX_ITERATIONS: usize = 60;
 /// Triangles of the fine CAD, about.
 const FINE_TRIANGLES: usize = 1_000_000;
-/// A `cad_to_scan` ICP run still going after this long is stopped (only its per-iteration time
-/// counts): on the 1M case it needs minutes. The default `scan_to_cad` gets `ICP_CAP_DEFAULT`.
-const ICP_CAP: Duration = Duration::from_secs(20);
-const ICP_CAP_DEFAULT: Duration = Duration::from_secs(180);
 
 struct TCase {
     size: &'static str,
@@ -376,23 +289,6 @@ struct IcpInput<'a> {
     initial: DAffine3,
     corners: [DVec3; 8],
 }
-
-fn icp_config(method: IcpMethod, matching: Matching) -> IcpConfig {
-    IcpConfig {
-        method,
-        matching,
-        max_iterations: MAX_ITERATIONS,
-        max_correspondence_mm: MAX_CORRESPONDENCE_MM,
-        ..IcpConfig::default()
-    }
-}
-
-const VARIANTS: [(&str, IcpMethod, Matching); 4] = [
-    ("icp_p2pl", IcpMethod::PointToPlane, Matching::ScanToCad),
-    ("icp_p2pl_c2s", IcpMethod::PointToPlane, Matching::CadToScan),
-    ("icp_p2p", IcpMethod::PointToPoint, Matching::ScanToCad),
-    ("icp_p2p_c2s", IcpMethod::PointToPoint, Matching::CadToScan),
-];
 
 /// Scan preparation and the four ICP variants on one case; returns the scan and the default
 /// (point-to-plane, scan-to-CAD) registration.
@@ -411,10 +307,7 @@ fn bench_icp(bench: &mut Bench, input: &IcpInput) -> (Scan, Registration) {
     let mut default_reg = None;
     for (name, method, matching) in VARIANTS {
         let config = icp_config(method, matching);
-        let cap = match matching {
-            Matching::CadToScan => ICP_CAP,
-            Matching::ScanToCad => ICP_CAP_DEFAULT,
-        };
+        let cap = icp_cap(matching);
         // `registration::register`'s loop, stopped when a run goes on past the cap.
         let mut truncated = false;
         let (stat, reg) = bench.time(|| {
@@ -478,15 +371,21 @@ fn main() {
     let mut manifest = Map::new();
 
     // ---- The T-joint CADs ----
-    let coarse = sample::t_joint(&TJointParams::default());
+    let Scene {
+        coarse,
+        clicks,
+        view,
+        truth,
+        corners,
+    } = cases::scene().expect("the scene");
     let n = ((FINE_TRIANGLES as f64 / coarse.triangles.len() as f64).sqrt()).round() as usize;
     let fine_soup = subdivide(&coarse, n);
     bench.write(
-        "cad_coarse.stl",
+        &cad_file("coarse"),
         &io::stl::write_binary(&coarse, "weldpath bench: T-joint, coarse, mm"),
     );
     bench.write(
-        "cad_fine.stl",
+        &cad_file("fine"),
         &io::stl::write_binary(&fine_soup, "weldpath bench: T-joint, subdivided, mm"),
     );
     drop(fine_soup);
@@ -498,8 +397,8 @@ fn main() {
 
     // ---- File parsing: STL ----
     let mut cads = Vec::new();
-    for name in ["coarse", "fine"] {
-        let file = format!("cad_{name}.stl");
+    for name in CADS {
+        let file = cad_file(name);
         let path = bench.case_path(&file);
         let (stat, mesh) = bench.time(|| {
             let bytes = std::fs::read(&path).expect("read the STL");
@@ -522,12 +421,8 @@ fn main() {
         &stat,
         json!({"triangles": mesh_index.len()}),
     );
-    let cad_fine = Cad::from_mesh(fine_mesh.clone(), "cad_fine.stl", String::new()).expect("CAD");
-    let cad_coarse =
-        Cad::from_mesh(cads[0].2.clone(), "cad_coarse.stl", String::new()).expect("CAD");
-    let sample_job = sample::sample_job(1);
-    let clicks: Vec<Click> = sample_job.job.clicks.clone();
-    let view: View = sample_job.job.view.expect("the sample job has a view");
+    let cad_fine = Cad::from_mesh(fine_mesh.clone(), &cads[1].1, String::new()).expect("CAD");
+    let cad_coarse = Cad::from_mesh(cads[0].2.clone(), &cads[0].1, String::new()).expect("CAD");
     {
         let rays: Vec<(DVec3, DVec3)> = clicks
             .iter()
@@ -606,7 +501,6 @@ fn main() {
     }
 
     // ---- Scans of the misplaced part ----
-    let truth = sample::misplacement(TRUTH_DEG, TRUTH_MM, TRUTH_SEED);
     let part = coarse.transformed(&truth);
     let hits_at_1 =
         sample::simulate_scan(&part, &scaled_scanner(1.0), &ScanNoise::none(), 1, false)
@@ -614,8 +508,7 @@ fn main() {
             .len();
     // WELDPATH_BENCH_SIZES=20k,1m picks sizes (for profiling); quick runs skip 1m.
     let picked = std::env::var("WELDPATH_BENCH_SIZES").ok();
-    let all_sizes = [("20k", 20_000), ("100k", 100_000), ("1m", 1_000_000)];
-    let sizes: Vec<(&str, usize)> = all_sizes
+    let sizes: Vec<(&str, usize)> = SIZES
         .into_iter()
         .filter(|(s, _)| match &picked {
             Some(list) => list.split(',').any(|x| x.trim() == *s),
@@ -623,14 +516,13 @@ fn main() {
         })
         .collect();
     let mut tcases = Vec::new();
-    let corners = corners_of(&coarse);
     for (k, &(size, target)) in sizes.iter().enumerate() {
         let noise = ScanNoise::default();
         let scale = (target as f64 / (hits_at_1 as f64 * (1.0 + noise.outlier_fraction))).sqrt();
         let scanner = scaled_scanner(scale);
         let scan = sample::simulate_scan(&part, &scanner, &noise, 100 + k as u64, false);
         let scan = Mesh::from_points(scan.positions);
-        let scan_file = format!("scan_{size}.ply");
+        let scan_file = scan_file(size);
         bench.write(&scan_file, &io::ply::write_binary(&scan));
         // The ICP source: as many visible CAD samples as the scan has points.
         let config = Config {
@@ -644,7 +536,7 @@ fn main() {
             &DAffine3::IDENTITY,
             &config,
         );
-        let visible_file = format!("visible_{size}.ply");
+        let visible_file = visible_file(size);
         bench.write(&visible_file, &surface_file(&surface));
         eprintln!(
             "scan {size}: {} x {} pixels, {} points; {} visible CAD samples",
@@ -666,7 +558,7 @@ fn main() {
     let only_plan = std::env::var("WELDPATH_BENCH_ONLY").is_ok_and(|v| v.trim() == "plan");
     let default_config = Config::default();
     let control = Pipeline::new(&default_config)
-        .tag(&cad_fine, &clicks, "clicks.json", &mut NoHooks)
+        .tag(&cad_fine, &clicks, CLICKS_FILE, &mut NoHooks)
         .expect("tag");
     let weld_truth: Vec<DVec3> = control
         .iter()
@@ -693,7 +585,7 @@ fn main() {
         );
         drop(index);
         let surface_bytes = std::fs::read(bench.case_path(&tc.visible_file)).expect("visible");
-        let surface = read_surface(&surface_bytes, &tc.visible_file);
+        let surface = read_surface(&surface_bytes, &tc.visible_file).expect("visible samples");
         let input = IcpInput {
             key_suffix: tc.size.to_string(),
             surface: &surface,
@@ -783,7 +675,7 @@ fn main() {
                 12 * (cad_mesh.positions.len() + cad_mesh.triangles.len()) + 12 * tc.scan_points;
             let mut file_bytes = 0;
             // The pipeline as `weldpath plan` runs it, each stage timed by the same hook.
-            let mut steps: Vec<[f64; 6]> = Vec::new();
+            let mut steps: Vec<[f64; 5]> = Vec::new();
             let (stat, outcome) = bench.time(|| {
                 let start = Instant::now();
                 let mut timer = StageTimer::new(|| start.elapsed().as_secs_f64());
@@ -803,9 +695,9 @@ fn main() {
                 });
                 let request = Request {
                     clicks: &clicks,
-                    clicks_file: "clicks.json",
+                    clicks_file: CLICKS_FILE,
                     view: &view,
-                    view_file: "view.json",
+                    view_file: VIEW_FILE,
                     initial: DAffine3::IDENTITY,
                 };
                 let outcome = Pipeline::new(&default_config)
@@ -815,19 +707,10 @@ fn main() {
                 let (load_cad, load_scan) = (s(Stage::LoadCad), s(Stage::LoadScan));
                 let visibility = s(Stage::Tag) + s(Stage::Visibility);
                 let (register, evaluate) = (s(Stage::Register), s(Stage::Evaluate));
-                let total = load_cad + load_scan + visibility + register + evaluate;
-                steps.push([load_cad, load_scan, visibility, register, evaluate, total]);
+                steps.push([load_cad, load_scan, visibility, register, evaluate]);
                 outcome
             });
-            let step_median = |k: usize| {
-                let mut v: Vec<f64> = steps.iter().map(|s| s[k]).collect();
-                round(median(&mut v), 3)
-            };
-            let breakdown = json!({
-                "read_parse_index_cad_ms": step_median(0), "read_parse_prepare_scan_ms": step_median(1),
-                "tag_render_visible_ms": step_median(2), "register_ms": step_median(3),
-                "evaluate_ms": step_median(4),
-            });
+            let breakdown = plan_steps(&steps);
             let reg = outcome.registration.as_ref().expect("offline plan");
             let worst = outcome
                 .points
@@ -855,20 +738,14 @@ fn main() {
     // The image of the sample part as crate/benches/scanner.rs simulates it (seed 1); timed from
     // the decoded image (reconstruct + patch) and from the PNG's bytes (scan_png).
     {
-        use weldpath::scanner::{self as stripes, ImageModel};
-        let calibration = stripes::sample_calibration();
-        let pose = stripes::sample_pose();
-        let robot_from_cad = sample::misplacement(
-            sample::SAMPLE_ROTATION_DEG,
-            sample::SAMPLE_TRANSLATION_MM,
-            sample::SAMPLE_MISPLACEMENT_SEED,
-        );
-        let part = coarse.transformed(&robot_from_cad);
-        let sim = stripes::simulate(&part, &calibration, &pose, &ImageModel::realistic(), 1);
+        use weldpath::scanner as stripes;
+        let case = Stripes::new(&coarse);
+        let (calibration, pose) = (&case.calibration, &case.pose);
+        let sim = case.simulate();
         let png = io::image::write_png(&sim.image);
         let (stat, patch) = bench.time(|| {
-            stripes::reconstruct(&sim.image, &calibration, &pose, "bench.png")
-                .and_then(|r| stripes::patch(r, "bench.png"))
+            stripes::reconstruct(&sim.image, calibration, pose, STRIPE_FILE)
+                .and_then(|r| stripes::patch(r, STRIPE_FILE))
                 .expect("a patch")
         });
         bench.record(
@@ -878,7 +755,7 @@ fn main() {
                    "vertices": patch.positions.len(), "triangles": patch.triangles.len()}),
         );
         let (stat, patch) = bench
-            .time(|| stripes::scan_png(&png, "bench.png", &calibration, &pose).expect("a patch"));
+            .time(|| stripes::scan_png(&png, STRIPE_FILE, calibration, pose).expect("a patch"));
         bench.record(
             "scanner_png_1280x1024",
             &stat,
@@ -897,10 +774,10 @@ fn main() {
     );
     manifest.insert(
         "parse".into(),
-        json!([
-            {"key": "parse_stl_coarse", "file": "cases/cad_coarse.stl", "kind": "mesh"},
-            {"key": "parse_stl_fine", "file": "cases/cad_fine.stl", "kind": "mesh"},
-        ]),
+        json!(CADS
+            .iter()
+            .map(|c| json!({"key": format!("parse_stl_{c}"), "file": format!("cases/{}", cad_file(c)), "kind": "mesh"}))
+            .collect::<Vec<_>>()),
     );
     manifest.insert(
         "scans".into(),
@@ -969,7 +846,7 @@ fn bunny(bench: &mut Bench, dir: &Path) -> Option<Vec<Value>> {
     let conf = std::fs::read_to_string(dir.join("bun.conf")).ok()?;
     let model_bytes = std::fs::read(dir.join("bun_zipper.ply")).ok()?;
     let model = io::read_cad(&model_bytes, "bun_zipper.ply", Units::M).expect("bunny model");
-    let corners = corners_of(&model);
+    let corners = corners_of(&model).expect("the bunny model");
     let centre = model.aabb().expect("model").center();
     let cad = Cad::from_mesh(model, "bun_zipper.ply", String::new()).expect("bunny CAD");
     let mut list = Vec::new();
@@ -1023,7 +900,7 @@ fn bunny(bench: &mut Bench, dir: &Path) -> Option<Vec<Value>> {
         let visible_file = format!("bunny/{name}_visible.ply");
         let bytes = surface_file(&surface);
         bench.write(&visible_file, &bytes);
-        let surface = read_surface(&bytes, &visible_file);
+        let surface = read_surface(&bytes, &visible_file).expect("visible samples");
         // Sanity of the convention: scan points to the model at the truth.
         let placed: Vec<Vec3> = cad
             .mesh

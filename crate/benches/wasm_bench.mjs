@@ -1,4 +1,4 @@
-// The wasm side of `make bench` (see BENCHMARKS.md): runs the bench build of the module
+// The wasm side of `make bench` (see BENCHMARKS.md): runs the bench module (weldpath-bench-wasm)
 // (target/pkg-bench, `make bench-wasm-pkg`) in headless Chromium on the cases the native bench
 // wrote (bench-output/cases, described by cases.json) and writes bench-output/wasm.json with the
 // native case keys: {"cases": {"icp_p2pl_100k": {"median_ms": ...}, ...}}.
@@ -83,7 +83,7 @@ function fail( message ) {
 	process.exit( 1 );
 }
 
-if ( ! existsSync( join( PKG, 'weldpath_bg.wasm' ) ) ) fail( `${PKG} is missing: run \`make bench-wasm-pkg\`` );
+if ( ! existsSync( join( PKG, 'weldpath_bench_wasm_bg.wasm' ) ) ) fail( `${PKG} is missing: run \`make bench-wasm-pkg\`` );
 if ( ! existsSync( join( CASES, 'cases.json' ) ) ) fail( `${CASES}/cases.json is missing: run \`cargo bench -p weldpath --bench pipeline\` first (it writes the cases)` );
 const manifest = JSON.parse( readFileSync( join( CASES, 'cases.json' ), 'utf8' ) );
 const available = ( manifest.scans ?? [] ).map( ( s ) => s.size );
@@ -151,7 +151,7 @@ try {
 	server.close();
 }
 
-const wasmBytes = readFileSync( join( PKG, 'weldpath_bg.wasm' ) ).length;
+const wasmBytes = readFileSync( join( PKG, 'weldpath_bench_wasm_bg.wasm' ) ).length;
 const result = {
 	started_unix: Math.round( started / 1000 ),
 	load_average_start: loadStart.map( ( x ) => Number( x.toFixed( 2 ) ) ),

@@ -50,8 +50,5 @@ pub mod visibility;
 #[cfg(target_arch = "wasm32")]
 pub mod web;
 
-#[cfg(all(target_arch = "wasm32", feature = "bench"))]
-pub mod web_bench;
-
 pub use error::{Error, Result};
 pub use mesh::Mesh;

@@ -1,8 +1,8 @@
-// The bench worker: loads the bench build of the module (target/pkg-bench, served as /pkg/), fetches
-// the case files (served as /cases/) into the `Bench` handle and runs the measurements it is asked
-// for. Every answer carries the wasm memory's size after the call.
+// The bench worker: loads the bench module (the weldpath-bench-wasm crate, target/pkg-bench, served
+// as /pkg/), fetches the case files (served as /cases/) into the `Bench` handle and runs the
+// measurements it is asked for. Every answer carries the wasm memory's size after the call.
 
-import init, { Bench } from '/pkg/weldpath.js';
+import init, { Bench } from '/pkg/weldpath_bench_wasm.js';
 
 let wasm = null;
 let bench = null;

@@ -1,6 +1,10 @@
-//! The wasm side of `make bench` (only with the `bench` feature, never in the shipped module):
-//! the stages that `crate/benches/pipeline.rs` times natively, run on the same case files in the
-//! browser and timed with `performance.now()`.
+//! The wasm side of `make bench`, a crate of its own (`weldpath-bench-wasm`, never part of the
+//! shipped module): the stages that `crate/benches/pipeline.rs` times natively, run on the same
+//! case files in the browser and timed with `performance.now()`. The cases (file names, sizes,
+//! truth, ICP settings, clicks and view, helpers) are `crate/benches/cases.rs`, which both
+//! benches include; only weldpath's public API is used. Built for wasm32 by
+//! `make bench-wasm-pkg` (target/pkg-bench) and driven by `crate/benches/wasm_bench.mjs`;
+//! natively the crate is empty.
 //!
 //! One [`Bench`] handle holds the case files' bytes (as the page's `Uint8Array`s, outside wasm
 //! memory) and what the stages share (the CADs, the depth buffer, the control points). Each
@@ -19,6 +23,11 @@
 //! A run under 1 ms is timed as a batch of runs lasting about 1 ms (the mean of the batch is one
 //! repetition), as the browser's clock has a resolution of 5 µs (100 µs when the page is not
 //! cross-origin isolated).
+#![cfg(target_arch = "wasm32")]
+
+// The cases, shared with the native bench.
+#[path = "../../cases.rs"]
+mod cases;
 
 use glam::{DAffine3, DVec3};
 use js_sys::Uint8Array;
@@ -27,49 +36,38 @@ use std::collections::BTreeMap;
 use wasm_bindgen::prelude::*;
 use wasm_bindgen::JsCast;
 
-use crate::io::{self, Units};
-use crate::job::{Click, Config, IcpConfig, IcpMethod, Matching, View};
-use crate::mesh::Mesh;
-use crate::plan::{self, Cad, Scan};
-use crate::registration::{Icp, Registration};
-use crate::sample::{self, TJointParams};
-use crate::scanner::{self, ImageModel};
-use crate::spatial::{MeshIndex, PointIndex};
-use crate::tagging::ControlPoint;
-use crate::visibility::{self, DepthBuffer, Surface};
+use cases::{
+    cad_file, icp_cap, icp_config, median, merge, plan_steps, pose_error, read_surface, round,
+    scan_file, visible_file, Scene, Stripes, CADS, CLICKS_FILE, SIZES, STRIPE_FILE, VARIANTS,
+    VIEW_FILE,
+};
+use weldpath::io::{self, Units};
+use weldpath::job::{Click, Config, Matching, View};
+use weldpath::mesh::Mesh;
+use weldpath::plan::{self, Cad, Scan};
+use weldpath::registration::{Icp, Registration};
+use weldpath::scanner;
+use weldpath::spatial::{MeshIndex, PointIndex};
+use weldpath::tagging::ControlPoint;
+use weldpath::visibility::{self, DepthBuffer};
 
-/// Settings shared with the native bench and Open3D.
-const MAX_CORRESPONDENCE_MM: f64 = 10.0;
-const MAX_ITERATIONS: usize = 60;
-/// A `cad_to_scan` ICP run still going after this long is stopped (pipeline.rs's `ICP_CAP`);
-/// the default `scan_to_cad` gets `ICP_CAP_DEFAULT_MS`.
-const ICP_CAP_MS: f64 = 20_000.0;
-const ICP_CAP_DEFAULT_MS: f64 = 180_000.0;
 /// Shortest timed stretch: faster runs are batched up to this (the clock's resolution).
 const MIN_BATCH_MS: f64 = 1.0;
-/// The true misplacement of the T-joint cases (pipeline.rs: 3 deg, 5 mm, seed 2025).
-const TRUTH_DEG: f64 = 3.0;
-const TRUTH_MM: f64 = 5.0;
-const TRUTH_SEED: u64 = 2025;
 
 fn js_error(e: impl std::fmt::Display) -> JsError {
     JsError::new(&e.to_string())
 }
 
-fn round(x: f64, digits: i32) -> f64 {
-    let s = 10f64.powi(digits);
-    (x * s).round() / s
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
+/// `size` is one of the cases' scan sizes.
+fn known_size(size: &str) -> Result<(), JsError> {
+    if SIZES.iter().any(|(s, _)| *s == size) {
+        Ok(())
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        let sizes: Vec<&str> = SIZES.iter().map(|(s, _)| *s).collect();
+        Err(JsError::new(&format!(
+            "no scan size {size} in the cases (they are {})",
+            sizes.join(", ")
+        )))
     }
 }
 
@@ -116,21 +114,6 @@ impl Stat {
     }
 }
 
-/// How many runs a measurement whose first run took `first_ms` gets (pipeline.rs's rule).
-fn reps(first_ms: f64, quick: bool) -> usize {
-    if quick || first_ms > 20_000.0 {
-        1
-    } else if first_ms > 3_000.0 {
-        3
-    } else if first_ms > 500.0 {
-        5
-    } else if first_ms > 50.0 {
-        9
-    } else {
-        15
-    }
-}
-
 /// `performance.now()` of the global scope (a window or a worker).
 struct Clock {
     performance: web_sys::Performance,
@@ -162,14 +145,14 @@ impl Clock {
         let t = self.now();
         let mut out = run(input);
         let first = self.now() - t;
-        let n = reps(first, quick);
+        let n = cases::reps(first, quick);
         let batch = if first < MIN_BATCH_MS && !quick {
             ((MIN_BATCH_MS / first.max(1e-4)).ceil() as usize).clamp(1, 10_000)
         } else {
             1
         };
         let mut times = Vec::with_capacity(n);
-        if first > 500.0 || quick {
+        if cases::keep_first(first, quick) {
             times.push(first);
         }
         while times.len() < n {
@@ -197,33 +180,6 @@ impl Clock {
     }
 }
 
-/// Rotation (deg) and translation (mm) of `estimate * inv(truth)` and the largest distance
-/// between the two placements of the box corners (mm), as pipeline.rs reports them.
-fn pose_error(estimate: &DAffine3, truth: &DAffine3, corners: &[DVec3; 8]) -> Value {
-    let d = *estimate * truth.inverse();
-    let q = glam::DQuat::from_mat3(&d.matrix3).normalize();
-    let angle_deg = (2.0 * q.w.abs().min(1.0).acos()).to_degrees();
-    let corner_mm = corners
-        .iter()
-        .map(|c| (estimate.transform_point3(*c) - truth.transform_point3(*c)).length())
-        .fold(0.0, f64::max);
-    json!({
-        "rot_err_deg": round(angle_deg, 6),
-        "trans_err_mm": round(d.translation.length(), 6),
-        "corner_err_mm": round(corner_mm, 6),
-    })
-}
-
-fn merge(a: Value, b: Value) -> Value {
-    match (a, b) {
-        (Value::Object(mut a), Value::Object(b)) => {
-            a.extend(b);
-            Value::Object(a)
-        }
-        (a, _) => a,
-    }
-}
-
 /// What [`Bench::cad`] leaves for the scan and plan measurements.
 struct Shared {
     control: Vec<ControlPoint>,
@@ -235,6 +191,8 @@ pub struct Bench {
     clock: Clock,
     quick: bool,
     files: BTreeMap<String, Uint8Array>,
+    /// The coarse CAD (the scanner cases' part).
+    coarse: Mesh,
     clicks: Vec<Click>,
     view: View,
     truth: DAffine3,
@@ -248,29 +206,21 @@ impl Bench {
     /// measurement).
     #[wasm_bindgen(constructor)]
     pub fn new(quick: bool) -> Result<Bench, JsError> {
-        let sample_job = sample::sample_job(1);
-        let view = sample_job
-            .job
-            .view
-            .ok_or_else(|| JsError::new("the sample job has no view"))?;
-        let coarse = sample::t_joint(&TJointParams::default());
-        let b = coarse
-            .aabb()
-            .ok_or_else(|| JsError::new("the sample part is empty"))?;
-        let corners = std::array::from_fn(|i| {
-            DVec3::new(
-                if i & 1 == 0 { b.min.x } else { b.max.x },
-                if i & 2 == 0 { b.min.y } else { b.max.y },
-                if i & 4 == 0 { b.min.z } else { b.max.z },
-            )
-        });
+        let Scene {
+            coarse,
+            clicks,
+            view,
+            truth,
+            corners,
+        } = cases::scene().map_err(|e| JsError::new(&e))?;
         Ok(Bench {
             clock: Clock::new()?,
             quick,
             files: BTreeMap::new(),
-            clicks: sample_job.job.clicks.clone(),
+            coarse,
+            clicks,
             view,
-            truth: sample::misplacement(TRUTH_DEG, TRUTH_MM, TRUTH_SEED),
+            truth,
             corners,
             shared: None,
         })
@@ -302,8 +252,8 @@ impl Bench {
         let (clock, quick) = (&self.clock, self.quick);
         let mut out = Map::new();
         let mut meshes = Vec::new();
-        for name in ["coarse", "fine"] {
-            let file = format!("cad_{name}.stl");
+        for name in CADS {
+            let file = cad_file(name);
             let bytes = self.file(&file)?;
             let mut failure = None;
             let (stat, mesh) = clock.time(quick, || {
@@ -335,9 +285,9 @@ impl Bench {
         );
         drop(index);
         let cad_fine =
-            Cad::from_mesh(fine_mesh, "cad_fine.stl", String::new()).map_err(js_error)?;
+            Cad::from_mesh(fine_mesh, &cad_file("fine"), String::new()).map_err(js_error)?;
         let cad_coarse =
-            Cad::from_mesh(coarse_mesh, "cad_coarse.stl", String::new()).map_err(js_error)?;
+            Cad::from_mesh(coarse_mesh, &cad_file("coarse"), String::new()).map_err(js_error)?;
 
         // The sample job's five clicks, in batches (one pick is under the clock's resolution).
         let rays: Vec<(DVec3, DVec3)> = self
@@ -407,7 +357,7 @@ impl Bench {
         );
 
         let control = plan::Pipeline::new(&config)
-            .tag(&cad_fine, &self.clicks, "clicks.json", &mut plan::NoHooks)
+            .tag(&cad_fine, &self.clicks, CLICKS_FILE, &mut plan::NoHooks)
             .map_err(js_error)?;
         self.shared = Some(Shared { control });
         Ok(Value::Object(out).to_string())
@@ -418,13 +368,14 @@ impl Bench {
     /// (`scan_to_cad`, and `cad_to_scan` too when `cad_to_scan`), the translation of the five weld
     /// points. Needs [`Bench::cad`] first (the control points). Returns the results' JSON text.
     pub fn scan(&mut self, size: &str, cad_to_scan: bool) -> Result<String, JsError> {
+        known_size(size)?;
         let (clock, quick) = (&self.clock, self.quick);
         let shared = self
             .shared
             .as_ref()
             .ok_or_else(|| JsError::new("run cad() before scan()"))?;
         let mut out = Map::new();
-        let scan_file = format!("scan_{size}.ply");
+        let scan_file = scan_file(size);
         let bytes = self.file(&scan_file)?;
         let mut failure = None;
         let (stat, scan_mesh) = clock.time(quick, || {
@@ -448,18 +399,10 @@ impl Bench {
         );
         drop(index);
 
-        let visible_file = format!("visible_{size}.ply");
+        let visible_file = visible_file(size);
         let data = self.file(&visible_file)?.to_vec();
-        let mesh = io::ply::read(&data, &visible_file).map_err(js_error)?;
+        let surface = read_surface(&data, &visible_file).map_err(|e| JsError::new(&e))?;
         drop(data);
-        let normals = mesh
-            .normals
-            .ok_or_else(|| JsError::new(&format!("{visible_file} has no normals")))?;
-        let surface = Surface {
-            triangles: vec![0; mesh.positions.len()],
-            points: mesh.positions,
-            normals,
-        };
 
         let (stat, scan) = clock.time_with(
             quick,
@@ -474,27 +417,19 @@ impl Bench {
             ),
         );
 
-        let mut variants = vec![
-            ("icp_p2pl", IcpMethod::PointToPlane, Matching::ScanToCad),
-            ("icp_p2p", IcpMethod::PointToPoint, Matching::ScanToCad),
-        ];
-        if cad_to_scan {
-            variants.push(("icp_p2pl_c2s", IcpMethod::PointToPlane, Matching::CadToScan));
-            variants.push(("icp_p2p_c2s", IcpMethod::PointToPoint, Matching::CadToScan));
-        }
+        // The default `scan_to_cad` variants first, then `cad_to_scan` when asked.
+        let variants = VARIANTS
+            .iter()
+            .filter(|v| v.2 == Matching::ScanToCad)
+            .chain(
+                VARIANTS
+                    .iter()
+                    .filter(|v| cad_to_scan && v.2 == Matching::CadToScan),
+            );
         let mut default_reg: Option<Registration> = None;
-        for (name, method, matching) in variants {
-            let config = IcpConfig {
-                method,
-                matching,
-                max_iterations: MAX_ITERATIONS,
-                max_correspondence_mm: MAX_CORRESPONDENCE_MM,
-                ..IcpConfig::default()
-            };
-            let cap_ms = match matching {
-                Matching::CadToScan => ICP_CAP_MS,
-                Matching::ScanToCad => ICP_CAP_DEFAULT_MS,
-            };
+        for &(name, method, matching) in variants {
+            let config = icp_config(method, matching);
+            let cap_ms = 1e3 * icp_cap(matching).as_secs_f64();
             let mut truncated = false;
             let mut failure = None;
             let (stat, reg) = clock.time(quick, || {
@@ -559,7 +494,7 @@ impl Bench {
                 .iter()
                 .map(|c| {
                     let frame = t.matrix3 * c.frame;
-                    crate::translation::translate(
+                    weldpath::translation::translate(
                         scan.view(),
                         scan.mesh_surface(),
                         t.transform_point3(c.p1),
@@ -605,12 +540,13 @@ impl Bench {
         scan_sha: Option<String>,
         hash_ms: Option<Vec<f64>>,
     ) -> Result<String, JsError> {
+        known_size(size)?;
         let hash_ms = hash_ms.unwrap_or_default();
         let cad_hash_ms = hash_ms.first().copied().unwrap_or(0.0);
         let scan_hash_ms = hash_ms.get(1).copied().unwrap_or(0.0);
         let (clock, quick) = (&self.clock, self.quick);
-        let cad_file = format!("cad_{cad}.stl");
-        let scan_file = format!("scan_{size}.ply");
+        let cad_file = cad_file(cad);
+        let scan_file = scan_file(size);
         let cad_js = self.file(&cad_file)?;
         let scan_js = self.file(&scan_file)?;
         let config = Config::default();
@@ -618,7 +554,7 @@ impl Bench {
         let mut steps: Vec<[f64; 5]> = Vec::new();
         let mut failure = None;
         let (mut stat, outcome) = clock.time(quick, || {
-            let run = || -> crate::Result<(plan::Outcome, [f64; 5])> {
+            let run = || -> weldpath::Result<(plan::Outcome, [f64; 5])> {
                 let mut lap = clock.now();
                 let mut split = || {
                     let now = clock.now();
@@ -627,21 +563,21 @@ impl Bench {
                 // Each file's bytes are dropped once parsed, as the native bench does.
                 let cad_bytes = cad_js.to_vec();
                 let sha = plan::file_sha256(&cad_bytes, &cad_file, cad_sha.as_deref())?;
-                let mesh = crate::io::read_cad(&cad_bytes, &cad_file, Units::Mm)?;
+                let mesh = io::read_cad(&cad_bytes, &cad_file, Units::Mm)?;
                 drop(cad_bytes);
                 let cad = Cad::from_mesh(mesh, &cad_file, sha)?;
                 let load_cad = split() + cad_hash_ms;
                 let scan_bytes = scan_js.to_vec();
                 let sha = plan::file_sha256(&scan_bytes, &scan_file, scan_sha.as_deref())?;
-                let mesh = crate::io::read_scan(&scan_bytes, &scan_file, Units::Mm)?;
+                let mesh = io::read_scan(&scan_bytes, &scan_file, Units::Mm)?;
                 drop(scan_bytes);
                 let scan = Scan::from_mesh(mesh, &scan_file, sha);
                 let load_scan = split() + scan_hash_ms;
                 let request = plan::Request {
                     clicks,
-                    clicks_file: "clicks.json",
+                    clicks_file: CLICKS_FILE,
                     view,
-                    view_file: "view.json",
+                    view_file: VIEW_FILE,
                     initial: DAffine3::IDENTITY,
                 };
                 let start = clock.now();
@@ -675,10 +611,6 @@ impl Bench {
         stat.median_ms += cad_hash_ms + scan_hash_ms;
         stat.min_ms += cad_hash_ms + scan_hash_ms;
         let outcome = outcome.ok_or_else(|| JsError::new("the plan did not run"))?;
-        let step_median = |k: usize| {
-            let mut v: Vec<f64> = steps.iter().map(|s| s[k]).collect();
-            round(median(&mut v), 3)
-        };
         let reg = outcome
             .registration
             .as_ref()
@@ -688,11 +620,7 @@ impl Bench {
             "file_mb": round((cad_js.length() + scan_js.length()) as f64 / (1024.0 * 1024.0), 2),
             "sha256": if cad_sha.is_some() { "Web Crypto, outside wasm" } else { "in wasm" },
             "web_crypto_ms": [round(cad_hash_ms, 3), round(scan_hash_ms, 3)],
-            "steps": {
-                "read_parse_index_cad_ms": step_median(0), "read_parse_prepare_scan_ms": step_median(1),
-                "tag_render_visible_ms": step_median(2), "register_ms": step_median(3),
-                "evaluate_ms": step_median(4),
-            },
+            "steps": plan_steps(&steps),
         });
         if let Some(shared) = &self.shared {
             let worst = outcome
@@ -718,22 +646,16 @@ impl Bench {
     /// Returns the results' JSON text.
     pub fn scanner(&mut self) -> Result<String, JsError> {
         let (clock, quick) = (&self.clock, self.quick);
-        let calibration = scanner::sample_calibration();
-        let pose = scanner::sample_pose();
-        let robot_from_cad = sample::misplacement(
-            sample::SAMPLE_ROTATION_DEG,
-            sample::SAMPLE_TRANSLATION_MM,
-            sample::SAMPLE_MISPLACEMENT_SEED,
-        );
-        let part = sample::t_joint(&TJointParams::default()).transformed(&robot_from_cad);
+        let case = Stripes::new(&self.coarse);
+        let (calibration, pose) = (&case.calibration, &case.pose);
         let t = clock.now();
-        let sim = scanner::simulate(&part, &calibration, &pose, &ImageModel::realistic(), 1);
+        let sim = case.simulate();
         let simulate_ms = clock.now() - t;
         let png = io::image::write_png(&sim.image);
         let mut failure = None;
         let (stat, patch) = clock.time(quick, || {
-            scanner::reconstruct(&sim.image, &calibration, &pose, "bench.png")
-                .and_then(|r| scanner::patch(r, "bench.png"))
+            scanner::reconstruct(&sim.image, calibration, pose, STRIPE_FILE)
+                .and_then(|r| scanner::patch(r, STRIPE_FILE))
                 .unwrap_or_else(|e| {
                     failure = Some(e.to_string());
                     Mesh::default()
@@ -751,7 +673,7 @@ impl Bench {
         );
         let mut failure = None;
         let (stat, patch) = clock.time(quick, || {
-            scanner::scan_png(&png, "bench.png", &calibration, &pose).unwrap_or_else(|e| {
+            scanner::scan_png(&png, STRIPE_FILE, calibration, pose).unwrap_or_else(|e| {
                 failure = Some(e.to_string());
                 Mesh::default()
             })
