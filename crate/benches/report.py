@@ -6,7 +6,9 @@ BENCHMARKS.md (between its `<!-- results:begin -->` and `<!-- results:end -->` m
 
 Standard library only. Speed-up = Open3D's median / weldpath's median (above 1: weldpath is
 faster). bench-output/wasm.json, when the browser run wrote it, has the native case keys:
-{"cases": {"icp_p2pl_100k": {"median_ms": ...}, ...}}.
+{"cases": {"icp_p2pl_100k": {"median_ms": ...}, ...}}. bench-output/app.json, when
+crate/benches/app_bench.mjs wrote it, has the app's Register to verdict beside the CLI's plan of
+the same job: {"stages": [{"stage", "cli_ms", "app_ms"}, ...], "difference": {...}, ...}.
 """
 
 import argparse
@@ -76,6 +78,7 @@ class Results:
         self.o1 = load(os.path.join(out, "open3d_1t.json")) or {"cases": {}}
         self.o2 = load(os.path.join(out, "open3d_2t.json")) or {"cases": {}}
         self.wasm = load(os.path.join(out, "wasm.json"))
+        self.app = load(os.path.join(out, "app.json"))
         self.manifest = load(os.path.join(out, "cases", "cases.json")) or {}
 
     def n(self, key):
@@ -242,6 +245,90 @@ def wasm_icp_cell(w, n):
         return f"> {fmt_ms(w['measured_ms'])} (stopped at {w.get('iterations')} it.)"
     r = ratio(m, n.get("median_ms"))
     return f"{fmt_ms(m)} ({fmt_x(r)})" if r is not None else fmt_ms(m)
+
+
+def tuned_rows(res, groups=("tjoint", "bunny"), threads=1):
+    """weldpath (default scan_to_cad) beside Open3D's fixed 10 mm window and its tuned
+    coarse-to-fine schedule, and Open3D at equal accuracy: the fastest Open3D run (the fixed
+    window or a searched candidate) whose box-corner error is at most weldpath's; when none
+    reaches it, the most accurate one ("best reach"). Speed-up = Open3D time / weldpath time."""
+    rows = [["case", "method", "weldpath", "error weldpath", "Open3D fixed 10 mm", "error fixed", "speed-up fixed",
+             "Open3D tuned", "error tuned", "speed-up tuned", "Open3D at equal accuracy", "speed-up at equal accuracy"]]
+    for group in groups:
+        for sfx in res.suffixes(group):
+            for name, label in (("icp_p2pl", "point-to-plane"), ("icp_p2p", "point-to-point")):
+                n, fixed, tuned = res.n(f"{name}_{sfx}"), res.o(threads, f"{name}_{sfx}"), res.o(threads, f"{name}_tuned_{sfx}")
+                if not n or not tuned:
+                    continue
+                runs = [("fixed 10 mm", fixed)] + list((tuned.get("candidates") or {tuned.get("schedule"): tuned}).items())
+                runs = [(k, v) for k, v in runs if num(v.get("median_ms")) is not None and num(v.get("corner_err_mm")) is not None]
+                target = num(n.get("corner_err_mm"))
+                reach = [(v["median_ms"], k, v) for k, v in runs if target is not None and v["corner_err_mm"] <= target]
+                if reach:
+                    t, k, v = min(reach, key=lambda x: x[0])
+                    eq = f"{k}: {fmt_t(t)}, corner {v['corner_err_mm']:.4f}"
+                    eq_x = fmt_x(ratio(t, n.get("median_ms")))
+                elif runs:
+                    k, v = min(runs, key=lambda x: (x[1]["corner_err_mm"], x[1]["median_ms"]))
+                    eq = f"none reaches it; best reach {k}: {fmt_t(v['median_ms'])}, corner {v['corner_err_mm']:.4f}"
+                    eq_x = "–"
+                else:
+                    eq, eq_x = "–", "–"
+                rows.append([
+                    sfx, label, icp_cell(n), err(n), icp_cell(fixed), err(fixed),
+                    fmt_x(ratio(fixed.get("median_ms"), n.get("median_ms"))),
+                    f"{tuned.get('schedule')}: {icp_cell(tuned)}", err(tuned),
+                    fmt_x(ratio(tuned.get("median_ms"), n.get("median_ms"))), eq, eq_x,
+                ])
+    return rows
+
+
+APP_STAGES = {
+    "load_cad": "read the CAD (app: at page open)",
+    "load_scan": "read + prepare the scan (app: whole session)",
+    "scan_call_at_open": "app: the scan call at page open (in the worker)",
+    "load_scan_in_register": "prepare the scan (app: lazily, in Register)",
+    "tag": "core: tag",
+    "visibility": "core: visibility",
+    "register": "core: register (ICP)",
+    "evaluate": "core: evaluate",
+    "gpu_depth_readback": "GPU depth pass + readback",
+    "worker_messaging": "worker messages (post, clone, queues)",
+    "worker_glue": "worker, outside the core's stages",
+    "deviations": "deviations (core + colouring)",
+    "rendering_other": "rendering and other page work",
+    "process_output": "process, job, XML and report",
+    "of which: frame after colouring": "of which: the frame after the colouring",
+    "of which: click to depth pass": "of which: click to the GPU pass",
+    "total": "total (click to colouring shown / process wall)",
+}
+
+
+def fmt_signed(v):
+    """fmt_ms with the sign kept (fmt_ms reads negatives as microseconds)."""
+    v = num(v)
+    if v is None:
+        return "–"
+    return ("-" if v < 0 else "") + fmt_ms(abs(v))
+
+
+def app_rows(res):
+    """The app's Register to verdict beside the CLI's plan of the same job (app.json)."""
+    rows = [["stage", "CLI ms", "app ms", "app - CLI ms"]]
+    for r in (res.app or {}).get("stages", []):
+        c, a = num(r.get("cli_ms")), num(r.get("app_ms"))
+        d = "" if r.get("compare") is False or c is None or a is None else fmt_signed(a - c)
+        rows.append([APP_STAGES.get(r["stage"], r["stage"]), fmt_ms(c), fmt_ms(a), d])
+    return rows
+
+
+def app_difference(app):
+    d = app.get("difference", {})
+    parts = [("GPU depth + readback", "gpu_visibility_readback_ms"), ("worker messaging/copies", "worker_messaging_copies_ms"),
+             ("core stages", "core_stages_ms"), ("deviations", "deviations_ms"), ("rendering/other", "rendering_other_ms"),
+             ("CLI-only loading", "cli_loading_ms"), ("CLI process/output", "cli_process_output_ms")]
+    return (f"app - CLI = {fmt_signed(d.get('total_ms'))} ms: "
+            + ", ".join(f"{name} {fmt_signed(d.get(key))} ms" for name, key in parts))
 
 
 def markdown(rows):
@@ -477,6 +564,7 @@ def main():
         "open3d_1t": res.o1,
         "open3d_2t": res.o2,
         "wasm": res.wasm,
+        "app": res.app,
     }
     with open(os.path.join(args.out, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
@@ -490,6 +578,12 @@ def main():
     print("\n== ICP, T-joint (source = visible CAD samples, target = scan; 10 mm, 60 iterations) ==\n" + plain(icp_t))
     if len(icp_b) > 1:
         print("\n== ICP, Stanford bunny range scans to their model ==\n" + plain(icp_b))
+    tuned_t = tuned_rows(res)
+    if len(tuned_t) > 1:
+        print("\n== Open3D at its best settings (1 thread): fixed 10 mm window vs tuned coarse-to-fine ==\n" + plain(tuned_t))
+    if res.app:
+        print(f"\n== The app: Register to verdict (median of {res.app.get('runs')}) vs the CLI's plan ==\n" + plain(app_rows(res)))
+        print(app_difference(res.app))
     print("\n== Targets ==\n" + plain(goals))
     print(f"\nwrote {args.out}/results.json" + (f", {args.out}/time_vs_size.svg" if plotted else ""))
 
@@ -528,7 +622,22 @@ def main():
     ]
     if len(icp_b) > 1:
         section += ["### ICP on the Stanford bunny range scans", "", markdown(icp_b), ""]
+    if len(tuned_t) > 1:
+        section += ["### Open3D at its best settings (1 thread)", "",
+                    "weldpath's default `scan_to_cad` against Open3D's fixed 10 mm window and its tuned coarse-to-fine "
+                    "schedule (`open3d_bench.py`: `TUNED`; \"pyramid\": the stages of 2 mm and more on clouds "
+                    "voxel-downsampled to window / 4). Equal accuracy: the fastest Open3D run (the fixed window or a "
+                    "searched candidate) whose box-corner error is at most weldpath's, else the most accurate one "
+                    "(\"best reach\", no ratio). Neither side's scan preparation is included.",
+                    "", markdown(tuned_t), ""]
     section += ["### The other stages", "", markdown(stages), ""]
+    if res.app:
+        a = res.app
+        section += ["### The app: Register to verdict", "",
+                    f"_`crate/benches/app_bench.mjs`, {a.get('date')}: Chromium {a.get('chromium')}, {a.get('renderer')}, "
+                    f"{a.get('viewport')}, median of {a.get('runs')} runs after {a.get('warmup')} warm-up, load {loads(a)}; "
+                    f"the CLI's plan of the same job in the same run._", "",
+                    markdown(app_rows(res)), "", app_difference(a) + ".", ""]
     if plotted:
         section += ["![ICP time against scan size](bench-output/time_vs_size.svg)", "",
                     "(`bench-output/time_vs_size.svg`, written by the run; not committed.)", ""]
