@@ -2,8 +2,8 @@
 //! the XML and RAPID files, on generated jobs.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
 use glam::DVec3;
 use quick_xml::events::Event;
@@ -11,25 +11,8 @@ use weldpath::io;
 use weldpath::mesh::Mesh;
 use weldpath::sample::{self, ScanNoise, TJointParams};
 
-fn weldpath(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_weldpath"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run weldpath")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn sample_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("weldpath-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let out = weldpath(&["sample", "--out", dir.to_str().unwrap()], Path::new("."));
-    assert!(out.status.success(), "{}", stderr(&out));
-    dir
-}
+mod common;
+use common::{stderr, weldpath};
 
 /// (element name, attributes) of every element in the document, in order.
 fn elements(xml: &str) -> Vec<(String, Vec<(String, String)>)> {
@@ -72,27 +55,13 @@ fn point(attrs: &[(String, String)]) -> DVec3 {
 }
 
 fn expected_points(dir: &Path) -> Vec<DVec3> {
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("expected.json")).unwrap()).unwrap();
-    v["weld_points"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| {
-            let a: Vec<f64> = p
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_f64().unwrap())
-                .collect();
-            DVec3::new(a[0], a[1], a[2])
-        })
-        .collect()
+    common::expected_weld_points(&std::fs::read_to_string(dir.join("expected.json")).unwrap())
 }
 
 #[test]
 fn sample_job_is_go_and_the_xml_follows_the_schema() {
-    let dir = sample_dir("go");
+    let sample = common::sample_dir(1);
+    let dir = sample.path();
     for scan in ["scan.ply", "scan-meshed.ply"] {
         let out = weldpath(
             &[
@@ -112,7 +81,7 @@ fn sample_job_is_go_and_the_xml_follows_the_schema() {
                 "--report",
                 "report.json",
             ],
-            &dir,
+            dir,
         );
         assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
         let xml = std::fs::read_to_string(dir.join("path.xml")).unwrap();
@@ -150,7 +119,7 @@ fn sample_job_is_go_and_the_xml_follows_the_schema() {
             .filter(|e| e.0 == "weld")
             .map(|e| point(&e.1))
             .collect();
-        let expected = expected_points(&dir);
+        let expected = expected_points(dir);
         assert_eq!(welds.len(), expected.len());
         for (w, e) in welds.iter().zip(&expected) {
             assert!(
@@ -183,7 +152,8 @@ fn sample_job_is_go_and_the_xml_follows_the_schema() {
 
 #[test]
 fn output_is_deterministic_and_job_file_equals_separate_flags() {
-    let dir = sample_dir("det");
+    let sample = common::sample_dir(1);
+    let dir = sample.path();
     let run = |args: &[&str], out: &str| {
         let mut a = vec![
             "plan",
@@ -195,7 +165,7 @@ fn output_is_deterministic_and_job_file_equals_separate_flags() {
             out,
         ];
         a.extend_from_slice(args);
-        let o = weldpath(&a, &dir);
+        let o = weldpath(&a, dir);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         std::fs::read(dir.join(out)).unwrap()
     };
@@ -208,24 +178,20 @@ fn output_is_deterministic_and_job_file_equals_separate_flags() {
 
 #[test]
 fn leaning_web_is_no_go_and_writes_nothing() {
-    let dir = sample_dir("lean");
+    let sample = common::sample_dir(1);
+    let dir = sample.path();
     let real = sample::t_joint(&TJointParams {
         web_lean_deg: 6.0,
         ..TJointParams::default()
     });
     let t = sample::misplacement(4.0, 6.0, 77);
-    let scan = sample::simulate_scan(
+    let scan = common::point_scan(
         &real.transformed(&t),
         &sample::sample_scanner(),
         &ScanNoise::default(),
         9,
-        false,
     );
-    std::fs::write(
-        dir.join("lean.ply"),
-        io::ply::write_binary(&Mesh::from_points(scan.positions)),
-    )
-    .unwrap();
+    std::fs::write(dir.join("lean.ply"), io::ply::write_binary(&scan)).unwrap();
     let out = weldpath(
         &[
             "plan",
@@ -240,7 +206,7 @@ fn leaning_web_is_no_go_and_writes_nothing() {
             "--rapid",
             "lean.mod",
         ],
-        &dir,
+        dir,
     );
     assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
     assert!(stderr(&out).contains("global RMSE"), "{}", stderr(&out));
@@ -249,7 +215,8 @@ fn leaning_web_is_no_go_and_writes_nothing() {
 
 #[test]
 fn bad_inputs_exit_2_naming_the_file() {
-    let dir = sample_dir("bad");
+    let sample = common::sample_dir(1);
+    let dir = sample.path();
     let stl = std::fs::read(dir.join("tjoint.stl")).unwrap();
     std::fs::write(dir.join("truncated.stl"), &stl[..stl.len() - 70]).unwrap();
     std::fs::write(
@@ -328,7 +295,7 @@ fn bad_inputs_exit_2_naming_the_file() {
         let mut a = vec!["plan"];
         a.extend_from_slice(args);
         a.extend_from_slice(&["--out", "bad.xml"]);
-        let out = weldpath(&a, &dir);
+        let out = weldpath(&a, dir);
         let msg = stderr(&out);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {msg}");
         assert!(
@@ -351,7 +318,7 @@ fn bad_inputs_exit_2_naming_the_file() {
             "--out",
             "bad.xml",
         ],
-        &dir,
+        dir,
     );
     assert!(stderr(&out).contains("click 1"), "{}", stderr(&out));
     let out = weldpath(
@@ -366,17 +333,18 @@ fn bad_inputs_exit_2_naming_the_file() {
             "--out",
             "bad.xml",
         ],
-        &dir,
+        dir,
     );
     assert!(stderr(&out).contains("truncated"), "{}", stderr(&out));
-    let out = weldpath(&["plan", "--bogus"], &dir);
+    let out = weldpath(&["plan", "--bogus"], dir);
     assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]
 fn online_mode_writes_a_path_without_registration() {
-    let dir = sample_dir("online");
-    let expected = expected_points(&dir);
+    let sample = common::sample_dir(1);
+    let dir = sample.path();
+    let expected = expected_points(dir);
     let view: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("view.json")).unwrap()).unwrap();
     let eye: Vec<f64> = view["eye"]
@@ -405,7 +373,7 @@ fn online_mode_writes_a_path_without_registration() {
             "--out",
             "online.xml",
         ],
-        &dir,
+        dir,
     );
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let xml = std::fs::read_to_string(dir.join("online.xml")).unwrap();
@@ -428,7 +396,8 @@ fn online_mode_writes_a_path_without_registration() {
 /// says why, in data.
 #[test]
 fn a_failed_registration_is_a_no_go_with_its_report() {
-    let dir = sample_dir("far-scan");
+    let sample = common::sample_dir(1);
+    let dir = sample.path();
     let scan = io::read_scan(
         &std::fs::read(dir.join("scan.ply")).unwrap(),
         "scan.ply",
@@ -457,7 +426,7 @@ fn a_failed_registration_is_a_no_go_with_its_report() {
             "--report",
             "far-report.json",
         ],
-        &dir,
+        dir,
     );
     assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
     assert!(!dir.join("far.xml").exists());

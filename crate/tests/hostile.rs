@@ -10,8 +10,9 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use weldpath::io::{self, Units};
-use weldpath::mesh::Mesh;
 use weldpath::plan::{Cad, Scan};
+
+mod common;
 
 /// Counts live and peak heap bytes so the tests can bound what a parser allocates.
 struct Counting;
@@ -97,39 +98,8 @@ impl Tally {
     }
 }
 
-fn cube() -> Mesh {
-    let p = [
-        [0.0, 0.0, 0.0],
-        [10.0, 0.0, 0.0],
-        [10.0, 10.0, 0.0],
-        [0.0, 10.0, 0.0],
-        [0.0, 0.0, 10.0],
-        [10.0, 0.0, 10.0],
-        [10.0, 10.0, 10.0],
-        [0.0, 10.0, 10.0],
-    ];
-    Mesh {
-        positions: p.iter().map(|v| glam::Vec3::from_array(*v)).collect(),
-        triangles: vec![
-            [0, 2, 1],
-            [0, 3, 2],
-            [4, 5, 6],
-            [4, 6, 7],
-            [0, 1, 5],
-            [0, 5, 4],
-            [1, 2, 6],
-            [1, 6, 5],
-            [2, 3, 7],
-            [2, 7, 6],
-            [3, 0, 4],
-            [3, 4, 7],
-        ],
-        normals: None,
-    }
-}
-
 fn valid_files() -> Vec<(&'static str, Vec<u8>)> {
-    let mesh = cube();
+    let mesh = common::cube_mm(10.0);
     let mut obj = String::new();
     for p in &mesh.positions {
         obj.push_str(&format!("v {} {} {}\n", p.x, p.y, p.z));

@@ -1,5 +1,5 @@
 //! File parsers: STL, PLY, OBJ, glTF, XYZ — hand-written files in every encoding, round trips,
-//! the real files under `../shared/data`, and malformed input that must give errors, never panics.
+//! the real files under `../shared/data` (`common::shared_data_file`), and malformed input that must give errors, never panics.
 
 #![allow(clippy::unwrap_used)]
 
@@ -8,31 +8,10 @@ use weldpath::error::{Error, Location};
 use weldpath::io::{self, gltf, obj, ply, stl, xyz, Units};
 use weldpath::Mesh;
 
+mod common;
+
 // ---------------------------------------------------------------------------------------------
 // helpers
-
-fn data_file(relative: &str) -> Option<Vec<u8>> {
-    let path = format!(
-        "{}/../../shared/data/{relative}",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    match std::fs::read(&path) {
-        Ok(bytes) => Some(bytes),
-        // CI has shared/ beside the clone: there a missing file is a failure, not a skip.
-        Err(e) if std::env::var_os("CI").is_some() => {
-            panic!("{path} is not available ({e}); CI must have ../shared/data")
-        }
-        Err(e) => {
-            // Straight to the terminal: libtest keeps a passing test's eprintln! to itself.
-            use std::io::Write;
-            let _ = writeln!(
-                std::io::stderr().lock(),
-                "note: SKIPPED the checks on {path}: it is not available ({e})"
-            );
-            None
-        }
-    }
-}
 
 fn close(a: Vec3, b: Vec3, tol: f32) -> bool {
     (a - b).abs().max_element() <= tol
@@ -47,32 +26,6 @@ fn location(e: &Error) -> Option<Location> {
     match e {
         Error::Parse { location, .. } => location.clone(),
         _ => None,
-    }
-}
-
-/// A unit cube: 8 corners, 12 outward triangles.
-fn cube() -> Mesh {
-    let positions = (0..8)
-        .map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32))
-        .collect();
-    let triangles = vec![
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
-    Mesh {
-        positions,
-        triangles,
-        normals: None,
     }
 }
 
@@ -211,7 +164,7 @@ fn stl_ascii_errors_give_the_line() {
 
 #[test]
 fn stl_binary_round_trip_with_solid_header() {
-    let cube = cube();
+    let cube = common::cube_mm(1.0);
     let bytes = stl::write_binary(&cube, "solid cube, but binary: facet vertex endsolid");
     assert_eq!(bytes.len(), 84 + 50 * 12);
     assert!(bytes.starts_with(b"solid cube"));
@@ -228,7 +181,7 @@ fn stl_binary_round_trip_with_solid_header() {
 
 #[test]
 fn stl_truncated_binary_is_an_error() {
-    let bytes = stl::write_binary(&cube(), "solid cube");
+    let bytes = stl::write_binary(&common::cube_mm(1.0), "solid cube");
     let cut = &bytes[..bytes.len() - 30];
     let e = stl::read(cut, "part.stl").unwrap_err();
     assert_eq!(location(&e), Some(Location::Byte(cut.len())));
@@ -263,7 +216,7 @@ fn stl_real_cad_parts() {
         ("plate_holes.STL", 1252, 618, [203.2, 304.8, 12.7], true),
     ];
     for (name, triangles, vertices, size, solid) in cases {
-        let Some(bytes) = data_file(&format!("trimesh-cad-parts/{name}")) else {
+        let Some(bytes) = common::shared_data_file(&format!("trimesh-cad-parts/{name}")) else {
             return;
         };
         assert_eq!(bytes.starts_with(b"solid"), solid, "{name}");
@@ -289,7 +242,7 @@ fn stl_real_cad_parts() {
         );
     }
     // through the dispatcher, inches to mm
-    if let Some(bytes) = data_file("trimesh-cad-parts/featuretype.STL") {
+    if let Some(bytes) = common::shared_data_file("trimesh-cad-parts/featuretype.STL") {
         let m = io::read_cad(&bytes, "featuretype.STL", Units::In).unwrap();
         assert!((extent(&m).x - 127.0).abs() < 1e-3);
     }
@@ -298,7 +251,10 @@ fn stl_real_cad_parts() {
 #[test]
 fn stl_never_panics() {
     never_panics(ASCII_STL.as_bytes(), stl::read);
-    never_panics(&stl::write_binary(&cube(), "solid x"), stl::read);
+    never_panics(
+        &stl::write_binary(&common::cube_mm(1.0), "solid x"),
+        stl::read,
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -527,7 +483,7 @@ fn ply_header_errors() {
 
 #[test]
 fn ply_write_round_trip() {
-    let mut m = cube();
+    let mut m = common::cube_mm(1.0);
     m.normals = Some(
         m.positions
             .iter()
@@ -557,7 +513,7 @@ fn ply_write_round_trip() {
 
 #[test]
 fn ply_real_stanford_bunny() {
-    if let Some(bytes) = data_file("stanford-bunny/bun000.ply") {
+    if let Some(bytes) = common::shared_data_file("stanford-bunny/bun000.ply") {
         let m = ply::read(&bytes, "bun000.ply").unwrap();
         assert_eq!(m.positions.len(), 40256);
         assert!(m.triangles.is_empty(), "range_grid is not a face list");
@@ -574,7 +530,7 @@ fn ply_real_stanford_bunny() {
         let b = m.aabb().unwrap();
         assert!((b.min.x - -0.09475).abs() < 1e-6 && (b.max.y - 0.18794).abs() < 1e-6);
     }
-    if let Some(bytes) = data_file("stanford-bunny/bun_zipper.ply") {
+    if let Some(bytes) = common::shared_data_file("stanford-bunny/bun_zipper.ply") {
         let m = ply::read(&bytes, "bun_zipper.ply").unwrap();
         assert_eq!(m.positions.len(), 35947);
         assert_eq!(m.triangles.len(), 69451);
@@ -611,7 +567,7 @@ fn ply_real_stanford_scans_and_decimated_mesh() {
         ("bun_zipper_res2.ply", 8171, 16301),
     ];
     for (name, points, triangles) in cases {
-        let Some(bytes) = data_file(&format!("stanford-bunny/{name}")) else {
+        let Some(bytes) = common::shared_data_file(&format!("stanford-bunny/{name}")) else {
             return;
         };
         let m = io::read(&bytes, name, Units::M).unwrap();
@@ -635,7 +591,7 @@ fn ply_never_panics() {
     );
     ascii.extend_from_slice(b"0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
     never_panics(&ascii, ply::read);
-    never_panics(&ply::write_binary(&cube()), ply::read);
+    never_panics(&ply::write_binary(&common::cube_mm(1.0)), ply::read);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -838,7 +794,7 @@ fn gltf_errors() {
 
 #[test]
 fn glb_round_trip() {
-    let bytes = gltf::write_glb(&cube());
+    let bytes = gltf::write_glb(&common::cube_mm(1.0));
     assert_eq!(&bytes[..4], b"glTF");
     assert_eq!(bytes.len() % 4, 0);
     assert_eq!(
@@ -851,7 +807,10 @@ fn glb_round_trip() {
     assert_eq!(acc.count(), 8);
     assert_eq!(acc.min().unwrap(), serde_json::json!([0.0, 0.0, 0.0]));
     assert_eq!(acc.max().unwrap(), serde_json::json!([1.0, 1.0, 1.0]));
-    assert_eq!(gltf::read(&bytes, "cube.glb").unwrap(), cube());
+    assert_eq!(
+        gltf::read(&bytes, "cube.glb").unwrap(),
+        common::cube_mm(1.0)
+    );
     // empty and point-cloud meshes are written validly too
     let empty = gltf::write_glb(&Mesh::default());
     ::gltf::Gltf::from_slice(&empty).unwrap();
@@ -866,7 +825,7 @@ fn glb_round_trip() {
 
 #[test]
 fn gltf_never_panics() {
-    never_panics(&gltf::write_glb(&cube()), gltf::read);
+    never_panics(&gltf::write_glb(&common::cube_mm(1.0)), gltf::read);
     never_panics(gltf_json("application/octet-stream").as_bytes(), gltf::read);
 }
 
@@ -927,7 +886,7 @@ fn xyz_never_panics() {
 
 #[test]
 fn every_format_gives_the_same_cube() {
-    let cube = cube();
+    let cube = common::cube_mm(1.0);
     let obj_text: String = cube
         .positions
         .iter()
@@ -1060,7 +1019,7 @@ fn glb_interleaved_sparse_strip_u8_indices_and_rotation() {
 
 #[test]
 fn stl_binary_with_trailing_bytes_or_facet_in_header() {
-    let mut bytes = stl::write_binary(&cube(), "solid facet endsolid");
+    let mut bytes = stl::write_binary(&common::cube_mm(1.0), "solid facet endsolid");
     bytes.extend_from_slice(b"\n\n");
     let m = stl::read(&bytes, "pad.stl").unwrap();
     assert_eq!((m.positions.len(), m.triangles.len()), (8, 12));

@@ -28,7 +28,6 @@ fn run_case(
     config: &Config,
 ) -> Case {
     let job = sample::sample_job(1).job;
-    let cad_mesh = sample::t_joint(&TJointParams::default());
     let real = sample::t_joint(&TJointParams {
         web_lean_deg: lean_deg,
         ..TJointParams::default()
@@ -46,7 +45,7 @@ fn run_case(
     } else {
         Mesh::from_points(scan_mesh.positions)
     };
-    let cad = Cad::from_mesh(cad_mesh, "tjoint.stl", String::new()).unwrap();
+    let cad = common::sample_cad("tjoint.stl");
     let control = common::tag(&cad, &job.clicks, config);
     let truth = control
         .iter()
@@ -71,23 +70,16 @@ fn run_case(
     }
 }
 
+/// The case's weld point errors, mm ([`common::weld_errors_mm`]).
 fn weld_errors(case: &Case) -> Vec<f64> {
-    case.outcome
-        .points
-        .iter()
-        .zip(&case.truth)
-        .map(|(p, t)| (p.weld.position - *t).length())
-        .collect()
+    common::weld_errors_mm(&case.outcome, &case.truth)
 }
 
+/// The registered pose's error against the truth, degrees and mm
+/// ([`common::pose_error_deg_mm`]).
 fn pose_error(case: &Case) -> (f64, f64) {
     let reg = case.outcome.registration.as_ref().unwrap().robot_from_cad;
-    let d = reg * case.robot_from_cad_true.inverse();
-    let angle = glam::DQuat::from_mat3(&d.matrix3)
-        .to_axis_angle()
-        .1
-        .to_degrees();
-    (angle, d.translation.length())
+    common::pose_error_deg_mm(&reg, &case.robot_from_cad_true)
 }
 
 /// Misplacements spanning the range: 2-6 degrees, 3-10 mm, random axes.
@@ -108,7 +100,7 @@ fn misplaced_part_weld_points_within_0_1_mm_point_cloud() {
         let case = run_case(t, false, 0.0, seed, &Config::default());
         let errors = weld_errors(&case);
         let (angle, offset) = pose_error(&case);
-        let worst = errors.iter().copied().fold(0.0, f64::max);
+        let worst = common::worst_mm(&errors);
         eprintln!("cloud {deg} deg {mm} mm seed {seed}: worst weld error {worst:.4} mm, pose error {angle:.4} deg {offset:.4} mm, global {:.4}", case.outcome.global.unwrap().rmse_mm);
         assert!(
             case.outcome.go,
@@ -125,7 +117,7 @@ fn misplaced_part_weld_points_within_0_1_mm_meshed_scan() {
         let t = sample::misplacement(deg, mm, seed + 100);
         let case = run_case(t, true, 0.0, seed, &Config::default());
         let errors = weld_errors(&case);
-        let worst = errors.iter().copied().fold(0.0, f64::max);
+        let worst = common::worst_mm(&errors);
         eprintln!("meshed {deg} deg {mm} mm: worst weld error {worst:.4} mm");
         assert!(
             case.outcome.go,
@@ -148,7 +140,7 @@ fn every_method_and_direction_recovers_the_pose() {
             config.icp.max_iterations = 500;
             let case = run_case(t, false, 0.0, 5, &config);
             let (angle, offset) = pose_error(&case);
-            let worst = weld_errors(&case).iter().copied().fold(0.0, f64::max);
+            let worst = common::worst_mm(&weld_errors(&case));
             let reg = case.outcome.registration.as_ref().unwrap();
             eprintln!(
                 "{} {:?}: {} iterations, pose error {angle:.4} deg {offset:.4} mm, weld {worst:.4} mm",
@@ -241,14 +233,13 @@ fn scan_that_leaves_the_slide_free_is_refused() {
     };
     let cad = Cad::from_mesh(sample::t_joint(&params), "plain.stl", String::new()).unwrap();
     let t = sample::misplacement(4.0, 6.0, 41);
-    let scan = sample::simulate_scan(
+    let scan = common::point_scan(
         &cad.mesh.transformed(&t),
         &sample::sample_scanner(),
         &ScanNoise::default(),
         41,
-        false,
     );
-    let scan = Scan::from_mesh(Mesh::from_points(scan.positions), "scan.ply", String::new());
+    let scan = Scan::from_mesh(scan, "scan.ply", String::new());
     let job = sample::sample_job(1).job;
     let outcome = common::plan(
         &cad,
@@ -290,12 +281,7 @@ fn go_cases_are_repeatable_from_perturbed_starts() {
 /// The sample T-joint as the CAD model and the sample job's clicks tagged on it.
 fn sample_cad_and_control() -> (Cad, Vec<weldpath::tagging::ControlPoint>) {
     let job = sample::sample_job(1).job;
-    let cad = Cad::from_mesh(
-        sample::t_joint(&TJointParams::default()),
-        "t.stl",
-        String::new(),
-    )
-    .unwrap();
+    let cad = common::sample_cad("t.stl");
     let control = common::tag(&cad, &job.clicks, &Config::default());
     (cad, control)
 }
@@ -319,12 +305,8 @@ fn plan_sample_clicks(
         &Config::default(),
     )
     .unwrap();
-    let worst = outcome
-        .points
-        .iter()
-        .zip(control)
-        .map(|(p, c)| (p.weld.position - t.transform_point3(c.p2)).length())
-        .fold(0.0, f64::max);
+    let truth: Vec<DVec3> = control.iter().map(|c| t.transform_point3(c.p2)).collect();
+    let worst = common::worst_mm(&common::weld_errors_mm(&outcome, &truth));
     (outcome, worst)
 }
 
@@ -339,14 +321,13 @@ fn scan_spacing_from_fine_to_coarse() {
             ..base
         };
         let t = sample::misplacement(5.0, 7.0, seed);
-        let s = sample::simulate_scan(
+        let s = common::point_scan(
             &cad.mesh.transformed(&t),
             &scanner,
             &ScanNoise::default(),
             seed,
-            false,
         );
-        let scan = Scan::from_mesh(Mesh::from_points(s.positions), "s.ply", String::new());
+        let scan = Scan::from_mesh(s, "s.ply", String::new());
         let (outcome, worst) = plan_sample_clicks(&cad, &scan, &control, &t);
         eprintln!(
             "spacing {:.2} mm: {} points, worst weld {worst:.4} mm, overlap {:.3}",
@@ -377,15 +358,14 @@ fn a_dense_scan_is_thinned_with_normals_from_the_voxel_grid() {
         ..base
     };
     let t = sample::misplacement(4.0, 6.0, 71);
-    let s = sample::simulate_scan(
+    let s = common::point_scan(
         &cad.mesh.transformed(&t),
         &scanner,
         &ScanNoise::default(),
         71,
-        false,
     );
     assert!(s.positions.len() > 800_000, "{}", s.positions.len());
-    let scan = Scan::from_mesh(Mesh::from_points(s.positions), "s.ply", String::new());
+    let scan = Scan::from_mesh(s, "s.ply", String::new());
     assert!(scan.points.len() <= weldpath::plan::WORKING_POINTS);
     assert!(scan.points.len() > weldpath::plan::WORKING_POINTS / 2);
     let pca = weldpath::spatial::estimate_normals(

@@ -4,29 +4,16 @@
 
 use glam::DAffine3;
 use weldpath::job::{Config, Matching};
-use weldpath::mesh::Mesh;
 use weldpath::plan::{self, Cad, Scan};
 use weldpath::registration::register;
 use weldpath::rng::Rng;
-use weldpath::sample::{self, ScanNoise, TJointParams};
+use weldpath::sample::{self, ScanNoise};
 
-fn pose_error(a: &DAffine3, b: &DAffine3) -> (f64, f64) {
-    let d = *a * b.inverse();
-    let angle = glam::DQuat::from_mat3(&d.matrix3)
-        .to_axis_angle()
-        .1
-        .to_degrees();
-    (angle, d.translation.length())
-}
+mod common;
 
 #[test]
 fn random_rigid_transforms_are_recovered() {
-    let cad = Cad::from_mesh(
-        sample::t_joint(&TJointParams::default()),
-        "t.stl",
-        String::new(),
-    )
-    .unwrap();
+    let cad = common::sample_cad("t.stl");
     let view = sample::sample_job(1).job.view.unwrap();
     let config = Config::default();
     let visible = plan::Pipeline::new(&config)
@@ -44,19 +31,18 @@ fn random_rigid_transforms_are_recovered() {
         } else {
             ScanNoise::none()
         };
-        let scan = sample::simulate_scan(
+        let scan = common::point_scan(
             &cad.mesh.transformed(&truth),
             &sample::sample_scanner(),
             &noise,
             case,
-            false,
         );
-        let scan = Scan::from_mesh(Mesh::from_points(scan.positions), "s.ply", String::new());
+        let scan = Scan::from_mesh(scan, "s.ply", String::new());
         for matching in [Matching::ScanToCad, Matching::CadToScan] {
             let mut icp = config.icp;
             icp.matching = matching;
             let reg = register(&visible, scan.view(), DAffine3::IDENTITY, &icp, |_| true).unwrap();
-            let (angle, offset) = pose_error(&reg.robot_from_cad, &truth);
+            let (angle, offset) = common::pose_error_deg_mm(&reg.robot_from_cad, &truth);
             // Worst displacement of the part's corners, mm.
             let worst = cad_corners(&cad)
                 .iter()

@@ -7,10 +7,12 @@ use weldpath::job::{Approach, Clicks, Job, View};
 use weldpath::mesh::Mesh;
 use weldpath::sample::{
     files, misplacement, sample_job, sample_scanner, simulate_scan, t_joint, ScanNoise,
-    TJointParams, SAMPLE_MISPLACEMENT_SEED, SAMPLE_ROTATION_DEG, SAMPLE_TRANSLATION_MM,
+    TJointParams,
 };
 use weldpath::spatial::{MeshIndex, PointIndex};
 use weldpath::tagging::tag;
+
+mod common;
 
 /// The default T-joint's volume worked out by hand, mm³: base 240·160·10, web 240·10·80, two
 /// beads ½·6·6·240, the rib (½·60·60 − ½·15·15)·8.
@@ -152,13 +154,10 @@ fn web_lean_rotates_the_web_about_the_weld_line() {
     assert!(has(DVec3::new(56.0, 5.0, 70.0)));
 }
 
+/// The sample part where the sample job misplaces it.
 fn true_part() -> (Mesh, DAffine3) {
-    let t = misplacement(
-        SAMPLE_ROTATION_DEG,
-        SAMPLE_TRANSLATION_MM,
-        SAMPLE_MISPLACEMENT_SEED,
-    );
-    (t_joint(&TJointParams::default()).transformed(&t), t)
+    let t = common::sample_misplacement();
+    (common::sample_part(&t), t)
 }
 
 #[test]
@@ -462,16 +461,10 @@ fn sample_files_read_back() {
     assert_eq!(back, job.job);
     let expected: serde_json::Value =
         serde_json::from_str(&text("expected.json")).expect("expected.json");
-    let pts = expected["weld_points"].as_array().expect("weld_points");
+    let pts = common::expected_weld_points(&text("expected.json"));
     assert_eq!(pts.len(), 5);
     for (p, q) in pts.iter().zip(&job.expected_weld_points) {
-        let x: Vec<f64> = p
-            .as_array()
-            .expect("point")
-            .iter()
-            .filter_map(|v| v.as_f64())
-            .collect();
-        assert!((DVec3::new(x[0], x[1], x[2]) - *q).length() < 1e-9);
+        assert!((*p - *q).length() < 1e-9);
     }
     let pose: Vec<f64> = expected["robot_from_cad"]
         .as_array()

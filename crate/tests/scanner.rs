@@ -7,24 +7,12 @@
 use glam::{DAffine3, DMat3, DVec3, Vec3};
 use weldpath::job::Config;
 use weldpath::mesh::Mesh;
-use weldpath::plan::{self, Cad, Scan};
+use weldpath::plan::Scan;
 use weldpath::rng::Rng;
-use weldpath::sample::{self, TJointParams};
+use weldpath::sample;
 use weldpath::scanner::{self, Calibration, ImageModel, Score, Simulation};
 
-/// The sample T-joint placed by `robot_from_cad` (robot frame).
-fn part(robot_from_cad: &DAffine3) -> Mesh {
-    sample::t_joint(&TJointParams::default()).transformed(robot_from_cad)
-}
-
-/// The sample job's misplacement (4 deg, 6 mm).
-fn sample_misplacement() -> DAffine3 {
-    sample::misplacement(
-        sample::SAMPLE_ROTATION_DEG,
-        sample::SAMPLE_TRANSLATION_MM,
-        sample::SAMPLE_MISPLACEMENT_SEED,
-    )
-}
+mod common;
 
 fn run(
     mesh: &Mesh,
@@ -70,7 +58,7 @@ fn eq7_inverts_exactly_on_random_points() {
 fn noise_free_round_trip_returns_the_truth() {
     let pose = scanner::sample_pose();
     let (_, _, score) = run(
-        &part(&sample_misplacement()),
+        &common::sample_part(&common::sample_misplacement()),
         &pose,
         &ImageModel::ideal(),
         1,
@@ -111,7 +99,12 @@ fn ideal_planar_scene_is_exact_everywhere() {
 
 /// The acceptance figures on one case.
 fn figures(robot_from_cad: &DAffine3, pose: &DAffine3, seed: u64) -> Score {
-    let (_, _, score) = run(&part(robot_from_cad), pose, &ImageModel::realistic(), seed);
+    let (_, _, score) = run(
+        &common::sample_part(robot_from_cad),
+        pose,
+        &ImageModel::realistic(),
+        seed,
+    );
     eprintln!(
         "coverage {:.2} % of {} visible stripe samples, {} wrong segments ({} wrong centres) of {}, RMS {:.4} mm (max {:.3} mm)",
         100.0 * score.coverage,
@@ -133,7 +126,7 @@ fn noisy_images_of_the_sample_part_meet_the_figures() {
         * DAffine3::from_rotation_y(2f64.to_radians())
         * DAffine3::from_rotation_z(-1.5f64.to_radians());
     let cases = [
-        (sample_misplacement(), scanner::sample_pose(), 1),
+        (common::sample_misplacement(), scanner::sample_pose(), 1),
         (
             sample::misplacement(3.0, 8.0, 21),
             scanner::sample_pose(),
@@ -150,37 +143,6 @@ fn noisy_images_of_the_sample_part_meet_the_figures() {
     }
 }
 
-/// Eight corners and twelve triangles of a box.
-fn cuboid(center: DVec3, half: DVec3, rotation: DMat3) -> Mesh {
-    let positions = (0..8)
-        .map(|k| {
-            let s = DVec3::new(
-                if k & 1 == 0 { -1.0 } else { 1.0 },
-                if k & 2 == 0 { -1.0 } else { 1.0 },
-                if k & 4 == 0 { -1.0 } else { 1.0 },
-            );
-            (center + rotation * (s * half)).as_vec3()
-        })
-        .collect();
-    let faces = [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ];
-    let triangles = faces
-        .iter()
-        .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
-        .collect();
-    Mesh {
-        positions,
-        triangles,
-        normals: None,
-    }
-}
-
 #[test]
 fn a_box_in_front_of_a_plane_is_left_unindexed_not_wrong() {
     // Scanner frame = robot frame. A wall 555 mm away, a box floating 75 mm in front of it in
@@ -188,13 +150,13 @@ fn a_box_in_front_of_a_plane_is_left_unindexed_not_wrong() {
     // upper and right edges hide the wall and cast shadows the camera sees.
     let pose = DAffine3::IDENTITY;
     for (roll, tilt, seed) in [(0.3, 0.0, 4), (-0.3, 0.3, 5), (0.2, -0.2, 6)] {
-        let mut scene = cuboid(
+        let mut scene = common::cuboid_mm(
             DVec3::new(-60.0, 0.0, 0.0),
             DVec3::new(5.0, 300.0, 300.0),
             DMat3::IDENTITY,
         );
         let front = DMat3::from_rotation_x(roll) * DMat3::from_rotation_y(tilt);
-        scene.merge(&cuboid(
+        scene.merge(&common::cuboid_mm(
             DVec3::new(0.0, -170.0, -20.0),
             DVec3::new(20.0, 60.0, 50.0),
             front,
@@ -313,7 +275,7 @@ fn bad_images_name_the_file() {
 #[test]
 fn png_bytes_reconstruct_like_the_image_and_several_images_merge() {
     let c = scanner::sample_calibration();
-    let mesh = part(&sample_misplacement());
+    let mesh = common::sample_part(&common::sample_misplacement());
     let pose_a = scanner::sample_pose();
     let pose_b = DAffine3::from_translation(DVec3::new(40.0, 0.0, 0.0)) * pose_a;
     let model = ImageModel {
@@ -349,17 +311,12 @@ fn png_bytes_reconstruct_like_the_image_and_several_images_merge() {
 fn plan_on_a_stripe_scan_matches_plan_on_the_truth() {
     let job = sample::sample_job(1).job;
     let config = Config::default();
-    let robot_from_cad = sample_misplacement();
-    let cad = Cad::from_mesh(
-        sample::t_joint(&TJointParams::default()),
-        "tjoint.stl",
-        String::new(),
-    )
-    .unwrap();
+    let robot_from_cad = common::sample_misplacement();
+    let cad = common::sample_cad("tjoint.stl");
     let c = scanner::sample_calibration();
     let pose = scanner::sample_pose();
     let sim = scanner::simulate(
-        &part(&robot_from_cad),
+        &common::sample_part(&robot_from_cad),
         &c,
         &pose,
         &ImageModel::realistic(),
@@ -371,16 +328,16 @@ fn plan_on_a_stripe_scan_matches_plan_on_the_truth() {
     let view = job.view.unwrap();
     let plan_on = |mesh: Mesh, name: &str| {
         let scan = Scan::from_mesh(mesh, name, String::new());
-        let request = plan::Request {
-            clicks: &job.clicks,
-            clicks_file: "clicks.json",
-            view: &view,
-            view_file: "view.json",
-            initial: DAffine3::IDENTITY,
-        };
-        plan::Pipeline::new(&config)
-            .run(&cad, &scan, &request, &mut plan::NoHooks)
-            .unwrap()
+        common::plan(
+            &cad,
+            &scan,
+            &job.clicks,
+            "clicks.json",
+            &view,
+            &DAffine3::IDENTITY,
+            &config,
+        )
+        .unwrap()
     };
     let on_stripes = plan_on(stripes, "stripes.png");
     let on_truth = plan_on(truth, "truth.ply");
@@ -395,31 +352,16 @@ fn plan_on_a_stripe_scan_matches_plan_on_the_truth() {
     }
 }
 
-/// Runs the `weldpath` binary in `dir`; returns (exit code, stdout, stderr).
-fn weldpath(dir: &std::path::Path, args: &[&str]) -> (i32, String, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_weldpath"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 #[test]
 fn the_command_line_simulates_reconstructs_and_plans_on_stripe_images() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir("scanner");
     let d = dir.path();
-    let (code, _, err) = weldpath(d, &["sample", "--out", "."]);
+    let (code, _, err) = common::run_weldpath(&["sample", "--out", "."], d);
     assert_eq!(code, 0, "{err}");
-    let (code, _, err) = weldpath(d, &["scan", "sample", "--out", "."]);
+    let (code, _, err) = common::run_weldpath(&["scan", "sample", "--out", "."], d);
     assert_eq!(code, 0, "{err}");
     // The contract of the issue: simulate (here the CAD at its nominal place) and reconstruct.
-    let (code, out, err) = weldpath(
-        d,
+    let (code, out, err) = common::run_weldpath(
         &[
             "scan",
             "simulate",
@@ -434,11 +376,11 @@ fn the_command_line_simulates_reconstructs_and_plans_on_stripe_images() {
             "--truth",
             "nominal-truth.ply",
         ],
+        d,
     );
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("visible stripe samples"), "{out}");
-    let (code, out, err) = weldpath(
-        d,
+    let (code, out, err) = common::run_weldpath(
         &[
             "scan",
             "reconstruct",
@@ -451,6 +393,7 @@ fn the_command_line_simulates_reconstructs_and_plans_on_stripe_images() {
             "--out",
             "patch.ply",
         ],
+        d,
     );
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("triangles"), "{out}");
@@ -462,8 +405,7 @@ fn the_command_line_simulates_reconstructs_and_plans_on_stripe_images() {
     .unwrap();
     assert!(patch.positions.len() > 20_000 && !patch.triangles.is_empty());
     // plan on the sample job's stripe image (the misplaced part) goes.
-    let (code, out, err) = weldpath(
-        d,
+    let (code, out, err) = common::run_weldpath(
         &[
             "plan",
             "--cad",
@@ -479,12 +421,12 @@ fn the_command_line_simulates_reconstructs_and_plans_on_stripe_images() {
             "--out",
             "path.xml",
         ],
+        d,
     );
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("GO: wrote path.xml"), "{out}");
     // Faults exit 2 and name the file.
-    let (code, _, err) = weldpath(
-        d,
+    let (code, _, err) = common::run_weldpath(
         &[
             "scan",
             "reconstruct",
@@ -497,14 +439,14 @@ fn the_command_line_simulates_reconstructs_and_plans_on_stripe_images() {
             "--out",
             "x.ply",
         ],
+        d,
     );
     assert_eq!(code, 2);
     assert!(
         err.contains("not a PNG") && err.trim_end().ends_with("tjoint.stl"),
         "{err}"
     );
-    let (code, _, err) = weldpath(
-        d,
+    let (code, _, err) = common::run_weldpath(
         &[
             "plan",
             "--cad",
@@ -516,6 +458,7 @@ fn the_command_line_simulates_reconstructs_and_plans_on_stripe_images() {
             "--out",
             "p.xml",
         ],
+        d,
     );
     assert_eq!(code, 2);
     assert!(err.contains("--calibration"), "{err}");
@@ -545,7 +488,7 @@ fn traces_draw_each_segment_on_its_truth_stripe() {
     // What the page draws over the image: each indexed segment's polyline must lie on the
     // truth stripe of its index (the points are pixel corners + 0.5, so minus 0.5 is the row).
     let (calibration, sim, _) = run(
-        &part(&sample_misplacement()),
+        &common::sample_part(&common::sample_misplacement()),
         &scanner::sample_pose(),
         &ImageModel::realistic(),
         4,

@@ -1,5 +1,7 @@
 //! Helpers shared by the integration tests: running the `weldpath` binary, the demo job in a
-//! temporary folder, and a readable line diff for comparing text files.
+//! temporary folder, a readable line diff for comparing text files, the files under
+//! `../shared/data`, test meshes (the sample part, cubes and boxes), simulated point scans, and
+//! the errors of a plan against its truth (weld points in mm, poses in degrees and mm).
 //!
 //! Each test file that needs them says `mod common;`; not every file uses every helper.
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
@@ -7,6 +9,11 @@
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+use glam::{DAffine3, DMat3, DVec3};
+use weldpath::mesh::Mesh;
+use weldpath::plan::{Cad, Outcome};
+use weldpath::sample::{self, ScanNoise, Scanner, TJointParams};
 
 /// The crate's folder (`crate/`), where `tests/` and `fuzz/` are.
 pub fn crate_dir() -> PathBuf {
@@ -20,6 +27,12 @@ pub fn weldpath<S: AsRef<OsStr>>(args: &[S], dir: &Path) -> Output {
         .current_dir(dir)
         .output()
         .expect("run weldpath")
+}
+
+/// Runs `weldpath` with `args` in `dir`: (exit code, -1 when a signal ended it; stdout; stderr).
+pub fn run_weldpath<S: AsRef<OsStr>>(args: &[S], dir: &Path) -> (i32, String, String) {
+    let out = weldpath(args, dir);
+    (out.status.code().unwrap_or(-1), stdout(&out), stderr(&out))
 }
 
 /// The process's standard output, as text.
@@ -65,6 +78,33 @@ pub fn sample_dir(seed: u64) -> tempfile::TempDir {
     let dir = tempdir(&format!("sample-{seed}"));
     write_sample(dir.path(), seed);
     dir
+}
+
+/// The bytes of `relative` under `../shared/data` (the real CAD parts and scans kept beside the
+/// clone), or None when it is not there: the test then skips its checks on that file and says
+/// so on the terminal even when it passes. Under `CI` (where `shared/` is always beside the
+/// clone) a missing file panics instead of skipping.
+pub fn shared_data_file(relative: &str) -> Option<Vec<u8>> {
+    let path = format!(
+        "{}/../../shared/data/{relative}",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    match std::fs::read(&path) {
+        Ok(bytes) => Some(bytes),
+        // CI has shared/ beside the clone: there a missing file is a failure, not a skip.
+        Err(e) if std::env::var_os("CI").is_some() => {
+            panic!("{path} is not available ({e}); CI must have ../shared/data")
+        }
+        Err(e) => {
+            // Straight to the terminal: libtest keeps a passing test's eprintln! to itself.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr().lock(),
+                "note: SKIPPED the checks on {path}: it is not available ({e})"
+            );
+            None
+        }
+    }
 }
 
 /// Copies every file of `from` (not its sub-folders) into `to`.
@@ -180,4 +220,121 @@ pub fn tag(
     weldpath::plan::Pipeline::new(config)
         .tag(cad, clicks, "clicks.json", &mut weldpath::plan::NoHooks)
         .unwrap()
+}
+
+/// The sample job's misplacement (robot_from_cad): [`sample::SAMPLE_ROTATION_DEG`] degrees and
+/// [`sample::SAMPLE_TRANSLATION_MM`] mm, seed [`sample::SAMPLE_MISPLACEMENT_SEED`].
+pub fn sample_misplacement() -> DAffine3 {
+    sample::misplacement(
+        sample::SAMPLE_ROTATION_DEG,
+        sample::SAMPLE_TRANSLATION_MM,
+        sample::SAMPLE_MISPLACEMENT_SEED,
+    )
+}
+
+/// The default sample T-joint placed by `robot_from_cad` (robot frame, mm).
+pub fn sample_part(robot_from_cad: &DAffine3) -> Mesh {
+    sample::t_joint(&TJointParams::default()).transformed(robot_from_cad)
+}
+
+/// The default sample T-joint as the CAD model, named `name` in messages.
+pub fn sample_cad(name: &str) -> Cad {
+    Cad::from_mesh(
+        sample::t_joint(&TJointParams::default()),
+        name,
+        String::new(),
+    )
+    .unwrap()
+}
+
+/// A simulated scan of `part` by `scanner` with `noise` (`seed` drives the noise), as a point
+/// cloud (no triangles).
+pub fn point_scan(part: &Mesh, scanner: &Scanner, noise: &ScanNoise, seed: u64) -> Mesh {
+    Mesh::from_points(sample::simulate_scan(part, scanner, noise, seed, false).positions)
+}
+
+/// A box: eight corners and twelve outward triangles. Corner k lies at `center_mm` plus
+/// `rotation` times `half_mm` with the signs of bits 0, 1 and 2 of k (clear: -, set: +) on x, y
+/// and z; two triangles a face, corner 0 first on three of the faces.
+pub fn cuboid_mm(center_mm: DVec3, half_mm: DVec3, rotation: DMat3) -> Mesh {
+    let positions = (0..8)
+        .map(|k| {
+            let s = DVec3::new(
+                if k & 1 == 0 { -1.0 } else { 1.0 },
+                if k & 2 == 0 { -1.0 } else { 1.0 },
+                if k & 4 == 0 { -1.0 } else { 1.0 },
+            );
+            (center_mm + rotation * (s * half_mm)).as_vec3()
+        })
+        .collect();
+    let faces = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let triangles = faces
+        .iter()
+        .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
+        .collect();
+    Mesh {
+        positions,
+        triangles,
+        normals: None,
+    }
+}
+
+/// The cube [0, `side_mm`]³ ([`cuboid_mm`], axis-aligned): corner k at `side_mm` times bits 0,
+/// 1 and 2 of k on x, y and z; the first triangle is on the z = 0 face, facing -z.
+pub fn cube_mm(side_mm: f64) -> Mesh {
+    let half = DVec3::splat(side_mm / 2.0);
+    cuboid_mm(half, half, DMat3::IDENTITY)
+}
+
+/// How far pose `a` is from pose `b`: the rotation angle (degrees) and the translation length
+/// (mm) of `a · b⁻¹`.
+pub fn pose_error_deg_mm(a: &DAffine3, b: &DAffine3) -> (f64, f64) {
+    let d = *a * b.inverse();
+    let angle = glam::DQuat::from_mat3(&d.matrix3)
+        .to_axis_angle()
+        .1
+        .to_degrees();
+    (angle, d.translation.length())
+}
+
+/// The distance (mm) of each weld point of `outcome` from its true position in `truth`
+/// (robot frame), in order.
+pub fn weld_errors_mm(outcome: &Outcome, truth: &[DVec3]) -> Vec<f64> {
+    outcome
+        .points
+        .iter()
+        .zip(truth)
+        .map(|(p, t)| (p.weld.position - *t).length())
+        .collect()
+}
+
+/// The largest of `errors_mm` (0 when there is none).
+pub fn worst_mm(errors_mm: &[f64]) -> f64 {
+    errors_mm.iter().copied().fold(0.0, f64::max)
+}
+
+/// The true weld points (robot frame, mm) of a demo job's `expected.json` text.
+pub fn expected_weld_points(expected_json: &str) -> Vec<DVec3> {
+    let v: serde_json::Value = serde_json::from_str(expected_json).unwrap();
+    v["weld_points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let a: Vec<f64> = p
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            DVec3::new(a[0], a[1], a[2])
+        })
+        .collect()
 }
