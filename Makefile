@@ -132,6 +132,8 @@ bench: deps-bench
 	$(MAKE) bench-wasm
 	OMP_NUM_THREADS=1 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py
 	OMP_NUM_THREADS=2 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py --groups tjoint
+	$(MAKE) dist
+	node crate/benches/app_bench.mjs
 	python3 crate/benches/report.py
 
 # open3d-cpu from PyPI in bench-output/venv; skipped when that version already imports there.

@@ -91,6 +91,20 @@ async function replaceScans( patches, units, check ) {
 	}
 }
 
+/** Prepares the scan (normals, indices) once the worker has answered: the user looks at the
+ * loaded scan meanwhile, and the first Register does not wait for it. A failure here shows
+ * again, and is reported, at the next call that needs the scan. */
+function prepareWhenIdle() {
+	setTimeout( () => {
+		if ( crashed ) return;
+		try {
+			session.prepareScan();
+		} catch {
+			// Reported by the next step that needs the scan.
+		}
+	}, 0 );
+}
+
 async function call( id, method, args ) {
 	if ( method === 'crashForTest' ) {
 		// 'uncaught': the worker itself fails (an error nothing catches), not a wasm trap.
@@ -109,10 +123,16 @@ async function call( id, method, args ) {
 		const [ clicks, pose ] = args;
 		return session.register( clicks, new Float64Array( pose ), stepper( id ) );
 	}
-	if ( method === 'replaceScans' ) return replaceScans( ...args );
+	if ( method === 'replaceScans' ) {
+		const info = await replaceScans( ...args );
+		prepareWhenIdle();
+		return info;
+	}
 	if ( method === 'loadCad' || method === 'addScan' ) {
 		const [ bytes, name, units ] = args;
-		return session[ method ]( bytes, name, units, await sha256( bytes ) );
+		const info = session[ method ]( bytes, name, units, await sha256( bytes ) );
+		if ( method === 'addScan' ) prepareWhenIdle();
+		return info;
 	}
 	if ( STATIC.has( method ) ) return Session[ method ]( ...args );
 	if ( typeof session[ method ] !== 'function' ) throw new Error( `weldpath worker: no method ${method}` );

@@ -629,6 +629,18 @@ impl Session {
         Ok(out.into())
     }
 
+    /// Prepares the scan from the patches added so far (working points, normals, indices),
+    /// if not done yet: the worker calls it when it is idle after loading, so that the first
+    /// step that needs the scan does not wait for it. Every such step prepares it anyway.
+    #[wasm_bindgen(js_name = prepareScan)]
+    pub fn prepare_scan(&self) -> Result<(), JsValue> {
+        let mut s = self.state.borrow_mut();
+        if !s.patches.is_empty() {
+            s.scan()?;
+        }
+        Ok(())
+    }
+
     /// Unloads every scan patch.
     #[wasm_bindgen(js_name = clearScan)]
     pub fn clear_scan(&self) {
