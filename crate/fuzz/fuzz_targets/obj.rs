@@ -1,15 +1,14 @@
 //! Any bytes as a .obj file: a mesh or a typed error, never a panic; a mesh read is usable.
+//!
+//! The body is `bodies::obj` (`crate/fuzz/bodies.rs`), which `crate/tests/fuzz_corpus.rs`
+//! also replays the corpus through.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use weldpath::io::Units;
-use weldpath::plan::{Cad, Scan};
 
-fuzz_target!(|data: &[u8]| {
-    if let Ok(cad) = Cad::from_bytes(data, "fuzz.obj", Units::Mm) {
-        assert!(cad.mesh.positions.iter().all(|p| p.is_finite()));
-    }
-    if let Err(e) = Scan::from_bytes(data, "fuzz.obj", Units::In) {
-        assert!(e.to_string().contains("fuzz.obj"));
-    }
-});
+// Every target's body is in bodies.rs; this binary uses one of them.
+#[allow(dead_code)]
+#[path = "../bodies.rs"]
+mod bodies;
+
+fuzz_target!(|data: &[u8]| bodies::obj(data));

@@ -1,0 +1,194 @@
+//! What each fuzz target does with one input, written once: one `pub fn <target>(data)` per
+//! fuzz target (`fuzz_targets/<target>.rs` calls it from `fuzz_target!`), and the stable replay
+//! of the corpus (`crate/tests/fuzz_corpus.rs`) calls the same functions on every seed file.
+//! The properties asserted: no input panics, errors name the file, round trips hold.
+//!
+//! Included with `#[path]` into both crates, so it uses only `weldpath`, `glam`, `quick_xml`
+//! (dependencies of both) and std.
+
+use glam::DVec3;
+use weldpath::export::{self, Sources};
+use weldpath::io::Units;
+use weldpath::job::{parse_pose, Clicks, Config, Job, RapidConfig, Thresholds, View};
+use weldpath::plan::{Cad, Outcome, PathPoint, Scan, Target};
+use weldpath::scanner::{self, Calibration};
+use weldpath::tagging::EulerAngles;
+
+/// Any bytes as a .stl file: a mesh or a typed error, never a panic; a mesh read is usable.
+pub fn stl(data: &[u8]) {
+    mesh_file(data, "fuzz.stl");
+}
+
+/// Any bytes as a .ply file: a mesh or a typed error, never a panic; a mesh read is usable.
+pub fn ply(data: &[u8]) {
+    mesh_file(data, "fuzz.ply");
+}
+
+/// Any bytes as a .obj file: a mesh or a typed error, never a panic; a mesh read is usable.
+pub fn obj(data: &[u8]) {
+    mesh_file(data, "fuzz.obj");
+}
+
+/// Any bytes as a .glb file: a mesh or a typed error, never a panic; a mesh read is usable.
+pub fn gltf(data: &[u8]) {
+    mesh_file(data, "fuzz.glb");
+}
+
+/// Any bytes as a .xyz file: a mesh or a typed error, never a panic; a mesh read is usable.
+pub fn xyz(data: &[u8]) {
+    mesh_file(data, "fuzz.xyz");
+}
+
+/// `data` as the mesh file `name`, read as CAD (mm) and as a scan (inches).
+fn mesh_file(data: &[u8], name: &str) {
+    if let Ok(cad) = Cad::from_bytes(data, name, Units::Mm) {
+        assert!(cad.mesh.positions.iter().all(|p| p.is_finite()));
+    }
+    if let Err(e) = Scan::from_bytes(data, name, Units::In) {
+        assert!(e.to_string().contains(name), "{e}");
+    }
+}
+
+/// Any text as clicks, view, pose, config or job JSON: a value or a typed error naming the file.
+pub fn json(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let named = |e: weldpath::Error| assert!(e.to_string().contains("f.json"), "{e}");
+    let _ = Clicks::from_json(text, "f.json").map_err(named);
+    if let Ok(v) = View::from_json(text, "f.json") {
+        assert!(v.clip_from_robot().is_finite());
+    }
+    let _ = parse_pose(text, "f.json").map_err(named);
+    let _ = Config::from_json(text, "f.json").map_err(named);
+    if let Ok(job) = Job::from_json(text, "f.json") {
+        // A job that parsed writes back and parses to the same job.
+        let again = Job::from_json(&job.to_json(), "f.json").expect("round trip");
+        assert_eq!(again.clicks.len(), job.clicks.len());
+    }
+}
+
+/// `data` as little-endian f64s (a trailing partial chunk is dropped).
+fn floats(data: &[u8]) -> Vec<f64> {
+    data.chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+        .collect()
+}
+
+/// Any file names, numbers and RAPID data names: well-formed XML, valid RAPID identifiers.
+pub fn export(data: &[u8]) {
+    let text = String::from_utf8_lossy(data);
+    let parts: Vec<&str> = text.split('\u{1}').collect();
+    let get = |i: usize| parts.get(i).copied().unwrap_or("").to_string();
+    let f = floats(data);
+    let num = |i: usize| f.get(i).copied().unwrap_or(1.5);
+    let target = |i: usize| Target {
+        position: DVec3::new(num(i), num(i + 1), num(i + 2)),
+        quaternion: [num(i + 3), num(i + 4), num(i + 5), num(i + 6)],
+    };
+    let points = (0..(data.len() % 4))
+        .map(|k| PathPoint {
+            approach: target(k),
+            weld: target(k + 1),
+            retreat: target(k + 2),
+            cad: Some(DVec3::splat(num(k + 3))),
+            deviation_mm: Some(num(k + 4)),
+            angles: EulerAngles {
+                theta: 0.0,
+                phi: 0.0,
+                beta: 0.0,
+            },
+            failure: None,
+        })
+        .collect();
+    let outcome = Outcome {
+        go: data.first().is_some_and(|b| b & 1 == 1),
+        mode: weldpath::plan::Mode::Offline,
+        checks: Vec::new(),
+        points,
+        registration: None,
+        global: None,
+        local_rmse_mm: Some(num(9)),
+        thresholds: Thresholds::default(),
+        free_motion: None,
+        spread_mm: None,
+    };
+    let sources = Sources {
+        cad: Some((get(0), get(1))),
+        scan: (get(2), get(3)),
+    };
+    let xml = export::xml::write(&outcome, &sources);
+    let mut reader = quick_xml::Reader::from_str(&xml);
+    loop {
+        match reader.read_event() {
+            Ok(quick_xml::events::Event::Eof) => break,
+            Ok(_) => {}
+            Err(e) => panic!("malformed XML: {e}\n{xml}"),
+        }
+    }
+    let rapid_config = RapidConfig {
+        tool: get(4),
+        wobj: get(6),
+        speed: get(7),
+        zone: get(8),
+    };
+    let rapid = export::rapid::write(&outcome, &sources, &rapid_config);
+    let module = rapid
+        .lines()
+        .next()
+        .unwrap_or("")
+        .trim_start_matches("MODULE ");
+    let valid = |id: &str| {
+        !id.is_empty()
+            && id.len() <= 32
+            && id.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+            && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+    };
+    assert!(valid(module), "module name {module:?}");
+    for line in rapid.lines().filter(|l| l.trim_start().starts_with("Move")) {
+        let args = line.trim().trim_end_matches(';');
+        for word in args
+            .split([' ', ',', '\\'])
+            .filter(|w| !w.is_empty())
+            .skip(1)
+        {
+            let id = word.trim_start_matches("WObj:=");
+            assert!(valid(id), "identifier {id:?} in {line:?}");
+        }
+    }
+    for line in rapid.lines().filter(|l| l.trim_start().starts_with('!')) {
+        assert!(!line.contains('\n') && !line.contains('\r'));
+    }
+}
+
+/// Any bytes as a stripe image (PNG) and, when it decodes, reconstructed with the sample
+/// calibration: a patch or a typed error naming the file, never a panic.
+pub fn image(data: &[u8]) {
+    match weldpath::io::image::read(data, "fuzz.png") {
+        Ok(_) => {
+            let calibration = scanner::sample_calibration();
+            if let Ok(mesh) =
+                scanner::scan_png(data, "fuzz.png", &calibration, &scanner::sample_pose())
+            {
+                assert!(mesh.positions.iter().all(|p| p.is_finite()));
+            }
+        }
+        Err(e) => assert!(e.to_string().contains("fuzz.png"), "{e}"),
+    }
+}
+
+/// Any text as a scanner calibration: a checked calibration that round-trips, or a typed error
+/// naming the file.
+pub fn calibration(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    match Calibration::from_json(text, "cal.json") {
+        Ok(c) => {
+            assert!(c.spacing_px().is_finite());
+            let again = Calibration::from_json(&c.to_json(), "cal.json").expect("round trip");
+            assert_eq!(again.to_json(), c.to_json());
+        }
+        Err(e) => assert!(e.to_string().contains("cal.json"), "{e}"),
+    }
+}
