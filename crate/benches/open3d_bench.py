@@ -17,6 +17,11 @@ at most 3 on the bunny scans; a first run under 0.5 s is a warm-up), median and 
 - icp_p2pl_*, icp_p2p_*: registration_icp(source = visible CAD samples, target = scan,
   max_correspondence_distance = 10 mm, the start pose, ICPConvergenceCriteria(1e-6, 1e-6, 60)).
   Iterations are counted from Open3D's debug log ("ICP Iteration #"), captured from fd 1.
+- icp_p2pl_tuned_*, icp_p2p_tuned_*: Open3D at its best settings found: the same source, target,
+  start pose and truth, a coarse-to-fine window (TUNED, from the candidates SCHEDULES x
+  RESOLUTIONS x DIRECTIONS; see "Open3D at its best settings" in BENCHMARKS.md). On the cases
+  named by --tuned-search every candidate also runs (one timed run each) and is kept under
+  "candidates", so that the report can take the fastest one that reaches weldpath's accuracy.
 
 The thread count is the environment's OMP_NUM_THREADS (make bench runs this script with 1 and
 with 2, the second time on the T-joint cases only: `--groups tjoint`); results go to
@@ -111,6 +116,87 @@ def pose_error(estimate, truth, corners):
     }
 
 
+# ---- Open3D at its best settings: a coarse-to-fine window ----
+#
+# A candidate is "<schedule>/<resolution>/<direction>". The schedule is a list of maximum
+# correspondence distances (mm), run stage after stage from the same start pose, each stage with
+# ICPConvergenceCriteria(1e-6, 1e-6, STAGE_ITERATIONS). Resolution "full": every stage on the
+# full clouds; "pyramid": a stage whose window is at least PYRAMID_MIN_WINDOW runs on both clouds
+# voxel-downsampled to window * PYRAMID_VOXEL_RATIO (inside the timed region), the finer stages
+# on the full clouds. Direction "c2s": as the fixed window, source = the visible CAD samples,
+# target = the scan with the same KNN-16 normals as the fixed window (not timed here: that is
+# `normals_*`), downsampled levels with normals by hybrid search (radius 2 voxels, 30
+# neighbours); "s2c": source = the scan, target = the visible CAD samples with their normals from
+# the file (the CAD's own normals, averaged and renormalised on the downsampled levels), the
+# start pose and the result inverted. TUNED is the candidate chosen by the search of
+# BENCHMARKS.md ("Open3D at its best settings"): the lowest worst-case box-corner error over the
+# 20k and 100k T-joint cases, then the fastest (summed time) of the candidates within 10 % of it
+# (report.py prints the ranking). The truth picks the settings, as a user tuning on a part with
+# a known pose would; the bunny's truth (bun.conf, good to about 0.1 mm) is too coarse for that.
+SCHEDULES = {
+    "10-3-1": [10.0, 3.0, 1.0],
+    "10-5-2-1": [10.0, 5.0, 2.0, 1.0],
+    "10-3-1-0.5": [10.0, 3.0, 1.0, 0.5],
+}
+RESOLUTIONS = ("full", "pyramid")
+DIRECTIONS = ("c2s", "s2c")
+STAGE_ITERATIONS = 30
+PYRAMID_MIN_WINDOW = 2.0
+PYRAMID_VOXEL_RATIO = 0.25
+TUNED = {"icp_p2pl": "10-3-1/pyramid/s2c", "icp_p2p": "10-3-1-0.5/pyramid/c2s"}
+SEARCH_DEFAULT = "20k,100k,bunny"
+
+
+def tuned_candidates():
+    return [f"{s}/{r}/{d}" for d in DIRECTIONS for s in SCHEDULES for r in RESOLUTIONS]
+
+
+def run_icp(source, target, distance, initial, estimation, criteria):
+    """registration_icp with its iterations counted from the debug log."""
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Debug)
+    with CaptureStdout() as cap:
+        result = REG.registration_icp(source, target, distance, initial, estimation, criteria)
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    return result, cap.text.count("ICP Iteration #")
+
+
+def run_tuned(candidate, cad, scan, scan_n, initial, estimation, point_to_plane):
+    """One coarse-to-fine registration of the CAD samples onto the scan (scan_n: the scan with
+    its KNN-16 normals); returns (robot-from-CAD pose, last stage's result, iterations per stage)."""
+    schedule, resolution, direction = candidate.split("/")
+    criteria = REG.ICPConvergenceCriteria(
+        relative_fitness=1e-6, relative_rmse=1e-6, max_iteration=STAGE_ITERATIONS
+    )
+    if direction == "s2c":
+        source, target, pose = scan, cad, np.linalg.inv(initial)
+    else:
+        source, target, pose = cad, scan_n if point_to_plane else scan, initial
+    stages = []
+    levels = {}
+    result = None
+    for window in SCHEDULES[schedule]:
+        src, tgt = source, target
+        if resolution == "pyramid" and window >= PYRAMID_MIN_WINDOW:
+            voxel = window * PYRAMID_VOXEL_RATIO
+            if voxel not in levels:
+                s = source.voxel_down_sample(voxel)
+                t = target.voxel_down_sample(voxel)
+                if point_to_plane and direction == "c2s":
+                    t.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(2.0 * voxel, 30))
+                elif point_to_plane:
+                    n = np.asarray(t.normals)
+                    t.normals = o3d.utility.Vector3dVector(
+                        n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+                    )
+                levels[voxel] = (s, t)
+            src, tgt = levels[voxel]
+        result, its = run_icp(src, tgt, window, pose, estimation, criteria)
+        pose = result.transformation
+        stages.append(its)
+    pose = np.asarray(pose)
+    return (np.linalg.inv(pose) if direction == "s2c" else pose), result, stages
+
+
 def main():
     here = os.path.dirname(os.path.abspath(__file__))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -119,6 +205,12 @@ def main():
         "--groups",
         default="tjoint,bunny",
         help="ICP case groups to run (comma-separated; make bench runs the bunny at 1 thread only)",
+    )
+    parser.add_argument(
+        "--tuned-search",
+        default=SEARCH_DEFAULT,
+        help="case suffixes or groups where every tuned candidate runs (elsewhere only the chosen "
+        "one; 'none' runs no tuned ICP at all)",
     )
     args = parser.parse_args()
     out_dir = os.path.abspath(args.out)
@@ -215,6 +307,7 @@ def main():
     knn = o3d.geometry.KDTreeSearchParamKNN(settings["normals_knn"])
     max_distance = settings["max_correspondence_mm"]
     groups = set(args.groups.split(","))
+    search = set(args.tuned_search.split(","))
     for entry in manifest["icp"]:
         if entry["group"] not in groups:
             continue
@@ -268,6 +361,54 @@ def main():
                 target_points=len(tgt.points),
                 threads=threads,
                 **pose_error(np.asarray(result.transformation), truth, corners),
+            )
+            if search == {"none"}:
+                continue
+            # Open3D tuned: the chosen coarse-to-fine candidate (timed by the usual rule), and
+            # where searched every other candidate (one timed run each, after a warm-up when
+            # under 0.5 s).
+            wanted = tuned_candidates() if (sfx in search or entry["group"] in search) else [TUNED[name]]
+            found = {}
+            for cand in wanted:
+                chosen = cand == TUNED[name]
+                stage_its = []
+
+                def run_t(_):
+                    pose, result, stages = run_tuned(
+                        cand, source, target, target_n, initial, estimation, name == "icp_p2pl"
+                    )
+                    stage_its.append(stages)
+                    return pose, result
+
+                stats, (pose, result) = measure(
+                    run_t, quick=quick, max_reps=cap if chosen else 1
+                )
+                its = sum(stage_its[-1])
+                found[cand] = dict(
+                    stats,
+                    iterations=its,
+                    stage_iterations=stage_its[-1],
+                    fitness=round(result.fitness, 6),
+                    inlier_rmse_mm=round(result.inlier_rmse, 6),
+                    **pose_error(pose, truth, corners),
+                )
+                print(
+                    f"          tuned {name}_{sfx} {cand:22} {stats['median_ms']:10.3f} ms "
+                    f"{its:3} it. corner {found[cand]['corner_err_mm']:.4f} mm",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            best = dict(found[TUNED[name]])
+            record(
+                f"{name}_tuned_{sfx}",
+                {k: best.pop(k) for k in ("median_ms", "min_ms", "reps")},
+                schedule=TUNED[name],
+                per_iter_ms=round(found[TUNED[name]]["median_ms"] / max(best["iterations"], 1), 6),
+                source_points=len(source.points),
+                target_points=len(tgt.points),
+                threads=threads,
+                candidates=found if len(found) > 1 else None,
+                **best,
             )
 
     result = {
