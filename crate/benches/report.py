@@ -283,6 +283,24 @@ def tuned_rows(res, groups=("tjoint", "bunny"), threads=1):
     return rows
 
 
+def tuned_search_rows(res, group="tjoint", threads=1):
+    """The search behind TUNED: every candidate's worst box-corner error and summed time over the
+    T-joint cases where all candidates ran, best first (worst corner error, then time)."""
+    rows = [["method", "candidate", "cases", "worst corner mm", "summed time"]]
+    for name, label in (("icp_p2pl", "point-to-plane"), ("icp_p2p", "point-to-point")):
+        table = {}
+        for sfx in res.suffixes(group):
+            for cand, v in (res.o(threads, f"{name}_tuned_{sfx}").get("candidates") or {}).items():
+                c, t = num(v.get("corner_err_mm")), num(v.get("median_ms"))
+                if c is not None and t is not None:
+                    e = table.setdefault(cand, [0.0, 0.0, []])
+                    e[0], e[1] = max(e[0], c), e[1] + t
+                    e[2].append(sfx)
+        for cand, (c, t, cases) in sorted(table.items(), key=lambda kv: (kv[1][0], kv[1][1])):
+            rows.append([label, cand, ", ".join(cases), f"{c:.4f}", fmt_t(t)])
+    return rows
+
+
 APP_STAGES = {
     "load_cad": "read the CAD (app: at page open)",
     "load_scan": "read + prepare the scan (app: whole session)",
@@ -581,6 +599,9 @@ def main():
     tuned_t = tuned_rows(res)
     if len(tuned_t) > 1:
         print("\n== Open3D at its best settings (1 thread): fixed 10 mm window vs tuned coarse-to-fine ==\n" + plain(tuned_t))
+        search_t = tuned_search_rows(res)
+        if len(search_t) > 1:
+            print("\n== The tuned candidates on the T-joint cases (worst corner error, then time) ==\n" + plain(search_t))
     if res.app:
         print(f"\n== The app: Register to verdict (median of {res.app.get('runs')}) vs the CLI's plan ==\n" + plain(app_rows(res)))
         print(app_difference(res.app))
@@ -630,6 +651,10 @@ def main():
                     "searched candidate) whose box-corner error is at most weldpath's, else the most accurate one "
                     "(\"best reach\", no ratio). Neither side's scan preparation is included.",
                     "", markdown(tuned_t), ""]
+        if len(tuned_search_rows(res)) > 1:
+            section += ["The search (every candidate once on the T-joint cases; `TUNED` is the best by worst corner "
+                        "error, then by time, among those within 10 % of the best):", "",
+                        markdown(tuned_search_rows(res)), ""]
     section += ["### The other stages", "", markdown(stages), ""]
     if res.app:
         a = res.app
