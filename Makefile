@@ -131,7 +131,7 @@ bench: deps-bench
 	$(CARGO) bench -p weldpath --bench pipeline
 	$(MAKE) bench-wasm
 	OMP_NUM_THREADS=1 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py
-	OMP_NUM_THREADS=2 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py --groups tjoint
+	OMP_NUM_THREADS=2 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py --groups tjoint --tuned-search none
 	$(MAKE) dist
 	node crate/benches/app_bench.mjs
 	python3 crate/benches/report.py
