@@ -652,3 +652,70 @@ async fn a_stripe_image_becomes_the_cores_patch_with_its_detection() {
         .unwrap_err();
     assert!(message(again).contains("pose.json"));
 }
+
+#[wasm_bindgen_test]
+async fn golden_no_go() {
+    let _t = timed("golden_no_go");
+    use weldpath::scanner::{self, BitDepth, Calibration, ImageModel};
+    let s = sample();
+    let text = |name: &str| String::from_utf8(s.files[name].clone()).unwrap();
+    let calibration = Calibration::from_json(&text("scanner-calibration.json"), "c").unwrap();
+    let pose =
+        DAffine3::from_mat4(weldpath::job::parse_pose(&text("scanner-pose.json"), "p").unwrap());
+    let placement = DAffine3::from_mat4(
+        weldpath::job::parse_pose(include_str!("cases/no-go/placement.json"), "placement.json")
+            .unwrap(),
+    );
+    let lean = weldpath::io::read_cad(
+        include_bytes!("cases/no-go/tjoint-lean.stl"),
+        "tjoint-lean.stl",
+        Units::Mm,
+    )
+    .unwrap()
+    .transformed(&placement);
+    breathe().await;
+    // The case's `weldpath scan simulate` with its defaults: seed 1, 8 bits, sensor noise 2
+    // levels of 255, blur 0.5 px.
+    let model = ImageModel {
+        noise_sigma: 2.0 / 255.0,
+        blur_sigma_px: 0.5,
+        bit_depth: BitDepth::Eight,
+        ..ImageModel::realistic()
+    };
+    let png = weldpath::io::image::write_png(
+        &scanner::simulate(&lean, &calibration, &pose, &model, 1).image,
+    );
+    breathe().await;
+    let session = Session::new();
+    session
+        .load_cad(s.files["tjoint.stl"].clone(), "tjoint.stl", "mm", None)
+        .unwrap();
+    session
+        .add_stripe_scan(
+            &png,
+            "lean.png",
+            &text("scanner-calibration.json"),
+            "scanner-calibration.json",
+            &text("scanner-pose.json"),
+            "scanner-pose.json",
+            None,
+        )
+        .unwrap();
+    session.parse_job(&text("job.json"), "job.json").unwrap();
+    breathe().await;
+    session
+        .compute_visibility_cpu(view(&s.job), &identity())
+        .unwrap();
+    let on_step = Function::new_with_args("p", "return true;");
+    let verdict = register(&session, &s, &on_step).await.unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(include_str!("cases/no-go/report.json")).unwrap();
+    assert_eq!(
+        get(&verdict, "verdict").as_string().as_deref(),
+        Some("NO-GO")
+    );
+    let failed: Vec<String> = serde_wasm_bindgen::from_value(get(&verdict, "failed")).unwrap();
+    let expected: Vec<String> = serde_json::from_value(report["failed"].clone()).unwrap();
+    assert_eq!(failed, expected);
+    assert!(session.export_xml().is_err());
+}
