@@ -529,3 +529,93 @@ pub fn register(
     }
     Ok(icp.finish())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::job::Config;
+    use crate::plan::{Cad, NoHooks, Pipeline, Scan};
+    use crate::sample::{self, ScanNoise, TJointParams};
+
+    /// Seeded property test: random rigid transforms of the visible CAD are recovered by ICP,
+    /// on noise-free scans (to 0.01 mm at the part's corners) and noisy ones (to 0.05 mm), in
+    /// both matching directions.
+    #[test]
+    fn random_rigid_transforms_are_recovered() {
+        let cad = Cad::from_mesh(
+            sample::t_joint(&TJointParams::default()),
+            "t.stl",
+            String::new(),
+        )
+        .unwrap();
+        let view = sample::sample_job(1).job.view.unwrap();
+        let config = Config::default();
+        let visible = Pipeline::new(&config)
+            .visibility(&cad, &view, DAffine3::IDENTITY, None, &mut NoHooks)
+            .unwrap()
+            .surface;
+        let b = cad.aabb;
+        let corners: Vec<DVec3> = (0..8)
+            .map(|i| {
+                DVec3::new(
+                    if i & 1 == 0 { b.min.x } else { b.max.x },
+                    if i & 2 == 0 { b.min.y } else { b.max.y },
+                    if i & 4 == 0 { b.min.z } else { b.max.z },
+                )
+            })
+            .collect();
+        let mut rng = Rng::new(99);
+        for case in 0..12u64 {
+            let deg = rng.uniform(0.5, 6.0);
+            let mm = rng.uniform(0.5, 10.0);
+            let truth = sample::misplacement(deg, mm, 1000 + case);
+            let noisy = case % 2 == 1;
+            let noise = if noisy {
+                ScanNoise::default()
+            } else {
+                ScanNoise::none()
+            };
+            let points = sample::simulate_scan(
+                &cad.mesh.transformed(&truth),
+                &sample::sample_scanner(),
+                &noise,
+                case,
+                false,
+            )
+            .positions;
+            let scan = Scan::from_mesh(
+                crate::mesh::Mesh::from_points(points),
+                "s.ply",
+                String::new(),
+            );
+            for matching in [Matching::ScanToCad, Matching::CadToScan] {
+                let mut icp = config.icp;
+                icp.matching = matching;
+                let reg =
+                    register(&visible, scan.view(), DAffine3::IDENTITY, &icp, |_| true).unwrap();
+                let d = reg.robot_from_cad * truth.inverse();
+                let angle_deg = DQuat::from_mat3(&d.matrix3).to_axis_angle().1.to_degrees();
+                let offset_mm = d.translation.length();
+                // Worst displacement of the part's corners, mm.
+                let worst = corners
+                    .iter()
+                    .map(|c| {
+                        (reg.robot_from_cad.transform_point3(*c) - truth.transform_point3(*c))
+                            .length()
+                    })
+                    .fold(0.0, f64::max);
+                // Noise-free, what remains is f32 storage and edge samples on the neighbouring
+                // face; CAD-to-scan also pulls the CAD samples beyond the partial scan's borders.
+                let limit = match (noisy, matching) {
+                    (false, Matching::ScanToCad) => 0.01,
+                    _ => 0.05,
+                };
+                assert!(
+                    worst < limit,
+                    "case {case} ({deg:.2} deg, {mm:.2} mm, {matching:?}, noisy {noisy}): off by {worst:.5} mm at a corner ({angle_deg:.5} deg, {offset_mm:.5} mm)"
+                );
+                assert!(reg.converged, "case {case} {matching:?} did not converge");
+            }
+        }
+    }
+}
