@@ -597,10 +597,7 @@ fn main() {
         let (scan, reg) = bench_icp(&mut bench, &input);
         // Translation of the control points at the registered pose (evaluate's step 5).
         let t = reg.robot_from_cad;
-        let radius = default_config
-            .translation
-            .radius_mm
-            .max(3.0 * scan.spacing_mm);
+        let radius = scan.translation_radius_mm(&default_config.translation);
         let (stat, moved) = bench.time(|| {
             control
                 .iter()
@@ -698,7 +695,7 @@ fn main() {
                     clicks_file: CLICKS_FILE,
                     view: &view,
                     view_file: VIEW_FILE,
-                    initial: DAffine3::IDENTITY,
+                    initial_robot_from_cad: DAffine3::IDENTITY,
                 };
                 let outcome = Pipeline::new(&default_config)
                     .run(&cad, &scan, &request, &mut timer)

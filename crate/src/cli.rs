@@ -381,7 +381,7 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
                 clicks_file: &inputs.clicks_file,
                 view: &view,
                 view_file: &view_file,
-                initial: inputs.initial,
+                initial_robot_from_cad: inputs.initial,
             };
             let outcome =
                 pipeline.run(&cad, &scan, &request, &mut Both(&mut timer, &mut verbose))?;

@@ -230,15 +230,9 @@ impl MeshIndex {
     }
 }
 
-/// Unit normals of a point set by PCA over each point's `k` nearest neighbours, or, for a mesh,
-/// the area-weighted average of the adjacent faces (vertices without faces fall back to PCA).
-/// Signs: faces give their winding; PCA normals point towards `viewpoint` when given.
-pub fn estimate_normals(
-    mesh: &Mesh,
-    index: &PointIndex,
-    k: usize,
-    viewpoint: Option<DVec3>,
-) -> Vec<Vec3> {
+/// Area-weighted vertex normals from the triangles, not normalized (zero for vertices without
+/// faces): each vertex sums the cross products of its faces' edges.
+pub(crate) fn face_normal_sums(mesh: &Mesh) -> Vec<DVec3> {
     let mut normals = vec![DVec3::ZERO; mesh.positions.len()];
     for t in &mesh.triangles {
         let [a, b, c] = t.map(|i| mesh.positions[i as usize].as_dvec3());
@@ -248,6 +242,18 @@ pub fn estimate_normals(
         }
     }
     normals
+}
+
+/// Unit normals of a point set by PCA over each point's `k` nearest neighbours, or, for a mesh,
+/// the area-weighted average of the adjacent faces (vertices without faces fall back to PCA).
+/// Signs: faces give their winding; PCA normals point towards `viewpoint` when given.
+pub fn estimate_normals(
+    mesh: &Mesh,
+    index: &PointIndex,
+    k: usize,
+    viewpoint: Option<DVec3>,
+) -> Vec<Vec3> {
+    face_normal_sums(mesh)
         .iter()
         .enumerate()
         .map(|(i, n)| {

@@ -413,6 +413,22 @@ impl Session {
         Ok(out)
     }
 
+    /// Adds a scan patch by `add` (timed as loading the scan; the first patch starts the
+    /// figure over), then the merged scan for the page.
+    fn add_patch<T>(
+        &self,
+        add: impl FnOnce(&mut ScanBuilder) -> crate::Result<T>,
+    ) -> Result<(T, Object), JsValue> {
+        let mut s = self.state.borrow_mut();
+        if s.patches.is_empty() {
+            s.timer.forget(Stage::LoadScan);
+        }
+        let State { patches, timer, .. } = &mut *s;
+        let added = timer.time(Stage::LoadScan, || add(patches))?;
+        Session::files_changed(&mut s);
+        Ok((added, Session::scan_summary(&s)?))
+    }
+
     /// A scan patch was added or the scan cleared: what was computed from it is stale.
     fn files_changed(s: &mut State) {
         s.invalidate();
@@ -535,16 +551,9 @@ impl Session {
         sha256: Option<String>,
     ) -> Result<JsValue, JsValue> {
         let units = units(units_text)?;
-        let mut s = self.state.borrow_mut();
-        if s.patches.is_empty() {
-            s.timer.forget(Stage::LoadScan);
-        }
-        let State { patches, timer, .. } = &mut *s;
-        timer.time(Stage::LoadScan, || {
-            patches.add_file(bytes, name, units, sha256.as_deref())
-        })?;
-        Session::files_changed(&mut s);
-        Ok(Session::scan_summary(&s)?.into())
+        let (_, out) =
+            self.add_patch(|patches| patches.add_file(bytes, name, units, sha256.as_deref()))?;
+        Ok(out.into())
     }
 
     /// Adds a scan patch from a PNG stripe image of the structured-light scanner (eq. 7): the
@@ -571,12 +580,7 @@ impl Session {
     ) -> Result<JsValue, JsValue> {
         let calibration = Calibration::from_json(calibration_text, calibration_name)?;
         let robot_from_scanner = DAffine3::from_mat4(crate::job::parse_pose(pose_text, pose_name)?);
-        let mut s = self.state.borrow_mut();
-        if s.patches.is_empty() {
-            s.timer.forget(Stage::LoadScan);
-        }
-        let State { patches, timer, .. } = &mut *s;
-        let found = timer.time(Stage::LoadScan, || {
+        let (found, out) = self.add_patch(|patches| {
             patches.add_stripe_image(
                 bytes,
                 name,
@@ -585,8 +589,6 @@ impl Session {
                 sha256.as_deref(),
             )
         })?;
-        Session::files_changed(&mut s);
-        let out = Session::scan_summary(&s)?;
         let traces = found.traces;
         let detection = Object::new();
         set(&detection, "name", &JsValue::from_str(name))?;

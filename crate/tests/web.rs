@@ -132,7 +132,7 @@ fn core_plan(s: &Sample) -> (String, String) {
         clicks_file: "job.json",
         view: &view,
         view_file: "job.json",
-        initial: DAffine3::IDENTITY,
+        initial_robot_from_cad: DAffine3::IDENTITY,
     };
     let outcome = Pipeline::new(config)
         .run(&cad, &scan, &request, &mut NoHooks)

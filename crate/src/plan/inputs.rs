@@ -10,10 +10,11 @@ use crate::digest::{combined_sha256, file_sha256, sha256_hex};
 use crate::error::{Error, Result};
 use crate::export::base_name;
 use crate::io::{self, Units};
+use crate::job::TranslationConfig;
 use crate::mesh::{Aabb, Mesh};
 use crate::registration::ScanView;
 use crate::scanner::{self, Calibration, Stats, Traces};
-use crate::spatial::{estimate_normals, voxel, MeshIndex, PointIndex};
+use crate::spatial::{estimate_normals, face_normal_sums, voxel, MeshIndex, PointIndex};
 
 /// A loaded CAD model with its ray index.
 pub struct Cad {
@@ -106,7 +107,9 @@ pub const WORKING_POINTS: usize = 250_000;
 impl Scan {
     /// Reads one scan file ([`ScanBuilder`] with one patch).
     pub fn from_bytes(bytes: &[u8], name: &str, units: Units) -> Result<Scan> {
-        Scan::from_owned_bytes(bytes.to_vec(), name, units, None)
+        let mut builder = ScanBuilder::new();
+        builder.add_file(bytes, name, units, None)?;
+        Ok(builder.finish())
     }
 
     /// Reads one scan file, taking its bytes: freed once parsed, before the working points,
@@ -128,7 +131,7 @@ impl Scan {
         // Normals the file or the triangles give (zero where they give none).
         let given: Option<Vec<DVec3>> = match &mesh.normals {
             Some(n) => Some(n.iter().map(|v| v.as_dvec3()).collect()),
-            None if !mesh.triangles.is_empty() => Some(face_normals(&mesh)),
+            None if !mesh.triangles.is_empty() => Some(face_normal_sums(&mesh)),
             None => None,
         };
         let (points, given, block_normals) = if mesh.positions.len() > WORKING_POINTS {
@@ -184,6 +187,12 @@ impl Scan {
         }
     }
 
+    /// The radius the translation fits the scan's surface in around a ray's hit, mm: the
+    /// settings' `radius_mm`, or three point spacings where the scan is sparser.
+    pub fn translation_radius_mm(&self, translation: &TranslationConfig) -> f64 {
+        translation.radius_mm.max(3.0 * self.spacing_mm)
+    }
+
     /// The loaded triangles with their ray index, for a meshed scan.
     pub fn mesh_surface(&self) -> Option<(&MeshIndex, &Mesh)> {
         self.mesh_index.as_ref().map(|m| (m, &self.mesh))
@@ -233,17 +242,18 @@ impl ScanBuilder {
         ScanBuilder::default()
     }
 
-    /// Reads a scan file (PLY, XYZ/CSV/TXT, STL, OBJ; robot frame) and adds it. The bytes are
-    /// freed once parsed. `sha256`: the file's digest when the caller has it, else computed.
+    /// Reads a scan file (PLY, XYZ/CSV/TXT, STL, OBJ; robot frame) and adds it. Owned bytes
+    /// (a `Vec<u8>`) are freed once parsed. `sha256`: the file's digest when the caller has
+    /// it, else computed.
     pub fn add_file(
         &mut self,
-        bytes: Vec<u8>,
+        bytes: impl AsRef<[u8]>,
         name: &str,
         units: Units,
         sha256: Option<&str>,
     ) -> Result<()> {
-        let sha = file_sha256(&bytes, name, sha256)?;
-        let patch = io::read_scan(&bytes, name, units)?;
+        let sha = file_sha256(bytes.as_ref(), name, sha256)?;
+        let patch = io::read_scan(bytes.as_ref(), name, units)?;
         drop(bytes);
         self.add_patch(patch, name, sha);
         Ok(())
@@ -318,17 +328,4 @@ impl ScanBuilder {
         let (name, sha) = (self.name(), self.sha256());
         Scan::from_mesh(self.mesh, &name, sha)
     }
-}
-
-/// Area-weighted vertex normals from the triangles (zero for vertices without faces).
-fn face_normals(mesh: &Mesh) -> Vec<DVec3> {
-    let mut normals = vec![DVec3::ZERO; mesh.positions.len()];
-    for t in &mesh.triangles {
-        let [a, b, c] = t.map(|i| mesh.positions[i as usize].as_dvec3());
-        let n = (b - a).cross(c - a);
-        for &i in t {
-            normals[i as usize] += n;
-        }
-    }
-    normals
 }

@@ -329,8 +329,8 @@ pub struct Request<'a> {
     pub view: &'a View,
     /// The file the view came from.
     pub view_file: &'a str,
-    /// robot_from_cad before registration.
-    pub initial: DAffine3,
+    /// The CAD's placement before registration.
+    pub initial_robot_from_cad: DAffine3,
 }
 
 impl<'a> Pipeline<'a> {
@@ -355,7 +355,13 @@ impl<'a> Pipeline<'a> {
         hooks: &mut dyn Hooks,
     ) -> Result<Outcome> {
         let control = self.tag(cad, request.clicks, request.clicks_file, hooks)?;
-        let visible = self.visibility(cad, request.view, request.initial, None, hooks)?;
+        let visible = self.visibility(
+            cad,
+            request.view,
+            request.initial_robot_from_cad,
+            None,
+            hooks,
+        )?;
         let mut fit = self.register(scan, &visible, control, request.view_file, hooks)?;
         while !fit.is_done() {
             fit.step(hooks)?;
@@ -531,7 +537,7 @@ impl<'a> Pipeline<'a> {
                 click.origin(),
                 dir,
                 None,
-                config.translation.radius_mm.max(3.0 * scan.spacing_mm),
+                scan.translation_radius_mm(&config.translation),
             )
             .map_err(|_| missed())?;
             let p1 =
@@ -833,7 +839,7 @@ fn evaluate(
             p1,
             u,
             Some(r * c.surface_normal),
-            config.translation.radius_mm.max(3.0 * scan.spacing_mm),
+            scan.translation_radius_mm(&config.translation),
         );
         let (weld, failure) = match moved {
             Ok(m) => {
@@ -968,7 +974,7 @@ mod tests {
             clicks_file: "job.json",
             view: &view,
             view_file: "view.json",
-            initial: away,
+            initial_robot_from_cad: away,
         };
         let config = Config::default();
         let e = Pipeline::new(&config)

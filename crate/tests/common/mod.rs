@@ -206,7 +206,7 @@ pub fn plan(
         clicks_file: file,
         view,
         view_file: file,
-        initial: *initial,
+        initial_robot_from_cad: *initial,
     };
     weldpath::plan::Pipeline::new(config).run(cad, scan, &request, &mut weldpath::plan::NoHooks)
 }

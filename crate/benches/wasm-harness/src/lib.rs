@@ -479,10 +479,7 @@ impl Bench {
         // The translation of the control points at the registered pose (evaluate's step 5).
         let reg = default_reg.ok_or_else(|| JsError::new("the default variant did not run"))?;
         let t = reg.robot_from_cad;
-        let radius = Config::default()
-            .translation
-            .radius_mm
-            .max(3.0 * scan.spacing_mm);
+        let radius = scan.translation_radius_mm(&Config::default().translation);
         let weld_truth: Vec<DVec3> = shared
             .control
             .iter()
@@ -578,7 +575,7 @@ impl Bench {
                     clicks_file: CLICKS_FILE,
                     view,
                     view_file: VIEW_FILE,
-                    initial: DAffine3::IDENTITY,
+                    initial_robot_from_cad: DAffine3::IDENTITY,
                 };
                 let start = clock.now();
                 let mut timer = plan::StageTimer::new(|| (clock.now() - start) / 1e3);
