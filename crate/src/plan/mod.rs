@@ -490,6 +490,26 @@ impl<'a> Pipeline<'a> {
         })
     }
 
+    /// Moves one control point onto the scan (paper section 6): from its registered approach
+    /// point along its registered approach direction, the surface fitted around the ray's first
+    /// crossing of the scan, on the face of the registered CAD normal.
+    pub fn move_onto_scan(
+        scan: &Scan,
+        control: &ControlPoint,
+        robot_from_cad: &DAffine3,
+        config: &Config,
+    ) -> std::result::Result<translation::Translated, TranslationFailure> {
+        let frame = robot_from_cad.matrix3 * control.frame;
+        translation::translate(
+            scan.view(),
+            scan.mesh_surface(),
+            robot_from_cad.transform_point3(control.p1),
+            frame.x_axis,
+            Some(robot_from_cad.matrix3 * control.surface_normal),
+            scan.translation_radius_mm(&config.translation),
+        )
+    }
+
     /// Metrics, translation and verdict after a registration (paper section 6).
     pub fn evaluate(
         &self,
@@ -813,6 +833,26 @@ fn start_spread(
     spread
 }
 
+/// Moves one control point onto the scan (paper section 6): from its registered approach
+/// point along its registered approach direction, the surface fitted around the ray's first
+/// crossing of the scan, on the face of the registered CAD normal.
+pub fn move_onto_scan(
+    scan: &Scan,
+    control: &ControlPoint,
+    robot_from_cad: &DAffine3,
+    config: &Config,
+) -> std::result::Result<translation::Translated, TranslationFailure> {
+    let frame = robot_from_cad.matrix3 * control.frame;
+    translation::translate(
+        scan.view(),
+        scan.mesh_surface(),
+        robot_from_cad.transform_point3(control.p1),
+        frame.x_axis,
+        Some(robot_from_cad.matrix3 * control.surface_normal),
+        scan.translation_radius_mm(&config.translation),
+    )
+}
+
 /// Metrics, translation and verdict after a registration (paper section 6).
 fn evaluate(
     scan: &Scan,
@@ -831,16 +871,8 @@ fn evaluate(
         let p1 = t.transform_point3(c.p1);
         let p2 = t.transform_point3(c.p2);
         let frame = r * c.frame;
-        let u = frame.x_axis;
         let q = abb_quaternion(&frame);
-        let moved = translation::translate(
-            scan.view(),
-            scan.mesh_surface(),
-            p1,
-            u,
-            Some(r * c.surface_normal),
-            scan.translation_radius_mm(&config.translation),
-        );
+        let moved = move_onto_scan(scan, c, &t, config);
         let (weld, failure) = match moved {
             Ok(m) => {
                 pairs.push((p2, m.point));
