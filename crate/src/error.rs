@@ -132,6 +132,20 @@ pub enum Error {
     /// The job was cancelled by the user.
     #[error("cancelled")]
     Cancelled,
+    /// A registration result saved on this device was made from other inputs than the ones
+    /// loaded now (another file, other settings, other points or placement).
+    #[error("the saved result was not restored because {input} changed since it was made: register again — the saved result")]
+    ResultStale {
+        /// The input that differs ("the CAD model", "the scan", "the settings", "the points",
+        /// "the placement", "the mode").
+        input: &'static str,
+    },
+    /// A registration result saved on this device does not read back as it was written.
+    #[error("the saved result is damaged ({fault}): register again — the saved result")]
+    ResultDamaged {
+        /// What is wrong with it.
+        fault: String,
+    },
 }
 
 /// What a step of a session needs first.

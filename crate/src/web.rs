@@ -26,7 +26,7 @@ use std::rc::Rc;
 
 use glam::{DAffine3, DMat4, DVec3};
 use js_sys::{Float32Array, Int32Array, Object, Promise, Reflect, Uint32Array, Uint8Array};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use wasm_bindgen::prelude::*;
 use wasm_bindgen_futures::{future_to_promise, JsFuture};
 
@@ -151,6 +151,93 @@ struct Planned {
     offline: Option<(Registration, Vec<ControlPoint>, Rc<Visible>)>,
     /// The inputs' generation the plan was made with.
     generation: u64,
+    /// What it was made from, as a saved result records it ([`Session::result`]).
+    inputs: ResultInputs,
+}
+
+/// What a plan was made from: the files by their digests, the settings, the points, the
+/// placement and the view. A result saved on the device ([`Session::result`]) records it, and
+/// [`Session::restore_result`] takes the result back only when the loaded inputs are these.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct ResultInputs {
+    /// "offline" or "online".
+    mode: String,
+    /// The CAD file's SHA-256 (offline mode).
+    cad: Option<String>,
+    /// The scan's digest ([`crate::digest::combined_sha256`] of its patches').
+    scan: String,
+    /// Per stripe-image patch, the SHA-256 of its scanner calibration and pose texts (the
+    /// same image under another calibration or pose is another scan).
+    stripes: Vec<String>,
+    /// The settings in full (units, thresholds, ICP, RAPID names, ...).
+    config: Config,
+    /// The clicks as the page gave them.
+    clicks: Vec<Click>,
+    /// The placement registration started from, column-major as the page gave it (offline).
+    robot_from_cad: Option<Vec<f64>>,
+    /// The view visibility was computed from (offline).
+    view: Option<View>,
+}
+
+impl ResultInputs {
+    /// The first input that differs from `other`, named for the user.
+    fn first_difference(&self, other: &ResultInputs) -> Option<&'static str> {
+        if self.mode != other.mode {
+            Some("the mode (with or without a CAD model)")
+        } else if self.cad != other.cad {
+            Some("the CAD model")
+        } else if self.scan != other.scan || self.stripes != other.stripes {
+            Some("the scan")
+        } else if self.config != other.config {
+            Some("the settings")
+        } else if self.clicks != other.clicks {
+            Some("the points")
+        } else if self.robot_from_cad != other.robot_from_cad {
+            Some("the placement")
+        } else if self.view != other.view {
+            Some("the view")
+        } else {
+            None
+        }
+    }
+}
+
+/// A result saved on the device and taken back by [`Session::restore_result`]: the exported
+/// files as they were written, valid while the files and the settings stay the ones it was
+/// checked against.
+struct Restored {
+    /// The XML and RAPID module (GO), or why there is nothing to export (NO-GO).
+    export: std::result::Result<(String, String), String>,
+    /// The inputs' generation and the settings it was restored under.
+    generation: u64,
+    config: Config,
+}
+
+/// The record of a saved result: `inputs`, `verdict` (JSON texts), `xml` and `rapid` (texts,
+/// or `None` on NO-GO), and `digest`, the SHA-256 of them all (see [`record_digest`]).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct ResultRecord {
+    weldpath_result: u32,
+    /// The SHA-256 of `inputs`: the key the result is filed under.
+    key: String,
+    inputs: String,
+    verdict: String,
+    xml: Option<String>,
+    rapid: Option<String>,
+    digest: String,
+}
+
+/// The SHA-256 binding a saved result's parts together: of `inputs`, `verdict`, `xml` and
+/// `rapid`, each as its length in bytes, a colon and the text (an absent file as "-").
+fn record_digest(inputs: &str, verdict: &str, xml: Option<&str>, rapid: Option<&str>) -> String {
+    let mut text = String::new();
+    for part in [Some(inputs), Some(verdict), xml, rapid] {
+        match part {
+            Some(t) => text.push_str(&format!("{}:{t}\n", t.len())),
+            None => text.push_str("-\n"),
+        }
+    }
+    crate::digest::sha256_hex(text.as_bytes())
 }
 
 /// The page's clock, in seconds (`performance.now()` in a window or a worker).
@@ -175,7 +262,13 @@ struct State {
     /// The scan made from `patches`, once something needs it.
     scan: Option<Rc<Scan>>,
     visible: Option<Rc<Visible>>,
+    /// The view `visible` was computed from.
+    visible_view: Option<View>,
+    /// Per stripe-image patch, the SHA-256 of its calibration and pose texts.
+    stripes: Vec<String>,
     planned: Option<Planned>,
+    /// A saved result taken back ([`Session::restore_result`]).
+    restored: Option<Restored>,
     /// Bumped whenever an input file changes: a plan made before is stale.
     generation: u64,
     /// The stages' times since the files were loaded (the same hook the CLI's report uses).
@@ -190,7 +283,10 @@ impl Default for State {
             patches: ScanBuilder::new(),
             scan: None,
             visible: None,
+            visible_view: None,
+            stripes: Vec::new(),
             planned: None,
+            restored: None,
             generation: 0,
             timer: StageTimer::new(now_s),
         }
@@ -233,7 +329,42 @@ impl State {
     fn invalidate(&mut self) {
         self.generation += 1;
         self.visible = None;
+        self.visible_view = None;
         self.planned = None;
+        self.restored = None;
+    }
+
+    /// The restored result, while the files and settings are the ones it was restored under.
+    fn restored(&self) -> Option<&Restored> {
+        self.restored
+            .as_ref()
+            .filter(|r| r.generation == self.generation && r.config == self.config)
+    }
+
+    /// The inputs of a plan made now from `clicks` (offline: from `robot_from_cad` and the
+    /// view of the last visibility).
+    fn inputs(
+        &self,
+        mode: Mode,
+        clicks: &[Click],
+        robot_from_cad: Option<&[f64]>,
+        view: Option<View>,
+    ) -> ResultInputs {
+        let offline = mode == Mode::Offline;
+        ResultInputs {
+            mode: if offline { "offline" } else { "online" }.into(),
+            cad: self
+                .cad
+                .as_ref()
+                .filter(|_| offline)
+                .map(|c| c.sha256.clone()),
+            scan: self.patches.sha256(),
+            stripes: self.stripes.clone(),
+            config: self.config.clone(),
+            clicks: clicks.to_vec(),
+            robot_from_cad: robot_from_cad.filter(|_| offline).map(<[f64]>::to_vec),
+            view: view.filter(|_| offline),
+        }
     }
 
     fn planned(&self) -> Result<&Planned, JsValue> {
@@ -589,6 +720,12 @@ impl Session {
                 sha256.as_deref(),
             )
         })?;
+        let stripe = format!(
+            "{} {}",
+            crate::digest::sha256_hex(calibration_text.as_bytes()),
+            crate::digest::sha256_hex(pose_text.as_bytes())
+        );
+        self.state.borrow_mut().stripes.push(stripe);
         let traces = found.traces;
         let detection = Object::new();
         set(&detection, "name", &JsValue::from_str(name))?;
@@ -648,6 +785,7 @@ impl Session {
     pub fn clear_scan(&self) {
         let mut s = self.state.borrow_mut();
         s.patches = ScanBuilder::new();
+        s.stripes.clear();
         s.timer.forget(Stage::LoadScan);
         Session::files_changed(&mut s);
     }
@@ -765,7 +903,7 @@ impl Session {
     ) -> Result<Promise, JsValue> {
         let clicks = parse_clicks(clicks)?;
         let initial = pose(robot_from_cad, "robotFromCad")?;
-        let (cad, scan, visible, config, generation) = {
+        let (cad, scan, visible, config, generation, inputs) = {
             let mut s = self.state.borrow_mut();
             let cad = s.cad()?;
             let scan = s.scan()?;
@@ -773,7 +911,8 @@ impl Session {
                 .visible
                 .clone()
                 .ok_or(Error::Sequence(Sequence::NoVisibility))?;
-            (cad, scan, visible, s.config.clone(), s.generation)
+            let inputs = s.inputs(Mode::Offline, &clicks, Some(robot_from_cad), s.visible_view);
+            (cad, scan, visible, s.config.clone(), s.generation, inputs)
         };
         if !visible.robot_from_cad.abs_diff_eq(initial, 1e-9) {
             return Err(Error::Sequence(Sequence::PartMoved).into());
@@ -827,10 +966,12 @@ impl Session {
             if s.generation != generation {
                 return Err(Error::Sequence(Sequence::FilesChanged).into());
             }
+            s.restored = None;
             s.planned = Some(Planned {
                 outcome,
                 offline: kept.map(|(registration, control)| (registration, control, visible)),
                 generation,
+                inputs,
             });
             Ok(out)
         }))
@@ -848,10 +989,13 @@ impl Session {
         let outcome = Pipeline::new(&config).run_online(&scan, &clicks, TAPS, &mut s.timer)?;
         let out = to_js(&verdict(&outcome, &s.timer))?;
         let generation = s.generation;
+        let inputs = s.inputs(Mode::Online, &clicks, None, None);
+        s.restored = None;
         s.planned = Some(Planned {
             outcome,
             offline: None,
             generation,
+            inputs,
         });
         Ok(out)
     }
@@ -865,6 +1009,8 @@ impl Session {
         let generation = s.generation;
         let planned = s.planned()?;
         let offline = planned.offline.clone();
+        let mut inputs = planned.inputs.clone();
+        inputs.config = config.clone();
         let outcome = match &offline {
             Some((registration, control, visible)) => Pipeline::new(&config).evaluate(
                 &scan,
@@ -884,6 +1030,7 @@ impl Session {
             outcome,
             offline,
             generation,
+            inputs,
         });
         Ok(out)
     }
@@ -893,6 +1040,9 @@ impl Session {
     #[wasm_bindgen(js_name = exportXml)]
     pub fn export_xml(&self) -> Result<String, JsValue> {
         let s = self.state.borrow();
+        if let Some(r) = s.restored() {
+            return restored_export(r).map(|(xml, _)| xml.clone());
+        }
         let outcome = &go_outcome(&s)?.outcome;
         Ok(export::xml::write(outcome, &s.sources(outcome)?))
     }
@@ -901,6 +1051,9 @@ impl Session {
     #[wasm_bindgen(js_name = exportRapid)]
     pub fn export_rapid(&self) -> Result<String, JsValue> {
         let s = self.state.borrow();
+        if let Some(r) = s.restored() {
+            return restored_export(r).map(|(_, rapid)| rapid.clone());
+        }
         let outcome = &go_outcome(&s)?.outcome;
         Ok(export::rapid::write(
             outcome,
@@ -934,6 +1087,117 @@ impl Session {
             max_mm,
         ))
     }
+
+    /// The last plan as a record to keep with the job on the device: `{weldpath_result: 1,
+    /// key, inputs, verdict, xml, rapid, digest}` (strings; `xml` and `rapid` null on NO-GO).
+    /// `inputs` (JSON) is what the plan was made from: the CAD's and the scan's digests, the
+    /// settings, the clicks, the placement and the view; `key` its SHA-256; `verdict` (JSON)
+    /// the verdict as [`Session::register`] returned it; `xml` and `rapid` the exported files,
+    /// byte for byte what [`Session::export_xml`] and [`Session::export_rapid`] give; `digest`
+    /// binds them together. [`Session::restore_result`] takes it back.
+    pub fn result(&self) -> Result<JsValue, JsValue> {
+        let s = self.state.borrow();
+        let planned = s.planned()?;
+        let outcome = &planned.outcome;
+        let inputs = serde_json::to_string(&planned.inputs).map_err(js_error)?;
+        let verdict = serde_json::to_string(&verdict(outcome, &s.timer)).map_err(js_error)?;
+        let (xml, rapid) = if outcome.go {
+            let sources = s.sources(outcome)?;
+            (
+                Some(export::xml::write(outcome, &sources)),
+                Some(export::rapid::write(outcome, &sources, &s.config.rapid)),
+            )
+        } else {
+            (None, None)
+        };
+        let digest = record_digest(&inputs, &verdict, xml.as_deref(), rapid.as_deref());
+        to_js(&ResultRecord {
+            weldpath_result: 1,
+            key: crate::digest::sha256_hex(inputs.as_bytes()),
+            inputs,
+            verdict,
+            xml,
+            rapid,
+            digest,
+        })
+    }
+
+    /// Takes back a result kept on the device ([`Session::result`]'s record) for the loaded
+    /// files and settings and the page's `clicks` and placement `robot_from_cad` (column-major):
+    /// it is checked to be whole (its digest) and to have been made from exactly these inputs
+    /// (the view is the one it records: moving the camera afterwards does not change a
+    /// result). Then the exports give the recorded files, byte for byte, until a file or the
+    /// settings change, and the verdict is returned as [`Session::register`] returns it.
+    /// Errors name the input that changed.
+    #[wasm_bindgen(js_name = restoreResult)]
+    pub fn restore_result(
+        &self,
+        record: JsValue,
+        clicks: JsValue,
+        robot_from_cad: &[f64],
+    ) -> Result<JsValue, JsValue> {
+        let damaged = |fault: String| -> JsValue { Error::ResultDamaged { fault }.into() };
+        let record: ResultRecord = serde_wasm_bindgen::from_value(record)
+            .map_err(|e| damaged(format!("it is not a weldpath result: {e}")))?;
+        if record.weldpath_result != 1 {
+            return Err(damaged(format!(
+                "version {} is unknown",
+                record.weldpath_result
+            )));
+        }
+        let digest = record_digest(
+            &record.inputs,
+            &record.verdict,
+            record.xml.as_deref(),
+            record.rapid.as_deref(),
+        );
+        if digest != record.digest
+            || crate::digest::sha256_hex(record.inputs.as_bytes()) != record.key
+        {
+            return Err(damaged("its digest does not match its contents".into()));
+        }
+        let saved: ResultInputs = serde_json::from_str(&record.inputs)
+            .map_err(|e| damaged(format!("its inputs do not read: {e}")))?;
+        let clicks = parse_clicks(clicks)?;
+        let mut s = self.state.borrow_mut();
+        let mode = if saved.mode == "offline" {
+            Mode::Offline
+        } else {
+            Mode::Online
+        };
+        let now = s.inputs(mode, &clicks, Some(robot_from_cad), saved.view);
+        let now_mode = if s.cad.is_some() { "offline" } else { "online" };
+        let input = if now_mode != saved.mode {
+            Some("the mode (with or without a CAD model)")
+        } else if s.patches.is_empty() {
+            Some("the scan")
+        } else {
+            now.first_difference(&saved)
+        };
+        if let Some(input) = input {
+            return Err(Error::ResultStale { input }.into());
+        }
+        let verdict = js_sys::JSON::parse(&record.verdict)
+            .map_err(|_| damaged("its verdict does not read".into()))?;
+        let go = Reflect::get(&verdict, &JsValue::from_str("go"))?.as_bool() == Some(true);
+        let export = match (go, record.xml, record.rapid) {
+            (true, Some(xml), Some(rapid)) => Ok((xml, rapid)),
+            (false, None, None) => {
+                let failed = Reflect::get(&verdict, &JsValue::from_str("failed"))?;
+                let failed: Vec<String> = serde_wasm_bindgen::from_value(failed)
+                    .map_err(|_| damaged("its failed checks do not read".into()))?;
+                Err(failed.join("; "))
+            }
+            _ => return Err(damaged("its files do not match its verdict".into())),
+        };
+        s.planned = None;
+        s.restored = Some(Restored {
+            export,
+            generation: s.generation,
+            config: s.config.clone(),
+        });
+        Ok(verdict)
+    }
 }
 
 impl Session {
@@ -965,9 +1229,21 @@ impl Session {
             }
         }
         s.planned = None;
+        s.restored = None;
         s.visible = Some(Rc::new(visible));
+        s.visible_view = Some(*view);
         Ok(out.into())
     }
+}
+
+/// A restored result's files, or why there are none (NO-GO).
+fn restored_export(r: &Restored) -> Result<&(String, String), JsValue> {
+    r.export.as_ref().map_err(|reasons| {
+        Error::NothingToExport {
+            reasons: reasons.clone(),
+        }
+        .into()
+    })
 }
 
 fn go_outcome(s: &State) -> Result<&Planned, JsValue> {

@@ -719,3 +719,98 @@ async fn golden_no_go() {
     assert_eq!(failed, expected);
     assert!(session.export_xml().is_err());
 }
+
+/// A copy of a saved result with `key` set to `value`.
+fn with(record: &JsValue, key: &str, value: &JsValue) -> JsValue {
+    let copy = js_sys::Object::assign(&js_sys::Object::new(), record.unchecked_ref());
+    Reflect::set(&copy, &JsValue::from_str(key), value).unwrap();
+    copy.into()
+}
+
+/// Issue 12: a result saved with the job reopens in a new session (a reload) with the same
+/// files, settings, clicks and placement, and gives the same exports byte for byte without
+/// registering; other inputs, or a damaged record, are refused naming what changed.
+#[wasm_bindgen_test]
+async fn issue_12_a_saved_result_reopens_only_with_its_inputs() {
+    let _t = timed("issue_12_a_saved_result_reopens_only_with_its_inputs");
+    let s = sample();
+    breathe().await;
+    let (session, verdict) = registered(&s, "scan.ply").await;
+    let record = session.result().unwrap();
+    let (xml, rapid) = (
+        session.export_xml().unwrap(),
+        session.export_rapid().unwrap(),
+    );
+    assert_eq!((xml.clone(), rapid.clone()), core_plan(&s));
+    assert_eq!(
+        get(&record, "xml").as_string().as_deref(),
+        Some(xml.as_str())
+    );
+    assert_eq!(get(&record, "key").as_string().unwrap().len(), 64);
+    drop(session);
+    breathe().await;
+
+    // A reload: a new session, the same files and job; nothing registered.
+    let fresh = loaded(&s);
+    let stale = |record: &JsValue, clicks: JsValue, pose: &[f64]| {
+        message(
+            fresh
+                .restore_result(record.clone(), clicks, pose)
+                .unwrap_err(),
+        )
+    };
+    let fewer = serde_wasm_bindgen::to_value(&s.job.clicks[..s.job.clicks.len() - 1]).unwrap();
+    assert!(stale(&record, fewer, &identity()).contains("because the points changed"));
+    let mut moved = identity();
+    moved[12] = 0.5;
+    assert!(stale(&record, clicks(&s.job), &moved).contains("because the placement changed"));
+    let damaged = with(&record, "xml", &JsValue::from_str(&xml.replace("go", "og")));
+    assert!(stale(&damaged, clicks(&s.job), &identity()).contains("the saved result is damaged"));
+    let damaged = with(&record, "inputs", &JsValue::from_str("{}"));
+    assert!(stale(&damaged, clicks(&s.job), &identity()).contains("damaged"));
+    assert!(
+        fresh.export_xml().is_err(),
+        "nothing restored by a refused record"
+    );
+
+    let again = fresh
+        .restore_result(record.clone(), clicks(&s.job), &identity())
+        .unwrap();
+    assert_eq!(get(&again, "verdict").as_string().as_deref(), Some("GO"));
+    assert_eq!(
+        js_sys::JSON::stringify(&get(&again, "robotFromCad")).unwrap(),
+        js_sys::JSON::stringify(&get(&verdict, "robotFromCad")).unwrap(),
+        "the registered pose, exactly"
+    );
+    assert_eq!(
+        get(&again, "globalRmseMm").as_f64(),
+        get(&verdict, "globalRmseMm").as_f64()
+    );
+    assert_eq!(fresh.export_xml().unwrap(), xml);
+    assert_eq!(fresh.export_rapid().unwrap(), rapid);
+
+    // Other settings: the restored result no longer stands.
+    let config = fresh.config().unwrap();
+    let thresholds = get(&config, "thresholds");
+    Reflect::set(&thresholds, &"global_mm".into(), &JsValue::from(0.4)).unwrap();
+    let original = fresh.config().unwrap();
+    fresh.set_config(config.clone()).unwrap();
+    assert!(message(fresh.export_xml().unwrap_err()).contains("no verdict"));
+    assert!(stale(&record, clicks(&s.job), &identity()).contains("because the settings changed"));
+    fresh.set_config(original).unwrap();
+    fresh
+        .restore_result(record.clone(), clicks(&s.job), &identity())
+        .unwrap();
+    // The scan loaded again (even the same file): the result is taken back no more until
+    // it is restored again, and another scan refuses it.
+    fresh.clear_scan();
+    assert!(fresh.export_rapid().is_err());
+    assert!(stale(&record, clicks(&s.job), &identity()).contains("because the scan changed"));
+    fresh
+        .add_scan(s.files["scan.ply"].clone(), "scan.ply", "mm", None)
+        .unwrap();
+    fresh
+        .restore_result(record, clicks(&s.job), &identity())
+        .unwrap();
+    assert_eq!(fresh.export_xml().unwrap(), xml);
+}
