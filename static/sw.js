@@ -8,7 +8,7 @@
 // SHELL lists every file the app loads; tests/offline.test.mjs fails when the app asks for a
 // file that is not in it. Bump VERSION when the list changes: older caches are deleted.
 
-const VERSION = 4;
+const VERSION = 5;
 const CACHE = `weldpath-shell-v${VERSION}`;
 
 const SHELL = [
@@ -29,6 +29,7 @@ const SHELL = [
 	'./web/signals.js',
 	'./web/storage.js',
 	'./web/strings.js',
+	'./web/tabs.js',
 	'./web/stripes.js',
 	'./web/viewer.js',
 	'./web/worker.js',

@@ -2,8 +2,8 @@
 // middle of a job (right after the last edit, before the autosave's debounce) and opened
 // again: files, points, selection, placement, thresholds, view and undo history are back
 // exactly, and the restored job registers to GO with the CLI's bytes for the saved job. A
-// verdict survives a reload as a summary. Bad files (CAD, scan, job) leave the open job, its
-// verdict and the saved copy as they were.
+// verdict survives a reload with the job, its exports byte for byte. Bad files (CAD, scan,
+// job) leave the open job, its verdict and the saved copy as they were.
 
 import { test, before, after, afterEach } from 'node:test';
 import assert from 'node:assert/strict';
@@ -140,18 +140,20 @@ test( 'bad files leave the open job, its verdict and the saved copy as they were
 	await page.screenshot( { path: join( OUTPUT, 'bad-file-kept.png' ) } );
 } );
 
-test( 'after a reload the verdict is shown as a summary and the job is the one before the bad files', async () => {
+test( 'after a reload the verdict is back with the job (issue 12), which is the one before the bad files', async () => {
 	const { xml, ...before } = expected;
 	await closePage( app );
 	const page = await app.newPage();
 	await waitForRestored( page );
 	assert.deepEqual( await jobState( page ), before );
+	await page.waitForFunction( () => window.weldpath.model.verdict?.restored === true, null, { timeout: 30_000 } );
 	const status = await page.getByRole( 'status' ).innerText();
-	assert.match( status, /Restored from this device\. Before, the path passed every check \(global RMSE 0\.\d{3} mm\)/ );
-	assert.doesNotMatch( status, /\bGO\b/, 'no GO until the restored job is registered again' );
+	assert.match( status, /^GO\b/ );
+	assert.match( status, /Restored from this device with the job/ );
 	await page.getByRole( 'status' ).scrollIntoViewIfNeeded();
 	await page.screenshot( { path: join( OUTPUT, 'restored-verdict.png' ) } );
-	assert.equal( await button( 'Export XML' ).isDisabled(), true );
+	assert.equal( await button( 'Export XML' ).isEnabled(), true, 'export without registering again' );
+	assert.equal( ( await download( page, 'Export XML' ) ).text, xml );
 	await button( 'Register' ).click();
 	assert.match( await waitForVerdict( page ), /^GO\b/ );
 	assert.equal( ( await download( page, 'Export XML' ) ).text, xml );

@@ -13,6 +13,7 @@ import { StripePanel } from './stripes.js';
 import { Strings, applyStrings } from './strings.js';
 import { AddPointCommand, ReplacePointCommand, SetPoseCommand, commandFromJSON } from './commands.js';
 import { JobStore, Autosave } from './storage.js';
+import { TabGuard } from './tabs.js';
 import { safeStem } from './names.js';
 import { sortFiles, readFile, patchOf, scanSource } from './intake.js';
 
@@ -54,6 +55,12 @@ export class App {
 		this.store.addEventListener( 'statusChanged', () => this.storageChanged() );
 		this.autosave = new Autosave( model, this.store, { snapshot: () => this.snapshot(), files: () => this.jobFiles() } );
 		this.pending = null; // a restored job waiting for files the device could not keep
+		// One editing tab per job (tabs.js): a second tab is read-only until it takes over.
+		this.tabs = new TabGuard();
+		this.tabs.onRelease = () => this.autosave.settle();
+		this.tabs.addEventListener( 'roleChanged', ( e ) => this.roleChanged( e.detail ) );
+		this.tabs.addEventListener( 'readerOpened', () => model.message( Strings.tabOtherOpened ) );
+		model.refusedEdit = () => model.message( Strings.readOnlyEdit, 'error' );
 		// A file intake.js cannot tell (it is left out): said as an error.
 		this.unknownFile = ( message ) => model.message( message, 'error' );
 	}
@@ -108,7 +115,7 @@ export class App {
 
 	async start() {
 		const params = new URLSearchParams( location.search );
-		const [ , opened ] = await Promise.all( [ this.client.ready, this.store.open() ] );
+		const [ , opened, role ] = await Promise.all( [ this.client.ready, this.store.open(), this.tabs.start() ] );
 		this.model.setConfig( await this.client.defaultConfig() );
 		const saved = opened && params.get( 'restore' ) !== '0' ? await this.store.load().catch( () => null ) : null;
 		if ( saved ) {
@@ -116,7 +123,8 @@ export class App {
 		} else if ( params.get( 'sample' ) !== '0' ) {
 			await this.openSample();
 		}
-		this.autosave.resume();
+		// A read-only tab saves nothing: the job is the editing tab's.
+		if ( role === 'editor' ) this.autosave.resume();
 		// Said again now that the job is open: the user must not miss that it is not kept.
 		if ( this.store.status === 'refused' ) this.model.message( Strings.storageRefused, 'error' );
 		document.documentElement.dataset.started = 'yes';
@@ -147,6 +155,7 @@ export class App {
 			}
 			this.applyState( state );
 			await this.tagged;
+			await this.restoreResult( state );
 			return true;
 		} );
 		if ( ! ok ) {
@@ -169,6 +178,48 @@ export class App {
 		m.setClicks( state.clicks ?? [], state.selected ?? - 1 );
 		m.history.fromJSON( state.history, ( json ) => commandFromJSON( m, json ) );
 		m.setRestored( { verdict: state.verdict ?? null } );
+	}
+
+	/** The verdict kept with a restored job, taken back by the core when the job's files,
+	 * settings, points and placement are the ones it was made from (Session.restoreResult):
+	 * then it is shown and the exports give the files it recorded, byte for byte. */
+	async restoreResult( state ) {
+		const m = this.model;
+		if ( ! state.result ) return;
+		try {
+			const verdict = await this.client.restoreResult( state.result, m.clicks, m.pose );
+			m.setVerdict( { ...verdict, restored: true } );
+			m.setResult( state.result );
+		} catch ( error ) {
+			m.message( Strings.resultNotRestored( error.message ), 'error' );
+		}
+	}
+
+	/** This tab became the job's editor or a reader (tabs.js). A tab that gave the job away
+	 * saves what it had first; a reader saves nothing and refuses edits. */
+	roleChanged( { role, released = false } ) {
+		const m = this.model;
+		m.setReadOnly( role === 'reader', released ? 'released' : null );
+		document.documentElement.dataset.tab = role;
+		if ( role === 'reader' ) {
+			if ( m.tool !== 'none' ) m.setTool( 'none' );
+			// Taken without asking (a steal): what was due is still written.
+			if ( released && ! this.tabs.release ) this.autosave.settle();
+		}
+	}
+
+	/** "Take over here": the editing tab saves and lets go; this tab reloads the job. */
+	async takeOver() {
+		this.model.message( Strings.takingOver );
+		document.getElementById( 'take-over' ).disabled = true;
+		await this.tabs.takeOver();
+	}
+
+	/** An edit from a read-only tab is refused, and said. */
+	refused() {
+		if ( ! this.model.readOnly ) return false;
+		this.model.refusedEdit();
+		return true;
 	}
 
 	/** The sample job; with `stripes`, its scan is the sample stripe image of the
@@ -200,6 +251,7 @@ export class App {
 
 	/** "Open sample" (the sample job replaces the open one; asked first if it has points). */
 	async openSampleAction( options ) {
+		if ( this.refused() ) return;
 		if ( this.model.clicks.length && ! confirm( Strings.confirmReplace ) ) return;
 		await this.openSample( options );
 	}
@@ -207,6 +259,7 @@ export class App {
 	/** "New job": no files, no points, default settings; the saved job is forgotten. */
 	async newJob() {
 		const m = this.model;
+		if ( this.refused() ) return;
 		if ( m.clicks.length && ! confirm( Strings.confirmReplace ) ) return;
 		await this.guard( async () => {
 			await this.client.clearCad();
@@ -222,6 +275,7 @@ export class App {
 			m.setClicks( [], - 1 );
 			m.history.clear();
 			m.setView( null );
+			m.forgetCleared();
 			this.autosave.forget();
 			await this.store.clear().catch( () => {} );
 			m.message( Strings.newJobDone );
@@ -256,12 +310,14 @@ export class App {
 	// ---- files ----
 
 	openCad( blob, name ) {
+		if ( this.refused() ) return undefined;
 		return this.guard( () => this.openSet( { cad: { blob, name } } ) );
 	}
 
 	/** Files chosen with the Scan input: scan patches, or stripe images with their scanner
 	 * calibration and pose. */
 	openScans( files ) {
+		if ( this.refused() ) return undefined;
 		return this.guard( async () => {
 			const set = await sortFiles( files, { jobs: false, onUnknownFile: this.unknownFile } );
 			if ( set ) await this.openSet( set );
@@ -269,6 +325,7 @@ export class App {
 	}
 
 	openJob( blob, name ) {
+		if ( this.refused() ) return undefined;
 		return this.guard( () => this.openSet( { job: { blob, name } } ) );
 	}
 
@@ -276,6 +333,7 @@ export class App {
 	 * patches, PNG stripe images) and, for JSON, by content (a scanner calibration, a scanner
 	 * pose, else a job). */
 	openDropped( files ) {
+		if ( this.refused() ) return undefined;
 		return this.guard( async () => {
 			const set = await sortFiles( files, { jobs: true, onUnknownFile: this.unknownFile } );
 			if ( set ) await this.openSet( set );
@@ -403,6 +461,7 @@ export class App {
 		if ( ! cadOk || ! scanOk ) return;
 		if ( p.config ) m.setConfig( p.config );
 		this.applyState( p );
+		this.restoreResult( p );
 		document.documentElement.dataset.restored = 'yes';
 		m.message( Strings.restored );
 	}
@@ -420,6 +479,7 @@ export class App {
 
 	async setUnits( kind, units ) {
 		const m = this.model;
+		if ( this.refused() ) return;
 		const old = m.config;
 		const ok = await this.guard( async () => {
 			const config = { ...m.config, units: { ...m.config.units, [ kind ]: units } };
@@ -433,9 +493,14 @@ export class App {
 	}
 
 	async pushConfig( config ) {
+		const m = this.model;
 		await this.guard( async () => {
 			await this.client.setConfig( config );
-			if ( this.model.verdict && this.model.busy === null ) this.model.setVerdict( await this.client.reevaluate() );
+			if ( ! m.verdict || m.busy !== null ) return;
+			// A restored verdict has nothing behind it to evaluate again: other settings clear it.
+			if ( m.verdict.restored ) return m.invalidate( 'settings' );
+			m.setVerdict( await this.client.reevaluate() );
+			m.setResult( await this.client.result() );
 		} );
 	}
 
@@ -536,7 +601,10 @@ export class App {
 		if ( ! m.scan ) return m.message( Strings.needScan, 'error' );
 		if ( m.clicks.length === 0 ) return m.message( Strings.needPoints, 'error' );
 		if ( m.mode === 'online' ) {
-			return this.guard( async () => m.setVerdict( await this.client.planOnline( m.clicks ) ) );
+			return this.guard( async () => {
+				m.setVerdict( await this.client.planOnline( m.clicks ) );
+				m.setResult( await this.client.result() );
+			} );
 		}
 		if ( ! m.visibilityIsCurrent( this.visibilityView() ) ) await this.computeVisibility();
 		if ( ! m.visibility ) return;
@@ -551,6 +619,7 @@ export class App {
 				this.timings.register = { ms, iterations: verdict.iterations, frames: this.viewer.frames - frames0, fps: ( this.viewer.frames - frames0 ) / ( ms / 1000 ) };
 				m.setProgress( null );
 				m.setVerdict( verdict );
+				m.setResult( await this.client.result() );
 				const rangeMm = Math.max( 0.2, 2 * m.config.thresholds.global_mm );
 				const values = await this.client.scanDeviations( DEVIATION_CUTOFF_MM );
 				m.setDeviations( { values, rangeMm } );

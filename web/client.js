@@ -221,6 +221,13 @@ export class WeldpathClient extends EventTarget {
 	reevaluate() { return this.call( 'reevaluate' ); }
 	scanDeviations( maxMm ) { return this.call( 'scanDeviations', [ maxMm ] ); }
 	outcome() { return this.call( 'outcome' ); }
+	/** The last plan as a record to keep with the job: {weldpath_result, key, inputs, verdict,
+	 * xml, rapid, digest} (Session.result). */
+	result() { return this.call( 'result' ); }
+	/** Takes back a kept record for the loaded files and settings, `clicks` and the placement
+	 * robotFromCad: resolves to its verdict, after which the exports give its files; rejects
+	 * naming the input that changed. */
+	restoreResult( record, clicks, robotFromCad ) { return this.call( 'restoreResult', [ record, clicks, new Float64Array( robotFromCad ) ] ); }
 
 	// ---- export ----
 	exportXml() { return this.call( 'exportXml' ); }

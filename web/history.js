@@ -9,9 +9,18 @@ export class History {
 		this.undos = [];
 		this.redos = [];
 		this.lastTime = 0;
+		this.acting = null; // 'undo' | 'redo' while one runs (the verdict panel says so)
+	}
+
+	/** Edits are refused while the page is read-only (another tab edits the job). */
+	refused() {
+		if ( ! this.model.readOnly ) return false;
+		this.model.refusedEdit?.();
+		return true;
 	}
 
 	execute( command ) {
+		if ( this.refused() ) return;
 		const last = this.undos[ this.undos.length - 1 ];
 		const now = performance.now();
 		const merge = last && command.updatable && last.updatable && last.type === command.type &&
@@ -29,18 +38,30 @@ export class History {
 	}
 
 	undo() {
+		if ( this.refused() ) return;
 		const command = this.undos.pop();
 		if ( ! command ) return;
-		command.undo();
+		this.acting = 'undo';
+		try {
+			command.undo();
+		} finally {
+			this.acting = null;
+		}
 		this.redos.push( command );
 		this.lastTime = 0;
 		this.model.signals.historyChanged.dispatch();
 	}
 
 	redo() {
+		if ( this.refused() ) return;
 		const command = this.redos.pop();
 		if ( ! command ) return;
-		command.execute();
+		this.acting = 'redo';
+		try {
+			command.execute();
+		} finally {
+			this.acting = null;
+		}
 		this.undos.push( command );
 		this.lastTime = 0;
 		this.model.signals.historyChanged.dispatch();

@@ -45,7 +45,7 @@ export class Model {
 			'cadChanged', 'scanChanged', 'clicksChanged', 'taggedChanged', 'selectionChanged', 'poseChanged',
 			'viewChanged', 'configChanged', 'visibilityChanged', 'progressChanged', 'verdictChanged',
 			'deviationsChanged', 'historyChanged', 'message', 'busyChanged', 'toolChanged', 'compareChanged',
-			'storageChanged', 'restoredChanged',
+			'storageChanged', 'restoredChanged', 'resultChanged', 'readOnlyChanged',
 		] );
 		this.history = new History( this );
 		this.cad = null; // {name, sha256, triangles, vertices, aabbMin, aabbMax, positions, indices, source}
@@ -59,7 +59,15 @@ export class Model {
 		this.config = null;
 		this.visibility = null; // {samples, coverage, points, pose, view}
 		this.progress = null;
-		this.verdict = null;
+		this.verdict = null; // as the core gave it; `restored: true` when taken back from the device
+		// The verdict's record to keep with the job (the core's Session.result(): its inputs'
+		// digests, the verdict, the exported files), while the verdict stands.
+		this.result = null;
+		// Why the last verdict was cleared: {what: 'points' | 'placement' | 'cad' | 'scan' |
+		// 'settings' | 'visibility', by: 'undo' | 'redo' | null}, until the next verdict.
+		this.cleared = null;
+		this.readOnly = false; // another tab edits the job (tabs.js)
+		this.readOnlyReason = null;
 		this.deviations = null; // {values: Float32Array, rangeMm}
 		this.busy = null;
 		this.tool = 'none'; // 'none' | 'add' | 'retap' | 'move' | 'rotate'
@@ -80,6 +88,7 @@ export class Model {
 			jobView: this.jobView,
 			history: this.history.toJSON(),
 			verdict: this.verdict ? verdictSummary( this.verdict ) : ( this.restored?.verdict ?? null ),
+			result: this.verdict ? this.result : null,
 		};
 	}
 
@@ -87,6 +96,31 @@ export class Model {
 	setRestored( restored ) {
 		this.restored = restored;
 		this.signals.restoredChanged.dispatch( restored );
+	}
+
+	/** The record of the standing verdict to keep with the job (null: none to keep). */
+	setResult( result ) {
+		this.result = result;
+		this.signals.resultChanged.dispatch( result );
+	}
+
+	/** Read-only while another tab edits the job: edits are refused (history.js). */
+	setReadOnly( readOnly, reason = null ) {
+		this.readOnly = readOnly;
+		this.readOnlyReason = reason; // 'released' when this tab gave the job to another
+		this.signals.readOnlyChanged.dispatch( readOnly );
+	}
+
+	/** An edit of `what` makes the verdict stale: it is cleared, and the panel says why. */
+	invalidate( what ) {
+		if ( this.verdict !== null ) this.cleared = { what, by: this.history.acting };
+		this.setVerdict( null );
+	}
+
+	/** A new job: no reason for a cleared verdict stands. */
+	forgetCleared() {
+		this.cleared = null;
+		this.signals.verdictChanged.dispatch( this.verdict );
 	}
 
 	setStorage( storage ) {
@@ -101,12 +135,14 @@ export class Model {
 
 	setCad( cad ) {
 		this.cad = cad;
+		this.invalidate( 'cad' );
 		this.resetResults();
 		this.signals.cadChanged.dispatch( cad );
 	}
 
 	setScan( scan ) {
 		this.scan = scan;
+		this.invalidate( 'scan' );
 		this.resetResults();
 		this.signals.scanChanged.dispatch( scan );
 	}
@@ -115,7 +151,7 @@ export class Model {
 		this.clicks = clicks;
 		this.forgetRestored();
 		this.selected = Math.min( selected, clicks.length - 1 );
-		this.setVerdict( null );
+		this.invalidate( 'points' );
 		this.signals.clicksChanged.dispatch( clicks );
 		this.signals.selectionChanged.dispatch( this.selected );
 	}
@@ -133,8 +169,8 @@ export class Model {
 	setPose( pose ) {
 		this.pose = pose;
 		this.forgetRestored();
+		this.invalidate( 'placement' );
 		this.setVisibility( null );
-		this.setVerdict( null );
 		this.signals.poseChanged.dispatch( pose );
 	}
 
@@ -150,13 +186,16 @@ export class Model {
 
 	setThresholds( thresholds ) {
 		this.forgetRestored();
+		// A restored verdict cannot be evaluated again under other thresholds (app.js pushConfig).
+		if ( this.verdict?.restored ) this.invalidate( 'settings' );
 		this.config = { ...this.config, thresholds };
 		this.signals.configChanged.dispatch( this.config );
 	}
 
 	setVisibility( visibility ) {
 		this.visibility = visibility;
-		this.setVerdict( null );
+		if ( visibility !== null ) this.invalidate( 'visibility' );
+		else this.setVerdict( null );
 		this.signals.visibilityChanged.dispatch( visibility );
 	}
 
@@ -172,9 +211,13 @@ export class Model {
 	}
 
 	setVerdict( verdict ) {
-		if ( verdict !== null ) this.forgetRestored();
+		if ( verdict !== null ) {
+			this.forgetRestored();
+			this.cleared = null;
+		}
 		if ( verdict === null && this.verdict === null ) return;
 		this.verdict = verdict;
+		if ( this.result !== null ) this.setResult( null );
 		if ( this.showBefore ) this.setShowBefore( false );
 		if ( verdict === null ) this.setDeviations( null );
 		this.signals.verdictChanged.dispatch( verdict );

@@ -47,6 +47,8 @@ export class Panels {
 		s.busyChanged.add( () => this.showProgress() );
 		s.restoredChanged.add( () => this.showVerdict() );
 		s.storageChanged.add( () => this.showStorage() );
+		s.readOnlyChanged.add( () => this.showReadOnly() );
+		$( 'take-over' ).addEventListener( 'click', () => this.actions.takeOver() );
 		this.showFiles();
 		this.showPoints();
 		this.showPose();
@@ -260,14 +262,25 @@ export class Panels {
 		$( 'visibility-info' ).textContent = v ? Strings.visibilityText( v ) : '';
 	}
 
+	/** Read-only while another tab edits the job: the page is inert but for the banner. */
+	showReadOnly() {
+		const m = this.model;
+		const banner = $( 'tab-banner' );
+		banner.hidden = ! m.readOnly;
+		$( 'tab-text' ).textContent = m.readOnly ? ( m.readOnlyReason === 'released' ? Strings.tabReleased : Strings.tabReadOnly ) : '';
+		$( 'take-over' ).disabled = false;
+		for ( const el of document.querySelectorAll( 'body > header, body > main' ) ) el.inert = m.readOnly;
+	}
+
 	showVerdict() {
 		const box = $( 'verdict' );
 		const v = this.model.verdict;
 		box.className = 'verdict';
 		box.replaceChildren();
 		if ( ! v ) {
-			const restored = this.model.restored;
-			box.textContent = restored ? Strings.restoredVerdict( restored.verdict ) : Strings.noVerdict;
+			const { restored, cleared } = this.model;
+			if ( cleared ) box.textContent = Strings.resultCleared( cleared );
+			else box.textContent = restored ? Strings.restoredVerdict( restored.verdict ) : Strings.noVerdict;
 			return;
 		}
 		box.classList.add( v.go ? 'go' : 'nogo' );
@@ -311,6 +324,12 @@ export class Panels {
 				ul.append( li );
 			}
 			box.append( ul );
+		}
+		if ( v.restored ) {
+			const note = document.createElement( 'p' );
+			note.className = 'restored-note';
+			note.textContent = Strings.verdictRestored;
+			box.append( ' ', note );
 		}
 	}
 

@@ -5,7 +5,8 @@
 //                  stripe image's item also {calibration: {name, blob}, pose: {name, blob}}),
 //                  "job" {name, blob} (the job file last opened), the loaded files themselves
 //   store "state": "current", the model's toJSON() (clicks, pose, view, settings, history,
-//                  a verdict summary) and which files it was made with
+//                  a verdict summary, the verdict's result record: see Session.result) and
+//                  which files it was made with
 //
 // The files are written when they change, the state on every change (200 ms after the last
 // one, and at once when the page is hidden or closed). When the browser refuses storage
@@ -212,7 +213,7 @@ export class Autosave {
 		this.failed = { cad: null, scans: null, job: null };
 		this.writing = Promise.resolve();
 		const s = model.signals;
-		for ( const name of [ 'clicksChanged', 'selectionChanged', 'poseChanged', 'viewChanged', 'configChanged', 'verdictChanged', 'historyChanged', 'cadChanged', 'scanChanged' ] ) {
+		for ( const name of [ 'clicksChanged', 'selectionChanged', 'poseChanged', 'viewChanged', 'configChanged', 'verdictChanged', 'resultChanged', 'historyChanged', 'cadChanged', 'scanChanged' ] ) {
 			s[ name ].add( () => this.schedule() );
 		}
 		const flush = () => this.flush();
@@ -242,6 +243,15 @@ export class Autosave {
 		this.paused = true;
 		clearTimeout( this.timer );
 		this.timer = null;
+	}
+
+	/** Writes what is due at once, waits for every write, and saves nothing more: this tab
+	 * gives the job to another (tabs.js). */
+	async settle() {
+		const due = this.timer !== null;
+		this.pause();
+		if ( due && this.store.db ) this.save();
+		await this.writing;
 	}
 
 	schedule() {
