@@ -100,7 +100,9 @@ export class TabGuard extends EventTarget {
 			setTimeout( resolve, RELEASE_WAIT_MS );
 		} );
 		this.post( { type: 'release' } );
-		await released;
+		// No tab holds the job (the editing one was closed): nothing to wait for.
+		const { held = [] } = await navigator.locks.query().catch( () => ( {} ) );
+		if ( held.some( ( lock ) => lock.name === LOCK ) ) await released;
 		sessionStorage.setItem( TAKE_OVER, '1' );
 		location.reload();
 	}
