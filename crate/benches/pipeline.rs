@@ -597,22 +597,10 @@ fn main() {
         let (scan, reg) = bench_icp(&mut bench, &input);
         // Translation of the control points at the registered pose (evaluate's step 5).
         let t = reg.robot_from_cad;
-        let radius = scan.translation_radius_mm(&default_config.translation);
         let (stat, moved) = bench.time(|| {
             control
                 .iter()
-                .map(|c| {
-                    let frame = t.matrix3 * c.frame;
-                    weldpath::translation::translate(
-                        scan.view(),
-                        scan.mesh_surface(),
-                        t.transform_point3(c.p1),
-                        frame.x_axis,
-                        Some(t.matrix3 * c.surface_normal),
-                        radius,
-                    )
-                    .ok()
-                })
+                .map(|c| weldpath::plan::move_onto_scan(&scan, c, &t, &default_config).ok())
                 .collect::<Vec<_>>()
         });
         let worst = moved

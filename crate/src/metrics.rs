@@ -6,8 +6,9 @@
 //!
 //! - Global RMSE: each visible, registered CAD sample to the scanned surface (the median offset,
 //!   along the sample's normal, of the scan points within 1 mm (or two scan spacings) of its
-//!   normal line that face the
-//!   same way), over the samples inside the scan's coverage (such scan points within
+//!   normal line that face the same way, on the nearest surface there that is not another
+//!   visible surface of the model: the far wall of a hole or a parallel face across a step is
+//!   not this sample's), over the samples inside the scan's coverage (such scan points within
 //!   `coverage_mm`). The scan is partial, so the covered fraction, the overlap, is reported and
 //!   gated too.
 //! - Local RMSE: over the control points, the distance between the registered CAD point T·p2 and
@@ -55,6 +56,18 @@ pub fn surface_distances(
     coverage_mm: f64,
 ) -> Vec<Option<f64>> {
     let lateral_mm = LATERAL_MM.max(2.0 * scan.spacing_mm);
+    let cad_from_robot = robot_from_cad.inverse();
+    // The visible samples' index, made the first time a far surface needs it.
+    let samples = std::cell::OnceCell::new();
+    // Whether scan point `i` lies on another visible surface of the model: a sample nearer
+    // to it than half its offset from this one.
+    let elsewhere = |i: usize, offset: f64| {
+        let index = samples.get_or_init(|| PointIndex::new(&model.points));
+        let q = cad_from_robot.transform_point3(scan.points[i].as_dvec3());
+        index
+            .nearest(q.as_vec3())
+            .is_some_and(|(_, d)| (d as f64) < 0.5 * offset.abs())
+    };
     let mut offsets = Vec::new();
     model
         .points
@@ -65,21 +78,47 @@ pub fn surface_distances(
             let normal = robot_from_cad.transform_vector3(n.as_dvec3());
             // The scanned surface along the sample's normal: scan points within `coverage_mm`
             // of the sample and close to its normal line, facing the same way (a face the
-            // scanner did not see has only other faces' points nearby: not covered). The
-            // median offset is robust to outliers.
+            // scanner did not see has only other faces' points nearby: not covered). Of the
+            // surfaces there, the nearest that is not another visible surface of the model
+            // (the far wall of a hole, a parallel face across a step); its median offset.
             offsets.clear();
             line_of_sight(scan, p, normal, coverage_mm, lateral_mm, |i, along| {
                 if scan.normals[i].as_dvec3().dot(normal).abs() >= SAME_SURFACE {
-                    offsets.push(along);
+                    offsets.push((along, i));
                 }
             });
-            if offsets.len() < 3 {
-                return None;
-            }
-            offsets.sort_by(f64::total_cmp);
-            Some(offsets[offsets.len() / 2].abs())
+            surface_groups(&mut offsets)
+                .into_iter()
+                .find(|&(median, i)| median.abs() <= FAR_MM || !elsewhere(i, median))
+                .map(|(median, _)| median.abs())
         })
         .collect()
+}
+
+/// An offset beyond this is checked against the model's other surfaces, mm.
+const FAR_MM: f64 = 0.3;
+
+/// Offsets along a sample's normal closer than this belong to one surface, mm.
+const SAME_SURFACE_GAP_MM: f64 = 1.0;
+
+/// The surfaces along a sample's line of sight, nearest first: the `(offset, scan point)`
+/// pairs split where the offsets leave a gap of [`SAME_SURFACE_GAP_MM`], and of each group of
+/// at least 3 points the median offset and its scan point.
+fn surface_groups(offsets: &mut [(f64, usize)]) -> Vec<(f64, usize)> {
+    offsets.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut groups = Vec::new();
+    let mut start = 0;
+    for end in 1..=offsets.len() {
+        if end == offsets.len() || offsets[end].0 - offsets[end - 1].0 > SAME_SURFACE_GAP_MM {
+            let group = &offsets[start..end];
+            if group.len() >= 3 {
+                groups.push(group[group.len() / 2]);
+            }
+            start = end;
+        }
+    }
+    groups.sort_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
+    groups
 }
 
 /// Most balls [`line_of_sight`] stacks along the line before it takes one ball of the reach.

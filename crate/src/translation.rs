@@ -79,31 +79,57 @@ const COVERED_SPACINGS: f64 = 1.0;
 /// Neighbours that connect a patch are at most this many of its spacings apart.
 const LINK_SPACINGS: f64 = 2.0;
 
+/// What the registered CAD model expects where the ray meets the scanned surface (robot frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Expected {
+    /// The registered CAD point T·p2, mm: of the surfaces the ray crosses, the one nearest it
+    /// along the ray is the weld surface (a rim or a face in front of a pocket's floor is not).
+    pub point: DVec3,
+    /// The registered CAD normal there (does not need to be normalized): it picks the scan
+    /// points of the weld point's face.
+    pub normal: DVec3,
+}
+
 /// Moves a point onto the scan along the ray `origin + t * direction`.
 ///
-/// `direction` does not need to be normalized. `expected_normal` is the registered CAD normal
-/// at the weld point (robot frame); in online mode pass `None` and the scan's own normals near
-/// the crossing decide. `mesh` is the scan's triangles when it has them (the first hit is then
-/// exact before the local fit). `radius_mm` is the fit radius.
+/// `direction` does not need to be normalized. `expected`: what the registered CAD model
+/// expects there; in online mode pass `None`: the ray's first crossing of the scan counts and
+/// the scan's own normals there decide. `mesh` is the scan's triangles when it has them (the
+/// crossing is then the exact triangle hit before the local fit). `radius_mm` is the fit radius.
 pub fn translate(
     scan: ScanView<'_>,
     mesh: Option<(&MeshIndex, &Mesh)>,
     origin: DVec3,
     direction: DVec3,
-    expected_normal: Option<DVec3>,
+    expected: Option<Expected>,
     radius_mm: f64,
 ) -> Result<Translated, TranslationFailure> {
     let direction = direction
         .try_normalize()
         .ok_or(TranslationFailure::Missed)?;
     let ray = Ray { origin, direction };
-    let prior = expected_normal.and_then(|n| n.try_normalize());
+    let prior = expected.and_then(|e| e.normal.try_normalize());
+    let near_t = expected.map(|e| (e.point - origin).dot(direction));
     if let Some((index, mesh)) = mesh {
-        if let Some(hit) = index.cast_ray(mesh, origin, direction, f64::MAX) {
+        let hit = match near_t {
+            None => index.cast_ray(mesh, origin, direction, f64::MAX),
+            // The triangle hit nearest the expected point, ahead of it or behind it.
+            Some(t) => {
+                let from = ray.at(t);
+                let ahead = index.cast_ray(mesh, from, direction, f64::MAX);
+                let behind = index.cast_ray(mesh, from, -direction, t.max(0.0));
+                match (ahead, behind) {
+                    (Some(a), Some(b)) if b.t < a.t => Some(b),
+                    (Some(a), _) => Some(a),
+                    (None, b) => b,
+                }
+            }
+        };
+        if let Some(hit) = hit {
             return surface_at(scan, &ray, hit.point, prior, radius_mm).map_err(|r| r.failure);
         }
     }
-    first_crossing(scan, &ray, prior, radius_mm)
+    crossing(scan, &ray, prior, near_t, radius_mm)
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -125,11 +151,13 @@ struct Rejection {
 }
 
 /// The walk along the ray: scan points within the fit radius of it, in order along it, each
-/// seeding a local surface until one is crossed where it is scanned.
-fn first_crossing(
+/// seeding a local surface, until one is crossed where it is scanned: the first such crossing,
+/// or with `near_t` the one nearest that ray parameter.
+fn crossing(
     scan: ScanView<'_>,
     ray: &Ray,
     prior: Option<DVec3>,
+    near_t: Option<f64>,
     radius_mm: f64,
 ) -> Result<Translated, TranslationFailure> {
     let bounds =
@@ -148,8 +176,15 @@ fn first_crossing(
     let mut set_aside = std::collections::HashSet::new();
     let mut failure = TranslationFailure::Missed;
     let mut candidates: Vec<(f64, usize)> = Vec::new();
+    let mut best: Option<(f64, Translated)> = None;
     let mut t = t0;
     while t <= end {
+        // Nothing farther on can be nearer `near_t` than the best crossing so far.
+        if let (Some((distance, _)), Some(near)) = (&best, near_t) {
+            if t - radius_mm > near + distance {
+                break;
+            }
+        }
         let centre = ray.at(t + 0.5 * window);
         // Windows whose ball holds no point: skip them (the window k windows on is centred
         // k * window farther; it can hold a point only if k * window >= d - ball).
@@ -175,7 +210,21 @@ fn first_crossing(
                 continue;
             }
             match surface_at(scan, ray, scan.points[i].as_dvec3(), prior, radius_mm) {
-                Ok(hit) => return Ok(hit),
+                Ok(hit) => {
+                    let Some(near) = near_t else {
+                        return Ok(hit);
+                    };
+                    let distance = ((hit.point - ray.origin).dot(ray.direction) - near).abs();
+                    if best.as_ref().is_none_or(|b| distance < b.0) {
+                        best = Some((distance, hit));
+                    }
+                    // Its surface is found: its points seed nothing more.
+                    set_aside.insert(i);
+                    set_aside.extend(
+                        scan.index
+                            .within_unordered(hit.point.as_vec3(), radius_mm as f32),
+                    );
+                }
                 Err(rejection) => {
                     // A patch beside the ray that is too rough or grazed is not the reason a
                     // ray through a hole fails.
@@ -192,7 +241,7 @@ fn first_crossing(
         }
         t += window;
     }
-    Err(failure)
+    best.map(|b| b.1).ok_or(failure)
 }
 
 /// The local surface around `seed` and the ray's crossing of it (see the module docs).
@@ -466,11 +515,16 @@ impl HeightField {
             return Some(field(fit, keep));
         };
         let plane_rms = plane.1;
-        if plane_keep.iter().filter(|&&k| k).count() >= MIN_QUADRIC_SUPPORT {
-            // The quadric where it fits the plane's points measurably better than the plane.
+        let count = plane_keep.iter().filter(|&&k| k).count();
+        if count >= MIN_QUADRIC_SUPPORT {
+            // The quadric where it fits the plane's points significantly better than the plane:
+            // an F test of its 3 more terms, F = ((RSS_plane - RSS_quadric) / 3) /
+            // (RSS_quadric / (n - 6)) above 4 (about the 1 % level): on a flat face a quadric
+            // fitted to two dozen noisy points would follow their noise.
             if let Some((quadric, keep)) = trimmed::<6>(&local, plane_keep.clone()) {
                 let on_plane_points = weighted_rms(&local, &plane_keep, &quadric.0);
-                if on_plane_points * on_plane_points * 1.3 < plane_rms * plane_rms {
+                let ratio = plane_rms * plane_rms / (on_plane_points * on_plane_points);
+                if ratio > 1.0 + 3.0 * 4.0 / (count as f64 - 6.0) {
                     return Some(field(quadric, keep));
                 }
             }
@@ -613,10 +667,7 @@ fn eval(c: &[f64; 6], u: f64, v: f64) -> f64 {
 
 /// Weighted least squares of the first `N` height-field terms (3: plane, 6: quadric) over the
 /// kept points; the coefficients and the weighted RMS residual.
-fn solve_height<const N: usize>(
-    local: &[(f64, f64, f64, f64)],
-    keep: &[bool],
-) -> Option<Fit> {
+fn solve_height<const N: usize>(local: &[(f64, f64, f64, f64)], keep: &[bool]) -> Option<Fit> {
     if N > 1 && !spread_in_2d(local, keep) {
         return None;
     }
@@ -718,37 +769,116 @@ mod tests {
     use super::*;
     use crate::spatial::PointIndex;
 
+    fn view<'a>(points: &'a [Vec3], normals: &'a [Vec3], index: &'a PointIndex) -> ScanView<'a> {
+        ScanView {
+            points,
+            normals,
+            index,
+            spacing_mm: crate::spatial::median_spacing(points, index),
+        }
+    }
+
+    fn expect(point: DVec3, normal: DVec3) -> Option<Expected> {
+        Some(Expected { point, normal })
+    }
+
     #[test]
     fn ray_meets_a_tilted_plane() {
         let (points, _) = grid(60, 0.5, |x, _| 5.0 + 0.2 * x);
         let index = PointIndex::new(&points);
         let n = DVec3::new(-0.2, 0.0, 1.0).normalize();
         let normals = vec![n.as_vec3(); points.len()];
-        let scan = ScanView {
-            points: &points,
-            normals: &normals,
-            index: &index,
-            spacing_mm: 0.5,
-        };
+        let scan = view(&points, &normals, &index);
         let origin = DVec3::new(1.0, 2.0, 100.0);
         let dir = DVec3::new(0.1, 0.0, -1.0).normalize();
-        let t = translate(scan, None, origin, dir, Some(n), 3.0).expect("hit");
         // Exact intersection with z = 5 + 0.2 x.
         let t_true = (100.0 - 5.0 - 0.2 * 1.0) / (dir.z.abs() + 0.2 * dir.x);
         let truth = origin + dir * t_true;
-        assert!(
-            (t.point - truth).length() < 1e-4,
-            "{:?} vs {truth:?}",
-            t.point
-        );
+        for expected in [expect(truth + dir * 0.4, n), None] {
+            let t = translate(scan, None, origin, dir, expected, 3.0).expect("hit");
+            assert!(
+                (t.point - truth).length() < 1e-4,
+                "{:?} vs {truth:?}",
+                t.point
+            );
+        }
         let missed = translate(
             scan,
             None,
             DVec3::new(500.0, 0.0, 100.0),
             -DVec3::Z,
-            Some(n),
+            expect(DVec3::new(500.0, 0.0, 5.0), n),
             3.0,
         );
         assert_eq!(missed, Err(TranslationFailure::Missed));
+    }
+
+    /// Issue 12: scan lines 0.1 mm apart along, 1.2 mm across (a stripe scan, a real range
+    /// scan's interlace): every ray between lines is moved, a ray through a hole of 2 mm radius
+    /// is refused, and a sphere of 40 mm radius is followed (a quadric, not a plane).
+    #[test]
+    fn anisotropic_lines_holes_and_curvature() {
+        let sphere_r = 40.0;
+        let z_of = |x: f32, y: f32| {
+            (sphere_r * sphere_r - (x * x + y * y) as f64).sqrt() as f32 - sphere_r as f32
+        };
+        let mut points = Vec::new();
+        let mut normals = Vec::new();
+        for line in -10..=10 {
+            let y = line as f32 * 1.2;
+            for k in -120..=120 {
+                let x = k as f32 * 0.1;
+                if (x - 3.0).hypot(y - 2.4) < 2.0 {
+                    continue; // the hole
+                }
+                let p = Vec3::new(x, y, z_of(x, y));
+                points.push(p);
+                normals.push((p - Vec3::new(0.0, 0.0, -sphere_r as f32)).normalize());
+            }
+        }
+        let index = PointIndex::new(&points);
+        let scan = view(&points, &normals, &index);
+        let down = -DVec3::Z;
+        for (x, y) in [(0.05, 0.6), (-4.0, 1.8), (6.3, -3.0), (-1.0, -0.6)] {
+            let truth = DVec3::new(x, y, z_of(x as f32, y as f32) as f64);
+            let origin = DVec3::new(x, y, 50.0);
+            for expected in [expect(truth, DVec3::Z), None] {
+                let hit = translate(scan, None, origin, down, expected, 3.0)
+                    .unwrap_or_else(|e| panic!("({x}, {y}): {e}"));
+                assert!(
+                    (hit.point - truth).length() < 0.005,
+                    "({x}, {y}): {:?} vs {truth:?}",
+                    hit.point
+                );
+            }
+        }
+        let hole = DVec3::new(3.0, 2.4, 50.0);
+        for expected in [expect(DVec3::new(3.0, 2.4, 0.0), DVec3::Z), None] {
+            let refused = translate(scan, None, hole, down, expected, 3.0);
+            assert_eq!(refused, Err(TranslationFailure::Missed), "{expected:?}");
+        }
+    }
+
+    /// Issue 12: a pocket's floor 10 mm below its rim, the ray down the pocket 0.3 mm from the
+    /// rim. With the CAD the crossing nearest the expected point (the floor) counts; the rim's
+    /// face, extended over the pocket, is not crossed where it is scanned.
+    #[test]
+    fn the_crossing_nearest_the_cad_point_counts() {
+        let mut points = Vec::new();
+        for i in -40..=40 {
+            for j in -40..=40 {
+                let (x, y) = (i as f32 * 0.25, j as f32 * 0.25);
+                // The top face outside the pocket x > 0; the floor inside.
+                points.push(Vec3::new(x, y, if x > 0.0 { 0.0 } else { -10.0 }));
+            }
+        }
+        let normals = vec![Vec3::Z; points.len()];
+        let index = PointIndex::new(&points);
+        let scan = view(&points, &normals, &index);
+        let origin = DVec3::new(-0.3, 0.1, 50.0);
+        let floor = DVec3::new(-0.3, 0.1, -10.0);
+        let hit = translate(scan, None, origin, -DVec3::Z, expect(floor, DVec3::Z), 3.0)
+            .expect("the floor");
+        assert!((hit.point - floor).length() < 1e-3, "{:?}", hit.point);
     }
 }

@@ -490,26 +490,6 @@ impl<'a> Pipeline<'a> {
         })
     }
 
-    /// Moves one control point onto the scan (paper section 6): from its registered approach
-    /// point along its registered approach direction, the surface fitted around the ray's first
-    /// crossing of the scan, on the face of the registered CAD normal.
-    pub fn move_onto_scan(
-        scan: &Scan,
-        control: &ControlPoint,
-        robot_from_cad: &DAffine3,
-        config: &Config,
-    ) -> std::result::Result<translation::Translated, TranslationFailure> {
-        let frame = robot_from_cad.matrix3 * control.frame;
-        translation::translate(
-            scan.view(),
-            scan.mesh_surface(),
-            robot_from_cad.transform_point3(control.p1),
-            frame.x_axis,
-            Some(robot_from_cad.matrix3 * control.surface_normal),
-            scan.translation_radius_mm(&config.translation),
-        )
-    }
-
     /// Metrics, translation and verdict after a registration (paper section 6).
     pub fn evaluate(
         &self,
@@ -848,7 +828,10 @@ pub fn move_onto_scan(
         scan.mesh_surface(),
         robot_from_cad.transform_point3(control.p1),
         frame.x_axis,
-        Some(robot_from_cad.matrix3 * control.surface_normal),
+        Some(translation::Expected {
+            point: robot_from_cad.transform_point3(control.p2),
+            normal: robot_from_cad.matrix3 * control.surface_normal,
+        }),
         scan.translation_radius_mm(&config.translation),
     )
 }

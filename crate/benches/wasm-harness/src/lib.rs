@@ -479,7 +479,6 @@ impl Bench {
         // The translation of the control points at the registered pose (evaluate's step 5).
         let reg = default_reg.ok_or_else(|| JsError::new("the default variant did not run"))?;
         let t = reg.robot_from_cad;
-        let radius = scan.translation_radius_mm(&Config::default().translation);
         let weld_truth: Vec<DVec3> = shared
             .control
             .iter()
@@ -489,18 +488,7 @@ impl Bench {
             shared
                 .control
                 .iter()
-                .map(|c| {
-                    let frame = t.matrix3 * c.frame;
-                    weldpath::translation::translate(
-                        scan.view(),
-                        scan.mesh_surface(),
-                        t.transform_point3(c.p1),
-                        frame.x_axis,
-                        Some(t.matrix3 * c.surface_normal),
-                        radius,
-                    )
-                    .ok()
-                })
+                .map(|c| weldpath::plan::move_onto_scan(&scan, c, &t, &Config::default()).ok())
                 .collect::<Vec<_>>()
         });
         let worst = moved
