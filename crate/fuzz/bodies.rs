@@ -30,8 +30,25 @@ pub fn obj(data: &[u8]) {
 }
 
 /// Any bytes as a .glb file: a mesh or a typed error, never a panic; a mesh read is usable.
+/// Also as a `.gltf` whose buffers beside it are any bytes of the input: a buffer path the
+/// resolver is asked for never leaves the folder.
 pub fn gltf(data: &[u8]) {
     mesh_file(data, "fuzz.glb");
+    let resolve = |path: &str| -> Option<Vec<u8>> {
+        assert!(
+            !path.starts_with('/') && !path.split('/').any(|s| s == ".." || s.is_empty()),
+            "{path}"
+        );
+        (path.len() % 2 == 0).then(|| data.to_vec())
+    };
+    let mut warnings = Vec::new();
+    match weldpath::io::read_with(data, "fuzz.gltf", Units::Mm, Some(&resolve), &mut warnings) {
+        Ok(mesh) => assert!(mesh.positions.iter().all(|p| p.is_finite())),
+        Err(e) => assert!(e.to_string().contains("fuzz.gltf"), "{e}"),
+    }
+    for w in warnings {
+        assert!(w.to_string().contains("fuzz.gltf"), "{w}");
+    }
 }
 
 /// Any bytes as a .xyz file: a mesh or a typed error, never a panic; a mesh read is usable.
@@ -39,8 +56,14 @@ pub fn xyz(data: &[u8]) {
     mesh_file(data, "fuzz.xyz");
 }
 
-/// `data` as the mesh file `name`, read as CAD (mm) and as a scan (inches).
+/// `data` as the mesh file `name`, read as CAD (mm) and as a scan (inches); the warnings of a
+/// lenient reading name the file.
 fn mesh_file(data: &[u8], name: &str) {
+    let mut warnings = Vec::new();
+    let _ = weldpath::io::read_with(data, name, Units::Mm, None, &mut warnings);
+    for w in warnings {
+        assert!(w.to_string().contains(name), "{w}");
+    }
     if let Ok(cad) = Cad::from_bytes(data, name, Units::Mm) {
         assert!(cad.mesh.positions.iter().all(|p| p.is_finite()));
     }

@@ -7,7 +7,7 @@ use clap::{Args, Parser, Subcommand};
 use glam::DAffine3;
 use serde_json::json;
 
-use weldpath::error::Error;
+use weldpath::error::{Error, Warning};
 use weldpath::export::{self, Sources};
 use weldpath::io::Units;
 use weldpath::job::{self, Clicks, Config, Job, View};
@@ -235,6 +235,32 @@ fn read_text(path: &Path) -> Result<String, Failure> {
         .map_err(|_| input(format!("the file is not UTF-8 text — {}", display(path))))
 }
 
+/// The files a geometry file at `path` refers to (a `.gltf`'s buffers), read from its own folder
+/// only: the relative path (already checked by the core: no scheme, not absolute, no `..`) is
+/// joined to the folder and canonicalised, and refused unless it is still inside the folder (a
+/// symbolic link out of it is not followed).
+fn beside(path: &Path) -> impl Fn(&str) -> Option<Vec<u8>> {
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    move |relative: &str| {
+        let root = std::fs::canonicalize(&folder).ok()?;
+        let target = std::fs::canonicalize(root.join(relative)).ok()?;
+        if !target.starts_with(&root) || !target.is_file() {
+            return None;
+        }
+        std::fs::read(target).ok()
+    }
+}
+
+/// Tells the operator what was read leniently (on standard error: the summary stays clean).
+fn warn(warnings: &[Warning]) {
+    for w in warnings {
+        eprintln!("weldpath: {w}");
+    }
+}
+
 fn write_file(path: &Path, contents: &[u8]) -> Result<(), Failure> {
     std::fs::write(path, contents).map_err(|e| Failure {
         code: EXIT_INPUT,
@@ -350,6 +376,7 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
     let mut verbose = Verbose(args.verbose);
 
     let scan = timer.time(Stage::LoadScan, || load_scan(args, config.units.scan))?;
+    warn(&scan.warnings);
     let sources_scan = (
         export::base_name(&scan.name).to_string(),
         scan.sha256.clone(),
@@ -368,11 +395,17 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
             // The file's bytes are freed once parsed, before the ray index is built.
             let cad = timer.time(Stage::LoadCad, || -> Result<Cad, Failure> {
                 let bytes = read_bytes(cad_path)?;
-                let mut cad =
-                    Cad::from_owned_bytes(bytes, &display(cad_path), config.units.cad, None)?;
+                let mut cad = Cad::from_owned_bytes_with(
+                    bytes,
+                    &display(cad_path),
+                    config.units.cad,
+                    None,
+                    Some(&beside(cad_path)),
+                )?;
                 cad.name = export::base_name(&display(cad_path)).to_string();
                 Ok(cad)
             })?;
+            warn(&cad.warnings);
             let (view, view_file) = inputs.view.clone().ok_or_else(|| {
                 input("no view given: pass --view view.json (the camera the CAD is seen from, in robot coordinates)".into())
             })?;
@@ -520,7 +553,7 @@ fn load_scan(args: &PlanArgs, units: Units) -> Result<Scan, Failure> {
                 let pose = next_pose.next().copied().unwrap_or(DAffine3::IDENTITY);
                 scan.add_stripe_image(&bytes, &shown, c, &pose, None)?;
             }
-            _ => scan.add_file(bytes, &shown, units, None)?,
+            _ => scan.add_file_with(bytes, &shown, units, None, Some(&beside(path)))?,
         }
     }
     Ok(scan.finish())
@@ -530,11 +563,15 @@ fn run_simulate(args: &SimulateArgs) -> Result<i32, Failure> {
     let calibration = read_calibration(&args.calibration)?;
     let pose = read_pose(&args.pose)?;
     let bytes = read_bytes(&args.cad)?;
-    let mut part = weldpath::io::read_cad(
+    let mut warnings = Vec::new();
+    let mut part = weldpath::io::read_cad_with(
         &bytes,
         &display(&args.cad),
         args.cad_units.unwrap_or_default(),
+        Some(&beside(&args.cad)),
+        &mut warnings,
     )?;
+    warn(&warnings);
     if let Some(p) = &args.placement {
         part = part.transformed(&read_pose(p)?);
     }

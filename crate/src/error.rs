@@ -132,6 +132,63 @@ pub enum Error {
     /// The job was cancelled by the user.
     #[error("cancelled")]
     Cancelled,
+    /// A `.gltf` keeps a buffer in a file beside it that was not given with it.
+    #[error("buffer {index} is in the file '{uri}' beside the .gltf, which was not given: open both files together (drop or pick the .gltf with its .bin, or keep them in one folder) — {file}")]
+    MissingBuffer {
+        /// The `.gltf` file's name.
+        file: String,
+        /// The buffer's index in the file.
+        index: usize,
+        /// The buffer's URI, as the file gives it (percent-decoded).
+        uri: String,
+    },
+    /// A `.gltf` refers to a buffer weldpath will not read: a web address, an absolute path or a
+    /// path that leaves the `.gltf`'s folder.
+    #[error("buffer {index} refers to '{uri}', {fault}: only files in the .gltf's own folder are read; export as .glb or put the buffer beside the .gltf — {file}")]
+    ForbiddenBuffer {
+        /// The `.gltf` file's name.
+        file: String,
+        /// The buffer's index in the file.
+        index: usize,
+        /// The buffer's URI, as the file gives it (shortened).
+        uri: String,
+        /// Why it is refused ("a web address", "an absolute path", ...).
+        fault: &'static str,
+    },
+}
+
+/// A file that was read, but leniently: it breaks its format's specification in a way whose
+/// intent is unambiguous (an unpadded GLB chunk, extra values on an ASCII PLY line, an unknown
+/// PLY header line), or holds something weldpath does not use (OBJ free-form surfaces). The
+/// operator is told; the result is still used.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("warning: {what}{}: {fault} — {file}", at(.location))]
+pub struct Warning {
+    /// What the file is ("PLY file", "glTF file", ...).
+    pub what: &'static str,
+    /// The file's name as the user gave it.
+    pub file: String,
+    /// Where in the file (the first place), when known.
+    pub location: Option<Location>,
+    /// What was read leniently or skipped, in plain words.
+    pub fault: String,
+}
+
+impl Warning {
+    /// A warning about `file` at `location`.
+    pub fn new(
+        what: &'static str,
+        file: &str,
+        location: Option<Location>,
+        fault: impl Into<String>,
+    ) -> Self {
+        Warning {
+            what,
+            file: file.to_string(),
+            location,
+            fault: fault.into(),
+        }
+    }
 }
 
 /// What a step of a session needs first.

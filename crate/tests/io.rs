@@ -748,11 +748,13 @@ fn gltf_errors() {
     let e = gltf::read(external.as_bytes(), "ext.gltf")
         .unwrap_err()
         .to_string();
+    // Issue 12: a buffer beside the file is read when given (readers_issue12.rs); not given,
+    // the message names it and says what to do.
     assert!(
-        e.contains("external")
-            && e.contains(".glb")
-            && e.contains("part.bin")
-            && e.contains("ext.gltf"),
+        e.contains("both files together")
+            && e.contains(".bin")
+            && e.contains("'part.bin'")
+            && e.ends_with("— ext.gltf"),
         "{e}"
     );
 

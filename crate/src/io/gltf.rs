@@ -1,16 +1,25 @@
-//! glTF 2.0: binary `.glb` and JSON `.gltf` with embedded (`data:` URI) buffers.
+//! glTF 2.0: binary `.glb` and JSON `.gltf`, with embedded (`data:` URI) buffers or buffers in
+//! files beside it.
 //!
 //! Read: every triangle primitive (modes triangles, strip and fan; indexed or not) of the meshes
 //! of the default scene (scene 0 when none is default, every root node when there are no scenes),
 //! with each node's transform (matrix or TRS) composed from the root in f64. Point and line
-//! primitives are skipped; normals are not read. Buffers come from the GLB binary chunk or from
-//! base64 `data:` URIs; a buffer in an external file is an error.
+//! primitives are skipped; normals are not read. Buffers come from the GLB binary chunk, from
+//! base64 `data:` URIs, or from files beside the `.gltf` (a relative URI), which the caller hands
+//! over through a [`Resolve`]: a URI that is a web address, an absolute path or leaves the
+//! file's folder (`..`) is refused ([`Error::ForbiddenBuffer`]), a file the caller does not have
+//! is [`Error::MissingBuffer`]. Buffers are fetched only when the geometry uses them; images
+//! (textures) are never read.
+//!
+//! A GLB whose JSON chunk is not padded to 4 bytes (some exporters write it so), with its BIN
+//! chunk right after it instead of at the next aligned offset, is read with a [`Warning`].
 //!
 //! The JSON is parsed with the `gltf` crate without its validation (which rejects harmless custom
 //! attributes such as `_BATCHID`); every index, offset, stride and count used here is checked
 //! against the data instead, so no input can make the reader panic or over-allocate.
 
 use std::borrow::Cow;
+use std::cell::RefCell;
 
 use base64::Engine as _;
 use glam::{DMat4, DQuat, DVec3, Vec3};
@@ -19,18 +28,41 @@ use json::accessor::{ComponentType, Type};
 use json::mesh::{Mode, Semantic};
 use json::validation::Checked;
 
-use crate::error::{Error, Location, Result};
+use super::Resolve;
+use crate::error::{Error, Location, Result, Warning};
 use crate::mesh::Mesh;
 
 const WHAT: &str = "glTF file";
 /// Most vertices a scene may expand to (instancing can multiply a small file's geometry).
 const MAX_VERTICES: usize = 1 << 25;
 
-/// Reads a `.glb` or `.gltf` file.
+/// Reads a `.glb` or a `.gltf` with embedded buffers; the warnings of a lenient reading are
+/// dropped (see [`read_with`]).
 pub fn read(bytes: &[u8], file: &str) -> Result<Mesh> {
+    read_with(bytes, file, None, &mut Vec::new())
+}
+
+/// Reads a `.glb` or `.gltf` file. `resolve` hands over the files its buffers' relative URIs
+/// name (`None`: there are none); what was read leniently is appended to `warnings`.
+pub fn read_with(
+    bytes: &[u8],
+    file: &str,
+    resolve: Option<Resolve<'_>>,
+    warnings: &mut Vec<Warning>,
+) -> Result<Mesh> {
     let err = |location: Option<Location>, fault: String| Error::parse(WHAT, file, location, fault);
     let (json_bytes, bin, json_start) = if bytes.starts_with(b"glTF") {
         let glb = split_glb(bytes).map_err(|(at, fault)| err(Some(Location::Byte(at)), fault))?;
+        if let Some((at, len)) = glb.2 {
+            warnings.push(Warning::new(
+                WHAT,
+                file,
+                Some(Location::Byte(at)),
+                format!(
+                    "the GLB's chunk at byte {at} is {len} bytes, not padded to a multiple of 4 as the glTF specification asks; the next chunk was found right after it"
+                ),
+            ));
+        }
         (glb.0, glb.1, Some(20))
     } else {
         (bytes, None, None)
@@ -76,9 +108,12 @@ pub fn read(bytes: &[u8], file: &str) -> Result<Mesh> {
     }
     let reader = Reader {
         root,
-        buffers: resolve_buffers(root, bin),
+        buffers: resolve_buffers(root, bin, file, resolve),
+        refused: RefCell::new(None),
     };
-    reader.read().map_err(|fault| err(None, fault))
+    reader
+        .read()
+        .map_err(|fault| reader.refused.take().unwrap_or_else(|| err(None, fault)))
 }
 
 /// Whether `json` is a glTF 1.0 document (`"asset": {"version": "1.x"}`).
@@ -94,8 +129,9 @@ fn is_gltf_1(json: &[u8]) -> bool {
         .unwrap_or(false)
 }
 
-/// The JSON chunk and the BIN chunk of a GLB.
-type Chunks<'a> = (&'a [u8], Option<&'a [u8]>);
+/// The JSON chunk and the BIN chunk of a GLB, and the first chunk not padded to 4 bytes (its
+/// header's offset and its length) when the next one was found right after it.
+type Chunks<'a> = (&'a [u8], Option<&'a [u8]>, Option<(usize, u32)>);
 
 /// Splits a GLB into its JSON chunk and its BIN chunk; errors carry a byte offset.
 fn split_glb(bytes: &[u8]) -> std::result::Result<Chunks<'_>, (usize, String)> {
@@ -132,6 +168,19 @@ fn split_glb(bytes: &[u8]) -> std::result::Result<Chunks<'_>, (usize, String)> {
     let mut at = 12usize;
     let mut json: Option<&[u8]> = None;
     let mut bin: Option<&[u8]> = None;
+    let mut unpadded: Option<(usize, u32)> = None;
+    // Whether a chunk header of a known type whose content fits the file starts at `at`.
+    let known_chunk = |at: usize| -> bool {
+        match (u32_at(at), u32_at(at + 4)) {
+            (Some(len), Some(kind)) => {
+                matches!(&kind.to_le_bytes(), b"JSON" | b"BIN\0")
+                    && (at + 8)
+                        .checked_add(len as usize)
+                        .is_some_and(|e| e <= data.len())
+            }
+            _ => false,
+        }
+    };
     while at < data.len() {
         let (Some(chunk_len), Some(kind)) = (u32_at(at), u32_at(at + 4)) else {
             return Err((at, "the GLB file is truncated inside a chunk header".into()));
@@ -161,20 +210,36 @@ fn split_glb(bytes: &[u8]) -> std::result::Result<Chunks<'_>, (usize, String)> {
                 "the first chunk of the GLB file is not its JSON chunk".into(),
             ));
         }
-        // Chunks are 4-byte aligned.
-        at = end.saturating_add(3) & !3;
+        // Chunks are 4-byte aligned; some exporters do not pad, and the next chunk is right
+        // after this one (seen when the aligned offset holds no chunk but `end` does).
+        let aligned = end.saturating_add(3) & !3;
+        if aligned != end && !known_chunk(aligned) && known_chunk(end) {
+            unpadded.get_or_insert((at, chunk_len));
+            at = end;
+        } else {
+            at = aligned;
+        }
     }
     match json {
-        Some(json) => Ok((json, bin)),
+        Some(json) => Ok((json, bin, unpadded)),
         None => Err((12, "the GLB file has no JSON chunk".into())),
     }
+}
+
+/// Why a buffer's bytes are unavailable: a fault in the file, or a typed refusal (a file beside
+/// it that is missing or not allowed).
+enum BufferFault {
+    Text(String),
+    Refused(Error),
 }
 
 /// The bytes of each buffer, or why they are unavailable (reported only when a buffer is used).
 fn resolve_buffers<'a>(
     root: &json::Root,
     bin: Option<&'a [u8]>,
-) -> Vec<std::result::Result<Cow<'a, [u8]>, String>> {
+    file: &str,
+    resolve: Option<Resolve<'_>>,
+) -> Vec<std::result::Result<Cow<'a, [u8]>, BufferFault>> {
     let engine = base64::engine::GeneralPurpose::new(
         &base64::alphabet::STANDARD,
         base64::engine::GeneralPurposeConfig::new()
@@ -187,32 +252,115 @@ fn resolve_buffers<'a>(
         .map(|(i, buffer)| match buffer.uri.as_deref() {
             None => match (i, bin) {
                 (0, Some(bin)) => Ok(Cow::Borrowed(bin)),
-                _ => Err(format!(
+                _ => Err(BufferFault::Text(format!(
                     "buffer {i} has no URI and the file has no binary chunk for it"
-                )),
+                ))),
             },
             Some(uri) if uri.starts_with("data:") => {
                 let Some((_, payload)) = uri.split_once(";base64,") else {
-                    return Err(format!(
+                    return Err(BufferFault::Text(format!(
                         "buffer {i} is a data URI that is not base64-encoded: export as .glb"
-                    ));
+                    )));
                 };
-                engine
-                    .decode(payload.trim())
-                    .map(Cow::Owned)
-                    .map_err(|e| format!("buffer {i} has a broken base64 data URI: {e}"))
+                engine.decode(payload.trim()).map(Cow::Owned).map_err(|e| {
+                    BufferFault::Text(format!("buffer {i} has a broken base64 data URI: {e}"))
+                })
             }
-            Some(uri) => Err(format!(
-                "buffer {i} is in an external file ('{}'): external buffers are not supported, export as .glb or as .gltf with embedded buffers",
-                uri.chars().take(80).collect::<String>()
-            )),
+            Some(uri) => {
+                let shown: String = uri.chars().take(80).collect();
+                let path = relative_path(uri).map_err(|fault| {
+                    BufferFault::Refused(Error::ForbiddenBuffer {
+                        file: file.to_string(),
+                        index: i,
+                        uri: shown.clone(),
+                        fault,
+                    })
+                })?;
+                resolve
+                    .and_then(|r| r(&path))
+                    .map(Cow::Owned)
+                    .ok_or_else(|| {
+                        BufferFault::Refused(Error::MissingBuffer {
+                            file: file.to_string(),
+                            index: i,
+                            uri: path.chars().take(80).collect(),
+                        })
+                    })
+            }
         })
         .collect()
 }
 
+/// The path a buffer's relative URI names inside the `.gltf`'s folder: percent-decoded, `/`
+/// separated, without `.` segments. Refused: a scheme (a web address, `file:`), an absolute
+/// path (`/x`, `\\x`, `C:`), a `..` segment, an empty path.
+pub fn relative_path(uri: &str) -> std::result::Result<String, &'static str> {
+    let decoded = percent_decode(uri);
+    let text = decoded.trim();
+    if let Some((scheme, _)) = text.split_once(':') {
+        let is_scheme = !scheme.is_empty()
+            && scheme
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "+-.".contains(c));
+        if scheme.len() == 1 && is_scheme {
+            return Err("an absolute path (a drive letter)");
+        }
+        if is_scheme {
+            return Err(match scheme.to_ascii_lowercase().as_str() {
+                "http" | "https" | "ftp" | "ws" | "wss" => {
+                    "a web address (weldpath never downloads)"
+                }
+                "file" => "an absolute file address",
+                _ => "an address, not a file beside the .gltf",
+            });
+        }
+    }
+    if text.starts_with('/') || text.starts_with('\\') {
+        return Err("an absolute path");
+    }
+    let mut segments: Vec<&str> = Vec::new();
+    for segment in text.split(['/', '\\']) {
+        match segment {
+            "" | "." => {}
+            ".." => return Err("a path outside the .gltf's folder ('..')"),
+            s => segments.push(s),
+        }
+    }
+    if segments.is_empty() || text.contains('\0') {
+        return Err("not a file name");
+    }
+    Ok(segments.join("/"))
+}
+
+/// `%XX` escapes decoded (as UTF-8, lossily); anything else kept.
+fn percent_decode(text: &str) -> String {
+    let bytes = text.as_bytes();
+    let mut out: Vec<u8> = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while let Some(&b) = bytes.get(i) {
+        let hex = bytes
+            .get(i + 1..i + 3)
+            .and_then(|h| std::str::from_utf8(h).ok())
+            .and_then(|h| u8::from_str_radix(h, 16).ok());
+        match (b, hex) {
+            (b'%', Some(v)) => {
+                out.push(v);
+                i += 3;
+            }
+            _ => {
+                out.push(b);
+                i += 1;
+            }
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
 struct Reader<'r, 'b> {
     root: &'r json::Root,
-    buffers: Vec<std::result::Result<Cow<'b, [u8]>, String>>,
+    buffers: Vec<std::result::Result<Cow<'b, [u8]>, BufferFault>>,
+    /// The typed refusal of a buffer the geometry needed (returned instead of a parse error).
+    refused: RefCell<Option<Error>>,
 }
 
 impl Reader<'_, '_> {
@@ -519,7 +667,11 @@ impl Reader<'_, '_> {
         let buffer_index = view.buffer.value();
         let buffer = match self.buffers.get(buffer_index) {
             Some(Ok(data)) => data.as_ref(),
-            Some(Err(fault)) => return Err(fault.clone()),
+            Some(Err(BufferFault::Text(fault))) => return Err(fault.clone()),
+            Some(Err(BufferFault::Refused(e))) => {
+                self.refused.borrow_mut().get_or_insert_with(|| e.clone());
+                return Err(e.to_string());
+            }
             None => {
                 return Err(format!(
                     "buffer view {index} refers to buffer {buffer_index} but the file has {}",
@@ -730,6 +882,90 @@ mod tests {
         gltf::Gltf::from_slice(&glb).expect("valid glTF");
         let m = read(&glb, "q.glb").expect("read");
         assert_eq!(m, quad());
+    }
+
+    /// The JSON and BIN chunks of a GLB written by [`write_glb`].
+    fn chunks(glb: &[u8]) -> (Vec<u8>, Vec<u8>) {
+        let (json, bin, _) = split_glb(glb).expect("split");
+        (json.to_vec(), bin.expect("bin").to_vec())
+    }
+
+    /// A GLB of `chunks` (type, content) exactly as given: no padding added.
+    fn raw_glb(chunks: &[(&[u8; 4], &[u8])]) -> Vec<u8> {
+        let mut out = b"glTF".to_vec();
+        out.extend(2u32.to_le_bytes());
+        let total = 12 + chunks.iter().map(|c| 8 + c.1.len()).sum::<usize>();
+        out.extend((total as u32).to_le_bytes());
+        for (kind, content) in chunks {
+            out.extend((content.len() as u32).to_le_bytes());
+            out.extend(*kind);
+            out.extend(*content);
+        }
+        out
+    }
+
+    /// Issue 12: a JSON chunk not padded to 4 bytes, the BIN chunk right after it, reads with a
+    /// warning; an unknown chunk between JSON and BIN is skipped.
+    #[test]
+    fn issue12_unpadded_json_chunk_and_unknown_chunks() {
+        let (json, bin) = chunks(&write_glb(&quad()));
+        let trimmed = String::from_utf8(json).unwrap().trim_end().to_string();
+        // Lengths 4k+1, 4k+2 and 4k+3.
+        for extra in ["", " ", "  ", "   "] {
+            let text = format!("{trimmed}{extra}");
+            let glb = raw_glb(&[(b"JSON", text.as_bytes()), (b"BIN\0", &bin)]);
+            let mut warnings = Vec::new();
+            let m = read_with(&glb, "u.glb", None, &mut warnings).expect("unpadded");
+            assert_eq!(m, quad(), "JSON of {} bytes", text.len());
+            assert_eq!(
+                warnings.len(),
+                usize::from(text.len() % 4 != 0),
+                "{warnings:?}"
+            );
+            if let Some(w) = warnings.first() {
+                assert!(w
+                    .to_string()
+                    .contains(&format!("is {} bytes, not padded", text.len())));
+            }
+        }
+        let padded = format!("{trimmed}{}", " ".repeat((4 - trimmed.len() % 4) % 4));
+        let glb = raw_glb(&[
+            (b"JSON", padded.as_bytes()),
+            (b"XTRA", &[1, 2, 3, 4, 5, 6, 7, 8]),
+            (b"BIN\0", &bin),
+        ]);
+        let mut warnings = Vec::new();
+        assert_eq!(
+            read_with(&glb, "x.glb", None, &mut warnings).expect("extra chunk"),
+            quad()
+        );
+        assert!(warnings.is_empty());
+    }
+
+    /// Issue 12: a buffer's URI is a path inside the `.gltf`'s folder or it is refused.
+    #[test]
+    fn issue12_relative_paths_only() {
+        assert_eq!(relative_path("part.bin"), Ok("part.bin".into()));
+        assert_eq!(
+            relative_path("./bin/my%20part.bin"),
+            Ok("bin/my part.bin".into())
+        );
+        assert_eq!(relative_path("bin\\part.bin"), Ok("bin/part.bin".into()));
+        for (uri, why) in [
+            ("../x.bin", "'..'"),
+            ("bin/../../x.bin", "'..'"),
+            ("%2e%2e/x.bin", "'..'"),
+            ("/abs.bin", "absolute"),
+            ("\\\\server\\x.bin", "absolute"),
+            ("C:\\x.bin", "drive"),
+            ("http://example.com/x.bin", "web address"),
+            ("HTTPS://example.com/x.bin", "web address"),
+            ("file:///etc/passwd", "file address"),
+            ("", "not a file"),
+        ] {
+            let fault = relative_path(uri).expect_err(uri);
+            assert!(fault.contains(why), "{uri}: {fault}");
+        }
     }
 
     #[test]

@@ -3,12 +3,18 @@
 //! One file per format; each has `read(bytes, file_name) -> Result<Mesh>` in the file's own
 //! units. [`read`] picks the format from the file name's extension and converts to mm.
 //!
+//! Files that break their format's specification in a way whose intent is unambiguous are read
+//! leniently, with a [`Warning`] for each kind of fault: [`read_with`] and the `read_with` of each
+//! format return them (the plain `read`s are for callers that have no one to tell). A `.gltf`'s
+//! buffers in files beside it come from a [`Resolve`] the caller gives: the core never opens a
+//! file.
+//!
 //! | format | module | read | write |
 //! |---|---|---|---|
 //! | STL binary / ASCII | [`stl`] | yes | binary |
 //! | PLY ascii / binary LE / BE | [`ply`] | yes | binary LE |
 //! | OBJ | [`obj`] | yes | |
-//! | glTF 2.0 `.glb` / `.gltf` (data URIs) | [`gltf`] | yes | `.glb` |
+//! | glTF 2.0 `.glb` / `.gltf` (data URIs, buffer files beside it) | [`gltf`] | yes | `.glb` |
 //! | XYZ / CSV / TXT point lists | [`xyz`] | yes | |
 //! | PNG stripe images (8/16-bit gray; [`image::StripeImage`]) | [`image`] | yes | yes |
 
@@ -21,6 +27,7 @@ pub mod xyz;
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::error::Warning;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 
@@ -112,14 +119,32 @@ fn line_error<'a>(what: &'static str, file: &'a str) -> impl Fn(usize, String) -
     move |line, fault| Error::parse(what, file, Some(crate::error::Location::Line(line)), fault)
 }
 
+/// The files a geometry file refers to by a relative path (a `.gltf`'s buffers): given that path
+/// (already checked to stay inside the file's folder: no scheme, not absolute, no `..`; `/`
+/// separated, percent-decoded), the file's bytes, or `None` when the caller does not have it.
+pub type Resolve<'a> = &'a dyn Fn(&str) -> Option<Vec<u8>>;
+
 /// Reads a geometry file of any supported format, chosen by `file_name`'s extension, and converts
 /// it to mm. The result is validated (finite coordinates, indices in range) but may be empty.
+/// Lenient readings' warnings are dropped: use [`read_with`] where they can be shown.
 pub fn read(bytes: &[u8], file_name: &str, units: Units) -> Result<Mesh> {
+    read_with(bytes, file_name, units, None, &mut Vec::new())
+}
+
+/// [`read`], with the files a `.gltf` refers to (`resolve`; `None`: only embedded buffers) and
+/// the warnings of a lenient reading appended to `warnings`.
+pub fn read_with(
+    bytes: &[u8],
+    file_name: &str,
+    units: Units,
+    resolve: Option<Resolve<'_>>,
+    warnings: &mut Vec<Warning>,
+) -> Result<Mesh> {
     let mut mesh = match Format::from_file_name(file_name)? {
         Format::Stl => stl::read(bytes, file_name)?,
-        Format::Ply => ply::read(bytes, file_name)?,
-        Format::Obj => obj::read(bytes, file_name)?,
-        Format::Gltf => gltf::read(bytes, file_name)?,
+        Format::Ply => ply::read_with(bytes, file_name, warnings)?,
+        Format::Obj => obj::read_with(bytes, file_name, warnings)?,
+        Format::Gltf => gltf::read_with(bytes, file_name, resolve, warnings)?,
         Format::Xyz => xyz::read(bytes, file_name)?,
     };
     mesh.validate("file", file_name)?;
@@ -129,7 +154,18 @@ pub fn read(bytes: &[u8], file_name: &str, units: Units) -> Result<Mesh> {
 
 /// Reads a CAD model: like [`read`], but it must have triangles.
 pub fn read_cad(bytes: &[u8], file_name: &str, units: Units) -> Result<Mesh> {
-    let mesh = read(bytes, file_name, units)?;
+    read_cad_with(bytes, file_name, units, None, &mut Vec::new())
+}
+
+/// [`read_cad`] with the files beside it and the warnings, as [`read_with`].
+pub fn read_cad_with(
+    bytes: &[u8],
+    file_name: &str,
+    units: Units,
+    resolve: Option<Resolve<'_>>,
+    warnings: &mut Vec<Warning>,
+) -> Result<Mesh> {
+    let mesh = read_with(bytes, file_name, units, resolve, warnings)?;
     if mesh.triangles.is_empty() {
         return Err(Error::Empty {
             file: file_name.to_string(),
@@ -141,7 +177,18 @@ pub fn read_cad(bytes: &[u8], file_name: &str, units: Units) -> Result<Mesh> {
 
 /// Reads a scan: like [`read`], but it must have at least a few points.
 pub fn read_scan(bytes: &[u8], file_name: &str, units: Units) -> Result<Mesh> {
-    let mesh = read(bytes, file_name, units)?;
+    read_scan_with(bytes, file_name, units, None, &mut Vec::new())
+}
+
+/// [`read_scan`] with the files beside it and the warnings, as [`read_with`].
+pub fn read_scan_with(
+    bytes: &[u8],
+    file_name: &str,
+    units: Units,
+    resolve: Option<Resolve<'_>>,
+    warnings: &mut Vec<Warning>,
+) -> Result<Mesh> {
+    let mesh = read_with(bytes, file_name, units, resolve, warnings)?;
     if mesh.positions.len() < 10 {
         return Err(Error::Empty {
             file: file_name.to_string(),

@@ -3,32 +3,82 @@
 //!
 //! Read: the `vertex` element's `x y z` (any scalar type) and, when all three are there,
 //! `nx ny nz`; the `face` element's `vertex_indices` (or `vertex_index`) list, polygons
-//! fan-triangulated. Every other property and element, list elements included (the Stanford scans'
-//! `range_grid`), is skipped in all three encodings. Elements may come in any order. `comment` and
-//! `obj_info` header lines are ignored.
+//! fan-triangulated; a `tristrips` element's `vertex_indices` list as triangle strips (`-1`
+//! restarts a strip). Every other property and element, list properties and list elements
+//! included (the Stanford scans' `range_grid`, a face's `texcoord`), is skipped in all three
+//! encodings. Elements may come in any order. `comment` and `obj_info` header lines are ignored;
+//! other unknown header lines (some writers add `Created by ...`) are skipped with a [`Warning`].
+//!
+//! ASCII: when the data has exactly one line per element instance (what every writer does), each
+//! instance is read from its own line, and values past the header's properties (VCGLIB writes
+//! more face values than its header declares) are skipped with a [`Warning`] instead of shifting
+//! every value after them.
 //!
 //! Counts in the header are never trusted for allocation: reservations are capped by the bytes
 //! left, and a binary element of fixed size is checked against them before it is read.
 
 use glam::Vec3;
 
-use crate::error::{Error, Location, Result};
+use crate::error::{Error, Location, Result, Warning};
 use crate::mesh::Mesh;
 
 const WHAT: &str = "PLY file";
 
-/// Reads an ASCII or binary PLY file.
+/// Reads an ASCII or binary PLY file; the warnings of a lenient reading are dropped (see
+/// [`read_with`]).
 pub fn read(bytes: &[u8], file: &str) -> Result<Mesh> {
+    read_with(bytes, file, &mut Vec::new())
+}
+
+/// Reads an ASCII or binary PLY file; what was read leniently (unknown header lines, extra values
+/// on ASCII lines) is appended to `warnings`.
+pub fn read_with(bytes: &[u8], file: &str, warnings: &mut Vec<Warning>) -> Result<Mesh> {
     let header = parse_header(bytes, file)?;
+    for (line, text) in &header.unknown_lines {
+        warnings.push(Warning::new(
+            WHAT,
+            file,
+            Some(Location::Line(*line)),
+            format!(
+                "the header line '{}' is not a PLY header statement: it was skipped",
+                text.chars().take(60).collect::<String>()
+            ),
+        ));
+    }
     let data = bytes.get(header.data_start..).unwrap_or(&[]);
     match header.encoding {
         Encoding::Ascii => {
+            let instances: u64 = header
+                .elements
+                .iter()
+                .filter(|e| !e.properties.is_empty())
+                .map(|e| e.count)
+                .fold(0u64, u64::saturating_add);
+            let lines = data
+                .split(|&b| b == b'\n')
+                .filter(|l| l.iter().any(|b| !b.is_ascii_whitespace()))
+                .count() as u64;
             let mut source = Ascii {
                 data,
                 pos: 0,
                 line: header.data_line,
+                by_line: lines == instances,
+                in_instance: false,
+                extra: None,
             };
-            read_body(&header, &mut source, file)
+            let mesh = read_body(&header, &mut source, file)?;
+            if let Some(extra) = source.extra {
+                warnings.push(Warning::new(
+                    WHAT,
+                    file,
+                    Some(Location::Line(extra.first_line)),
+                    format!(
+                        "{} line(s) of element '{}' (the first here) have {} more value(s) than the header's properties: the extra values were skipped",
+                        extra.lines, extra.element, extra.values
+                    ),
+                ));
+            }
+            Ok(mesh)
         }
         Encoding::BinaryLe | Encoding::BinaryBe => {
             let mut source = Binary {
@@ -139,6 +189,8 @@ struct Header {
     data_start: usize,
     /// 1-based line of the first data byte (for ASCII messages).
     data_line: usize,
+    /// Header lines that are no PLY statement, skipped: (line, text).
+    unknown_lines: Vec<(usize, String)>,
 }
 
 fn parse_header(bytes: &[u8], file: &str) -> Result<Header> {
@@ -153,6 +205,7 @@ fn parse_header(bytes: &[u8], file: &str) -> Result<Header> {
     let mut line_no = 0usize;
     let mut encoding: Option<Encoding> = None;
     let mut elements: Vec<Element> = Vec::new();
+    let mut unknown_lines: Vec<(usize, String)> = Vec::new();
     loop {
         if pos >= bytes.len() {
             return Err(err(
@@ -278,12 +331,7 @@ fn parse_header(bytes: &[u8], file: &str) -> Result<Header> {
                 element.properties.push(property);
             }
             Some("end_header") => break,
-            Some(other) => {
-                return Err(err(
-                    line_no,
-                    format!("unexpected header line starting with '{other}'"),
-                ))
-            }
+            Some(_) => unknown_lines.push((line_no, text.to_string())),
         }
     }
     let Some(encoding) = encoding else {
@@ -297,6 +345,7 @@ fn parse_header(bytes: &[u8], file: &str) -> Result<Header> {
         elements,
         data_start: pos + skipped,
         data_line: line_no + 1,
+        unknown_lines,
     })
 }
 
@@ -327,6 +376,11 @@ trait Source {
     /// The next `bytes` bytes of a binary source, taken, and whether they are big-endian;
     /// `None` for ASCII or when fewer are left.
     fn take_block(&mut self, bytes: usize) -> Option<(&[u8], bool)>;
+    /// Starts an element instance (ASCII by line: its values are on the next line with values).
+    fn begin_instance(&mut self) {}
+    /// Ends an instance of element `element` (ASCII by line: skips and counts the values left on
+    /// its line).
+    fn end_instance(&mut self, _element: &str) {}
 }
 
 struct Binary<'a> {
@@ -526,6 +580,25 @@ struct Ascii<'a> {
     data: &'a [u8],
     pos: usize,
     line: usize,
+    /// One instance per line: an instance's values never continue on the next line, and values
+    /// left at its end are skipped (and counted in `extra`).
+    by_line: bool,
+    /// Inside an instance (by line): a line break ends its values.
+    in_instance: bool,
+    /// Lines with values past the header's properties.
+    extra: Option<Extra>,
+}
+
+/// Lines of an ASCII PLY with more values than the header declares.
+struct Extra {
+    /// The element of the first such line.
+    element: String,
+    /// Its line.
+    first_line: usize,
+    /// Such lines.
+    lines: usize,
+    /// Extra values on the first.
+    values: usize,
 }
 
 impl<'a> Ascii<'a> {
@@ -534,6 +607,12 @@ impl<'a> Ascii<'a> {
         let data = self.data;
         while let Some(&b) = data.get(self.pos) {
             if b == b'\n' {
+                if self.by_line && self.in_instance {
+                    return Err(Fault {
+                        at: Location::Line(self.line),
+                        what: "the line ends before the values the header declares for it".into(),
+                    });
+                }
                 self.line += 1;
             } else if !b.is_ascii_whitespace() {
                 break;
@@ -616,6 +695,69 @@ impl Source for Ascii<'_> {
     fn take_block(&mut self, _bytes: usize) -> Option<(&[u8], bool)> {
         None
     }
+
+    fn begin_instance(&mut self) {
+        if self.by_line {
+            while let Some(&b) = self.data.get(self.pos) {
+                if b == b'\n' {
+                    self.line += 1;
+                } else if !b.is_ascii_whitespace() {
+                    break;
+                }
+                self.pos += 1;
+            }
+            self.in_instance = true;
+        }
+    }
+
+    fn end_instance(&mut self, element: &str) {
+        if !self.by_line {
+            return;
+        }
+        self.in_instance = false;
+        let line = self.line;
+        let mut values = 0usize;
+        while self.word_on_line().is_ok() {
+            values += 1;
+        }
+        if values > 0 {
+            match &mut self.extra {
+                Some(extra) => extra.lines += 1,
+                None => {
+                    self.extra = Some(Extra {
+                        element: element.to_string(),
+                        first_line: line,
+                        lines: 1,
+                        values,
+                    })
+                }
+            }
+        }
+    }
+}
+
+impl Ascii<'_> {
+    /// The next word on the current line, or `Err` at its end (the line break is not taken).
+    fn word_on_line(&mut self) -> std::result::Result<(), ()> {
+        let data = self.data;
+        while let Some(&b) = data.get(self.pos) {
+            if b == b'\n' {
+                return Err(());
+            } else if !b.is_ascii_whitespace() {
+                break;
+            }
+            self.pos += 1;
+        }
+        let start = self.pos;
+        while data.get(self.pos).is_some_and(|b| !b.is_ascii_whitespace()) {
+            self.pos += 1;
+        }
+        if start == self.pos {
+            Err(())
+        } else {
+            Ok(())
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -632,12 +774,17 @@ enum Role {
     Face {
         list: usize,
     },
+    /// The strip list's property slot (`tristrips`).
+    Strips {
+        list: usize,
+    },
     Skip,
 }
 
 fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mesh> {
     let vertex_element = header.elements.iter().position(|e| e.name == "vertex");
     let face_element = header.elements.iter().position(|e| e.name == "face");
+    let strips_element = header.elements.iter().position(|e| e.name == "tristrips");
     // Indices are checked while reading against the vertex count the header declares; when the
     // file is complete that is the real count.
     let vertex_count = vertex_element
@@ -693,6 +840,15 @@ fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mes
                 Some(list) => Role::Face { list },
                 None => Role::Skip,
             }
+        } else if Some(index) == strips_element {
+            match element
+                .properties
+                .iter()
+                .position(|p| matches!(p.kind, Kind::List { .. }) && p.name == "vertex_indices")
+            {
+                Some(list) => Role::Strips { list },
+                None => Role::Skip,
+            }
         } else {
             Role::Skip
         };
@@ -744,6 +900,7 @@ fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mes
                 }
                 let mut values = vec![0.0f64; element.properties.len()];
                 for i in 0..count {
+                    source.begin_instance();
                     for (slot, property) in element.properties.iter().enumerate() {
                         let result = match property.kind {
                             Kind::Scalar(ty) => source.real(ty).map(|v| values[slot] = v),
@@ -754,6 +911,7 @@ fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mes
                         };
                         result.map_err(|f| fault(file, f, name, i, count, &property.name))?;
                     }
+                    source.end_instance(name);
                     let v = |k: usize| values.get(k).copied().unwrap_or(f64::NAN) as f32;
                     positions.push(Vec3::new(v(xyz[0]), v(xyz[1]), v(xyz[2])));
                     if let (Some([a, b, c]), Some(ns)) = (normal, normals.as_mut()) {
@@ -765,6 +923,7 @@ fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mes
             Role::Face { list } => {
                 triangles.reserve(cap);
                 for i in 0..count {
+                    source.begin_instance();
                     let start = source.location();
                     for (slot, property) in element.properties.iter().enumerate() {
                         let result = match property.kind {
@@ -779,6 +938,7 @@ fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mes
                         };
                         result.map_err(|f| fault(file, f, name, i, count, &property.name))?;
                     }
+                    source.end_instance(name);
                     if let Some(&bad) = polygon.iter().find(|&&v| v as u64 >= vertex_count) {
                         return Err(Error::parse(
                             WHAT,
@@ -796,8 +956,53 @@ fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mes
                     }
                 }
             }
+            Role::Strips { list } => {
+                let mut strip: Vec<i64> = Vec::new();
+                for i in 0..count {
+                    source.begin_instance();
+                    let start = source.location();
+                    for (slot, property) in element.properties.iter().enumerate() {
+                        let result = match property.kind {
+                            Kind::Scalar(ty) => source.skip_values(ty, 1),
+                            Kind::List { count: cty, item } if slot == list => {
+                                read_strip(source, cty, item, &mut strip)
+                            }
+                            Kind::List { count: cty, item } => source
+                                .integer(cty)
+                                .and_then(|n| list_len(n, source))
+                                .and_then(|n| source.skip_values(item, n)),
+                        };
+                        result.map_err(|f| fault(file, f, name, i, count, &property.name))?;
+                    }
+                    source.end_instance(name);
+                    if let Some(&bad) = strip
+                        .iter()
+                        .find(|&&v| v < -1 || (v >= 0 && v as u64 >= vertex_count))
+                    {
+                        return Err(Error::parse(
+                            WHAT,
+                            file,
+                            Some(start),
+                            format!(
+                                "triangle strip {i} refers to vertex {bad} but the file has {vertex_count} vertices (-1 ends a strip)"
+                            ),
+                        ));
+                    }
+                    // `-1` restarts; each run is a strip of alternating winding.
+                    for run in strip.split(|&v| v == -1) {
+                        for (k, t) in run.windows(3).enumerate() {
+                            let t = [t[0] as u32, t[1] as u32, t[2] as u32];
+                            let tri = if k % 2 == 0 { t } else { [t[1], t[0], t[2]] };
+                            if tri[0] != tri[1] && tri[1] != tri[2] && tri[0] != tri[2] {
+                                triangles.push(tri);
+                            }
+                        }
+                    }
+                }
+            }
             Role::Skip => {
                 for i in 0..count {
+                    source.begin_instance();
                     for property in &element.properties {
                         let result = match property.kind {
                             Kind::Scalar(ty) => source.skip_values(ty, 1),
@@ -808,6 +1013,7 @@ fn read_body(header: &Header, source: &mut dyn Source, file: &str) -> Result<Mes
                         };
                         result.map_err(|f| fault(file, f, name, i, count, &property.name))?;
                     }
+                    source.end_instance(name);
                 }
             }
         }
@@ -850,6 +1056,29 @@ fn read_polygon(
             what: format!("vertex index {v} is out of range"),
         })?;
         polygon.push(v);
+    }
+    Ok(())
+}
+
+/// Reads one strip list (indices, `-1` between strips) into `strip`.
+fn read_strip(
+    source: &mut dyn Source,
+    count_type: Scalar,
+    item: Scalar,
+    strip: &mut Vec<i64>,
+) -> std::result::Result<(), Fault> {
+    strip.clear();
+    let n = list_len(source.integer(count_type)?, source)?;
+    if n.saturating_mul(if source.binary() { item.size() } else { 2 } as u64)
+        > source.remaining() as u64 + 1
+    {
+        return Err(Fault {
+            at: source.location(),
+            what: format!("the strip has {n} indices but the file ends first: it is truncated"),
+        });
+    }
+    for _ in 0..n {
+        strip.push(source.integer(item)?);
     }
     Ok(())
 }
@@ -992,6 +1221,150 @@ mod tests {
         }
         assert_eq!(want.positions[1], Vec3::new(-0.125, 1e3, -4.5));
         assert_eq!(want.normals.as_ref().map(|n| n[0]), Some(Vec3::Z));
+    }
+
+    /// A header and the binary body of a vertex element with a list (`float x y z`, `list uchar
+    /// int ids`) and a face element with two lists (`vertex_indices`, `texcoord` floats) and a
+    /// colour, in `format`; `big` writes big-endian.
+    fn two_lists(format: &str, big: bool) -> Vec<u8> {
+        let mut out = format!(
+            "ply\nformat {format} 1.0\ncomment VCGLIB generated\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty list uchar int ids\nelement face 2\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\nproperty uchar red\nend_header\n"
+        )
+        .into_bytes();
+        let mut put = |b: &[u8]| {
+            let mut b = b.to_vec();
+            if big {
+                b.reverse();
+            }
+            out.extend(b);
+        };
+        for (i, p) in [
+            [0.0f32, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ]
+        .iter()
+        .enumerate()
+        {
+            for x in p {
+                put(&x.to_le_bytes());
+            }
+            put(&[i as u8]);
+            for k in 0..i as i32 {
+                put(&k.to_le_bytes());
+            }
+        }
+        for face in [[0i32, 1, 2], [0, 2, 3]] {
+            put(&[3]);
+            for v in face {
+                put(&v.to_le_bytes());
+            }
+            put(&[6]);
+            for k in 0..6 {
+                put(&(k as f32 * 0.25).to_le_bytes());
+            }
+            put(&[200]);
+        }
+        out
+    }
+
+    /// Issue 12: every list property of any element is skipped in place in all three encodings
+    /// (a second face list, `texcoord`, after `vertex_indices`; a list in the vertex element).
+    #[test]
+    fn issue12_every_list_property_in_every_encoding() {
+        let ascii = b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty list uchar int ids\nelement face 2\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\nproperty uchar red\nend_header\n0 0 0 0\n1 0 0 1 0\n1 1 0 2 0 1\n0 1 0 3 0 1 2\n3 0 1 2 6 0 0.25 0.5 0.75 1 1.25 200\n3 0 2 3 6 0 0.25 0.5 0.75 1 1.25 200\n";
+        let mut warnings = Vec::new();
+        let want = read_with(ascii, "a.ply", &mut warnings).expect("ascii");
+        assert!(warnings.is_empty(), "{warnings:?}");
+        assert_eq!(want.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(want.positions[2], Vec3::new(1.0, 1.0, 0.0));
+        for (format, big) in [("binary_little_endian", false), ("binary_big_endian", true)] {
+            let got = read(&two_lists(format, big), "b.ply").expect(format);
+            assert_eq!(got, want, "{format}");
+        }
+    }
+
+    /// Issue 12: ASCII lines with more values than the header declares (MeshLab's faces) are
+    /// read line by line, the extra values skipped with a warning naming the first line; a line
+    /// with fewer values is an error at that line, not a misreading of the next.
+    #[test]
+    fn issue12_ascii_extra_values_per_line_warn() {
+        let head = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 2\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\nend_header\n";
+        let text = format!("{head}0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2 2 0.5 0.5 9 1 1 1\n3 0 2 3 2 0.5 0.5 9 1 1 1\n");
+        let mut warnings = Vec::new();
+        let m = read_with(text.as_bytes(), "x.ply", &mut warnings).expect("lenient");
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(warnings.len(), 1);
+        let w = warnings[0].to_string();
+        assert!(
+            w.contains("2 line(s) of element 'face'")
+                && w.contains("4 more value(s)")
+                && w.contains("line 15"),
+            "{w}"
+        );
+        // A value missing on line 15: the error is there.
+        let short = format!("{head}0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2 2 0.5\n3 0 2 3 2 0.5 0.5\n");
+        let e = read(short.as_bytes(), "s.ply")
+            .expect_err("short line")
+            .to_string();
+        assert!(e.contains("line 15") && e.contains("face"), "{e}");
+        // Not one instance per line: read as a stream of values, as before.
+        let stream =
+            format!("{head}0 0 0 1 0 0\n1 1 0 0 1 0\n3 0 1 2 2 0.5 0.5 3 0 2 3\n2 0.5 0.5\n");
+        let m = read(stream.as_bytes(), "t.ply").expect("stream");
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    }
+
+    /// Issue 12: header lines other writers add ("Created by ...") are skipped with a warning.
+    #[test]
+    fn issue12_unknown_header_lines_warn() {
+        let text = b"ply\nformat ascii 1.0\nCreated by Artec Studio\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n";
+        let mut warnings = Vec::new();
+        let m = read_with(text, "c.ply", &mut warnings).expect("read");
+        assert_eq!(m.positions.len(), 3);
+        assert_eq!(warnings.len(), 1);
+        let w = warnings[0].to_string();
+        assert!(
+            w.contains("line 3") && w.contains("'Created by Artec Studio'"),
+            "{w}"
+        );
+    }
+
+    /// Issue 12: a `tristrips` element (older Stanford files) is read as triangle strips, `-1`
+    /// restarting a strip, in ASCII and binary alike.
+    #[test]
+    fn issue12_tristrips_element() {
+        let head = |format: &str| {
+            format!("ply\nformat {format} 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\nelement tristrips 1\nproperty list int int vertex_indices\nend_header\n")
+        };
+        let ascii = format!(
+            "{}0 0 0\n1 0 0\n0 1 0\n1 1 0\n2 2 0\n7 0 1 2 3 -1 3 4\n",
+            head("ascii")
+        );
+        let m = read(ascii.as_bytes(), "t.ply").expect("ascii");
+        assert_eq!(m.triangles, vec![[0, 1, 2], [2, 1, 3]]);
+        let mut bin = head("binary_little_endian").into_bytes();
+        for p in [
+            [0.0f32, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [2.0, 2.0, 0.0],
+        ] {
+            for x in p {
+                bin.extend(x.to_le_bytes());
+            }
+        }
+        for v in [7i32, 0, 1, 2, 3, -1, 3, 4] {
+            bin.extend(v.to_le_bytes());
+        }
+        assert_eq!(read(&bin, "t.ply").expect("binary"), m);
+        let bad = ascii.replace("3 4\n", "3 9\n");
+        let e = read(bad.as_bytes(), "t.ply")
+            .expect_err("vertex 9")
+            .to_string();
+        assert!(e.contains("vertex 9"), "{e}");
     }
 
     #[test]

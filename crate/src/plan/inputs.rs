@@ -7,9 +7,9 @@
 use glam::{DAffine3, DVec3, Vec3};
 
 use crate::digest::{combined_sha256, file_sha256, sha256_hex};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, Warning};
 use crate::export::base_name;
-use crate::io::{self, Units};
+use crate::io::{self, Resolve, Units};
 use crate::job::TranslationConfig;
 use crate::mesh::{Aabb, Mesh};
 use crate::registration::ScanView;
@@ -28,6 +28,8 @@ pub struct Cad {
     pub index: MeshIndex,
     /// Bounding box (the paper's approach box).
     pub aabb: Aabb,
+    /// What was read leniently (see [`io::read_with`]), for the operator.
+    pub warnings: Vec<Warning>,
 }
 
 impl Cad {
@@ -46,10 +48,26 @@ impl Cad {
         units: Units,
         sha256: Option<&str>,
     ) -> Result<Cad> {
+        Cad::from_owned_bytes_with(bytes, name, units, sha256, None)
+    }
+
+    /// [`Cad::from_owned_bytes`] for a file that may refer to files beside it (a `.gltf`'s
+    /// buffers), which `resolve` hands over; the lenient reading's warnings are kept in
+    /// [`Cad::warnings`]. The digest is the main file's.
+    pub fn from_owned_bytes_with(
+        bytes: Vec<u8>,
+        name: &str,
+        units: Units,
+        sha256: Option<&str>,
+        resolve: Option<Resolve<'_>>,
+    ) -> Result<Cad> {
         let sha = file_sha256(&bytes, name, sha256)?;
-        let mesh = io::read_cad(&bytes, name, units)?;
+        let mut warnings = Vec::new();
+        let mesh = io::read_cad_with(&bytes, name, units, resolve, &mut warnings)?;
         drop(bytes);
-        Cad::from_mesh(mesh, name, sha)
+        let mut cad = Cad::from_mesh(mesh, name, sha)?;
+        cad.warnings = warnings;
+        Ok(cad)
     }
 
     /// Wraps a mesh already in mm.
@@ -68,6 +86,7 @@ impl Cad {
             mesh,
             index,
             aabb,
+            warnings: Vec::new(),
         })
     }
 }
@@ -96,6 +115,8 @@ pub struct Scan {
     pub mesh_index: Option<MeshIndex>,
     /// Typical distance between neighbouring working points, mm.
     pub spacing_mm: f64,
+    /// What was read leniently in its files (see [`io::read_with`]), for the operator.
+    pub warnings: Vec<Warning>,
 }
 
 /// Neighbours for PCA normals of a scan.
@@ -184,6 +205,7 @@ impl Scan {
             index,
             mesh_index,
             spacing_mm,
+            warnings: Vec::new(),
         }
     }
 
@@ -221,6 +243,7 @@ pub struct ScanBuilder {
     mesh: Mesh,
     digests: Vec<String>,
     names: Vec<String>,
+    warnings: Vec<Warning>,
 }
 
 /// What the detector found in a stripe image, for drawing over it.
@@ -252,11 +275,32 @@ impl ScanBuilder {
         units: Units,
         sha256: Option<&str>,
     ) -> Result<()> {
+        self.add_file_with(bytes, name, units, sha256, None)
+    }
+
+    /// [`ScanBuilder::add_file`] for a file that may refer to files beside it (a `.gltf`'s
+    /// buffers), which `resolve` hands over; the lenient reading's warnings are kept
+    /// ([`ScanBuilder::warnings`], then [`Scan::warnings`]). A patch that fails adds nothing.
+    pub fn add_file_with(
+        &mut self,
+        bytes: impl AsRef<[u8]>,
+        name: &str,
+        units: Units,
+        sha256: Option<&str>,
+        resolve: Option<Resolve<'_>>,
+    ) -> Result<()> {
         let sha = file_sha256(bytes.as_ref(), name, sha256)?;
-        let patch = io::read_scan(bytes.as_ref(), name, units)?;
+        let mut warnings = Vec::new();
+        let patch = io::read_scan_with(bytes.as_ref(), name, units, resolve, &mut warnings)?;
         drop(bytes);
         self.add_patch(patch, name, sha);
+        self.warnings.extend(warnings);
         Ok(())
+    }
+
+    /// What was read leniently in the patches' files so far.
+    pub fn warnings(&self) -> &[Warning] {
+        &self.warnings
     }
 
     /// Reconstructs a PNG stripe image of the structured-light scanner (eq. 7) taken at
@@ -320,12 +364,16 @@ impl ScanBuilder {
 
     /// The scan so far (its points copied once; the builder keeps them for further patches).
     pub fn build(&self) -> Scan {
-        Scan::from_mesh(self.mesh.clone(), &self.name(), self.sha256())
+        let mut scan = Scan::from_mesh(self.mesh.clone(), &self.name(), self.sha256());
+        scan.warnings = self.warnings.clone();
+        scan
     }
 
     /// The scan, the builder's points moved into it.
     pub fn finish(self) -> Scan {
         let (name, sha) = (self.name(), self.sha256());
-        Scan::from_mesh(self.mesh, &name, sha)
+        let mut scan = Scan::from_mesh(self.mesh, &name, sha);
+        scan.warnings = self.warnings;
+        scan
     }
 }

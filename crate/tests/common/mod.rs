@@ -80,15 +80,19 @@ pub fn sample_dir(seed: u64) -> tempfile::TempDir {
     dir
 }
 
+/// The folder of the real files: `WELDPATH_SHARED_DATA`, else `../shared/data` beside the clone.
+pub fn shared_data_dir() -> String {
+    std::env::var("WELDPATH_SHARED_DATA")
+        .unwrap_or_else(|_| format!("{}/../../shared/data", env!("CARGO_MANIFEST_DIR")))
+}
+
 /// The bytes of `relative` under `../shared/data` (the real CAD parts and scans kept beside the
 /// clone), or None when it is not there: the test then skips its checks on that file and says
 /// so on the terminal even when it passes. Under `CI` (where `shared/` is always beside the
-/// clone) a missing file panics instead of skipping.
+/// clone) a missing file panics instead of skipping. `WELDPATH_SHARED_DATA` names the folder
+/// when the clone is elsewhere (a git worktree).
 pub fn shared_data_file(relative: &str) -> Option<Vec<u8>> {
-    let path = format!(
-        "{}/../../shared/data/{relative}",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let path = format!("{}/{relative}", shared_data_dir());
     match std::fs::read(&path) {
         Ok(bytes) => Some(bytes),
         // CI has shared/ beside the clone: there a missing file is a failure, not a skip.
