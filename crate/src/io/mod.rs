@@ -141,7 +141,7 @@ pub fn read_with(
     warnings: &mut Vec<Warning>,
 ) -> Result<Mesh> {
     let mut mesh = match Format::from_file_name(file_name)? {
-        Format::Stl => stl::read(bytes, file_name)?,
+        Format::Stl => stl::read_with(bytes, file_name, warnings)?,
         Format::Ply => ply::read_with(bytes, file_name, warnings)?,
         Format::Obj => obj::read_with(bytes, file_name, warnings)?,
         Format::Gltf => gltf::read_with(bytes, file_name, resolve, warnings)?,

@@ -6,12 +6,17 @@
 //! `endsolid` and no NUL byte is read as ASCII; anything else is binary (and reported truncated
 //! when it is shorter than its triangle count says).
 //!
+//! Read leniently, with a [`Warning`]: a binary file whose triangle count is 0 although its
+//! size holds whole facets (the count some exporters leave unwritten) is read by its size; an
+//! ASCII line with a keyword STL does not have (`color ...`) is skipped. A UTF-8 byte-order mark
+//! before `solid` is ignored.
+//!
 //! STL stores a triangle soup (every corner repeated per facet), so [`read`] welds corners closer
 //! than 1e-5 of the bounding-box diagonal and drops the triangles that collapse.
 
 use glam::Vec3;
 
-use crate::error::{Error, Location, Result};
+use crate::error::{Error, Location, Result, Warning};
 use crate::mesh::{Aabb, Mesh, Welder};
 
 const WHAT: &str = "STL file";
@@ -22,14 +27,41 @@ const FACET_BYTES: usize = 50;
 /// Welding tolerance as a fraction of the bounding-box diagonal.
 const WELD_FRACTION: f64 = 1e-5;
 
-/// Reads a binary or ASCII STL file and welds its corners into shared vertices.
+/// Reads a binary or ASCII STL file and welds its corners into shared vertices; the warnings
+/// of a lenient reading are dropped (see [`read_with`]).
 pub fn read(bytes: &[u8], file: &str) -> Result<Mesh> {
+    read_with(bytes, file, &mut Vec::new())
+}
+
+/// Reads a binary or ASCII STL file and welds its corners; what was read leniently is appended
+/// to `warnings`.
+pub fn read_with(bytes: &[u8], file: &str, warnings: &mut Vec<Warning>) -> Result<Mesh> {
     // ASCII STL never holds a NUL byte; binary facets nearly always do (0.0, attribute bytes).
     let ascii = !binary_size_matches(bytes) && looks_ascii(bytes) && !bytes.contains(&0);
     if ascii {
-        return Ok(weld(read_ascii(bytes, file)?));
+        let text = bytes
+            .strip_prefix(b"\xEF\xBB\xBF".as_slice())
+            .unwrap_or(bytes);
+        return Ok(weld(read_ascii(text, file, warnings)?));
     }
-    let facets = binary_facets(bytes, file)?;
+    let unwritten_count = claimed_count(bytes) == Some(0)
+        && bytes.len() > HEADER_BYTES
+        && (bytes.len() - HEADER_BYTES) % FACET_BYTES == 0;
+    let facets = if unwritten_count {
+        let facets = &bytes[HEADER_BYTES..];
+        warnings.push(Warning::new(
+            WHAT,
+            file,
+            Some(Location::Byte(80)),
+            format!(
+                "the header's triangle count is 0 but the file holds {} whole facets: they were read",
+                facets.len() / FACET_BYTES
+            ),
+        ));
+        facets
+    } else {
+        binary_facets(bytes, file)?
+    };
     match corner_bounds(facets) {
         Some(diagonal) => Ok(read_binary_welded(facets, diagonal * WELD_FRACTION)),
         // A coordinate is not finite: the soup as it is, for validation to report.
@@ -58,6 +90,9 @@ fn needed_bytes(count: u32) -> Option<u64> {
 
 /// Starts with `solid` (after blanks) and has ASCII STL keywords.
 fn looks_ascii(bytes: &[u8]) -> bool {
+    let bytes = bytes
+        .strip_prefix(b"\xEF\xBB\xBF".as_slice())
+        .unwrap_or(bytes);
     let start = bytes
         .iter()
         .position(|b| !b.is_ascii_whitespace())
@@ -191,7 +226,9 @@ fn f32_le(chunk: &[u8], at: usize) -> f32 {
         .unwrap_or(f32::NAN)
 }
 
-fn read_ascii(bytes: &[u8], file: &str) -> Result<Mesh> {
+fn read_ascii(bytes: &[u8], file: &str, warnings: &mut Vec<Warning>) -> Result<Mesh> {
+    // Lines with a keyword STL does not have: (keyword, first line, count).
+    let mut skipped: Vec<(Vec<u8>, usize, usize)> = Vec::new();
     let mut positions: Vec<Vec3> = Vec::new();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
     // Corners of the facet being read, and the line its `facet` keyword was on.
@@ -270,19 +307,25 @@ fn read_ascii(bytes: &[u8], file: &str) -> Result<Mesh> {
                     triangles.push([base, base + k, base + k + 1]);
                 }
             }
-            other => {
-                return Err(error(
-                    line_no,
-                    format!(
-                        "unexpected word '{}' in an ASCII STL file",
-                        String::from_utf8_lossy(other)
-                            .chars()
-                            .take(40)
-                            .collect::<String>()
-                    ),
-                ));
-            }
+            other => match skipped.iter_mut().find(|(k, _, _)| k == other) {
+                Some((_, _, n)) => *n += 1,
+                None => skipped.push((other.to_vec(), line_no, 1)),
+            },
         }
+    }
+    for (keyword, line, n) in skipped {
+        warnings.push(Warning::new(
+            WHAT,
+            file,
+            Some(Location::Line(line)),
+            format!(
+                "{n} line(s) start with '{}', which is not an STL keyword: they were skipped",
+                String::from_utf8_lossy(&keyword)
+                    .chars()
+                    .take(40)
+                    .collect::<String>()
+            ),
+        ));
     }
     if let Some(open) = facet_line {
         return Err(error(
@@ -409,6 +452,30 @@ mod tests {
         bytes[80..84].copy_from_slice(&u32::MAX.to_le_bytes());
         let e = read(&bytes, "big.stl").expect_err("truncated").to_string();
         assert!(e.contains("truncated") && e.contains("4294967295"), "{e}");
+    }
+
+    /// Issue 12: a binary STL whose count was left 0 reads by its size, and an ASCII line with
+    /// an unknown keyword is skipped, each with a warning; a byte-order mark is ignored.
+    #[test]
+    fn issue12_lenient_stl_readings_warn() {
+        let mut bytes = write_binary(&tetra(), "count left unwritten");
+        bytes[80..84].copy_from_slice(&0u32.to_le_bytes());
+        let mut warnings = Vec::new();
+        let m = read_with(&bytes, "z.stl", &mut warnings).expect("count 0");
+        assert_eq!(m.triangles.len(), 4);
+        assert_eq!(warnings.len(), 1);
+        assert!(
+            warnings[0].to_string().contains("4 whole facets"),
+            "{:?}",
+            warnings
+        );
+        let text = b"\xEF\xBB\xBFsolid a\ncolor 1 0 0\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid a\n";
+        let mut warnings = Vec::new();
+        let m = read_with(text, "c.stl", &mut warnings).expect("color line");
+        assert_eq!(m.triangles.len(), 1);
+        assert_eq!(warnings.len(), 1);
+        let w = warnings[0].to_string();
+        assert!(w.contains("line 2") && w.contains("'color'"), "{w}");
     }
 
     #[test]
