@@ -305,3 +305,64 @@ fn issue12_cli_reads_the_gltf_buffer_from_its_folder() {
         "{err}"
     );
 }
+
+/// Issue 12, the measurement: every mesh file under `shared/data` (STL, PLY, OBJ, GLB, glTF)
+/// through `io::read_with` (a `.gltf`'s buffers from its own folder), a line per file (read or
+/// refused, the reason, the warnings) and the totals. Every file there is valid, so every one
+/// must read. Run: `WELDPATH_SHARED_DATA=/work/shared/data cargo test -p weldpath --test
+/// readers_issue12 -- --ignored --nocapture survey`.
+#[test]
+#[ignore = "a survey of the shared data: run it by name"]
+fn survey_every_shared_mesh_file() {
+    let root = std::path::PathBuf::from(common::shared_data_dir());
+    let mut files = Vec::new();
+    let mut stack = vec![root.clone()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if let Some(ext) = path.extension().and_then(|e| e.to_str()) {
+                if ["stl", "ply", "obj", "glb", "gltf"].contains(&ext.to_ascii_lowercase().as_str())
+                {
+                    files.push(path);
+                }
+            }
+        }
+    }
+    files.sort();
+    let (mut read, mut refused, mut warned) = (0, Vec::new(), 0);
+    for path in &files {
+        let bytes = std::fs::read(path).unwrap();
+        let name = path.strip_prefix(&root).unwrap().display().to_string();
+        let folder = path.parent().unwrap().to_path_buf();
+        let resolve = move |relative: &str| std::fs::read(folder.join(relative)).ok();
+        let mut warnings = Vec::new();
+        match io::read_with(&bytes, &name, Units::Mm, Some(&resolve), &mut warnings) {
+            Ok(m) => {
+                read += 1;
+                warned += usize::from(!warnings.is_empty());
+                println!(
+                    "read     {name}: {} vertices, {} triangles, {} warning(s)",
+                    m.positions.len(),
+                    m.triangles.len(),
+                    warnings.len()
+                );
+                for w in &warnings {
+                    println!("           {w}");
+                }
+            }
+            Err(e) => {
+                println!("REFUSED  {name}: {e}");
+                refused.push(name);
+            }
+        }
+    }
+    println!(
+        "{} mesh files: {read} read ({warned} with warnings), {} refused",
+        files.len(),
+        refused.len()
+    );
+    assert!(!files.is_empty(), "no mesh files under {}", root.display());
+    assert!(refused.is_empty(), "refused: {refused:?}");
+}

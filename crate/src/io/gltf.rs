@@ -59,7 +59,7 @@ pub fn read_with(
                 file,
                 Some(Location::Byte(at)),
                 format!(
-                    "the GLB's chunk at byte {at} is {len} bytes, not padded to a multiple of 4 as the glTF specification asks; the next chunk was found right after it"
+                    "the chunk here is {len} bytes, not padded to a multiple of 4 as the glTF specification asks; the next chunk was found right after it"
                 ),
             ));
         }
