@@ -4,7 +4,7 @@
 
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { sortFiles, jsonKind, readFile, patchOf, scanSource, extension } from '../web/intake.js';
+import { sortFiles, jsonKind, readFile, patchOf, scanSource, extension, gltfFiles, besideOf } from '../web/intake.js';
 
 const file = ( name, text = '' ) => new File( [ text ], name );
 const CALIBRATION = '{"weldpath_scanner": 1}';
@@ -69,4 +69,29 @@ test( 'a stripe source\'s patch carries its scanner texts; the job keeps them', 
 	const plain = { blob: file( 'a.ply', 'ply' ), name: 'a.ply' };
 	assert.deepEqual( await patchOf( plain ).then( ( p ) => Object.keys( p ) ), [ 'bytes', 'name' ] );
 	assert.deepEqual( scanSource( plain, await patchOf( plain ) ), plain );
+} );
+
+test( 'issue 12: a .gltf takes the files its buffers and images name (a .bin, a texture PNG), which are not sorted', async () => {
+	const gltf = JSON.stringify( { asset: { version: '2.0' }, buffers: [ { uri: 'part%20data.bin', byteLength: 4 }, { uri: 'data:application/octet-stream;base64,AAAA' } ], images: [ { uri: 'tex/steel.png' } ] } );
+	const told = [];
+	const files = [ file( 'part.gltf', gltf ), file( 'part data.bin', 'BIN!' ), file( 'steel.png', 'PNG' ), file( 'other.bin', 'x' ), file( 'scan.ply', 'ply' ) ];
+	assert.deepEqual( await gltfFiles( files[ 0 ] ), [ 'part data.bin', 'steel.png' ] );
+	const set = await sortFiles( files, { jobs: true, onUnknownFile: ( m ) => told.push( m ) } );
+	assert.equal( set.cad.name, 'part.gltf' );
+	assert.deepEqual( set.cad.beside.map( ( b ) => b.name ), [ 'part data.bin', 'steel.png' ] );
+	assert.deepEqual( set.scans.map( ( s ) => s.name ), [ 'scan.ply' ], 'the texture is not a stripe image' );
+	assert.deepEqual( told, [ 'Cannot tell what other.bin is: use the file inputs.' ] );
+	const beside = await besideOf( set.cad );
+	assert.deepEqual( Object.keys( beside ), [ 'part data.bin', 'steel.png' ] );
+	assert.equal( new TextDecoder().decode( beside[ 'part data.bin' ] ), 'BIN!' );
+	assert.equal( await besideOf( { blob: file( 'a.glb' ), name: 'a.glb' } ), undefined );
+	// With the Scan input a .gltf is a scan patch: its patch carries the files, the job keeps them.
+	const scans = await sortFiles( files.slice( 0, 2 ), { jobs: false, onUnknownFile: assert.fail } );
+	const patch = await patchOf( scans.scans[ 0 ] );
+	assert.deepEqual( Object.keys( patch.beside ), [ 'part data.bin' ] );
+	assert.deepEqual( scanSource( scans.scans[ 0 ], patch ).beside.map( ( b ) => b.name ), [ 'part data.bin' ] );
+	// A .gltf alone, or not JSON: nothing goes with it (the core names the missing file).
+	const alone = await sortFiles( [ file( 'part.gltf', gltf ) ], { jobs: true, onUnknownFile: assert.fail } );
+	assert.deepEqual( alone.cad.beside, [] );
+	assert.deepEqual( await gltfFiles( file( 'bad.gltf', '{ not json' ) ), [] );
 } );

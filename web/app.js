@@ -14,7 +14,7 @@ import { Strings, applyStrings } from './strings.js';
 import { AddPointCommand, ReplacePointCommand, SetPoseCommand, commandFromJSON } from './commands.js';
 import { JobStore, Autosave } from './storage.js';
 import { safeStem } from './names.js';
-import { sortFiles, readFile, patchOf, scanSource } from './intake.js';
+import { sortFiles, readFile, patchOf, scanSource, besideOf } from './intake.js';
 
 /** Scan points farther than this from the CAD are shown grey in the distance view, mm. */
 const DEVIATION_CUTOFF_MM = 10;
@@ -233,7 +233,7 @@ export class App {
 	async replay( core ) {
 		const m = this.model;
 		if ( m.config ) await core.setConfig( m.config );
-		if ( m.cad ) await core.loadCad( await m.cad.source.blob.arrayBuffer(), m.cad.source.name, m.config.units.cad );
+		if ( m.cad ) await core.loadCad( await m.cad.source.blob.arrayBuffer(), m.cad.source.name, m.config.units.cad, await besideOf( m.cad.source ) );
 		else await core.clearCad();
 		if ( m.scan ) {
 			const patches = await Promise.all( m.scan.sources.map( ( s ) => patchOf( s ) ) );
@@ -257,6 +257,17 @@ export class App {
 
 	openCad( blob, name ) {
 		return this.guard( () => this.openSet( { cad: { blob, name } } ) );
+	}
+
+	/** Several files chosen with the CAD input: a .gltf with the files its buffers and images
+	 * name (a .bin, textures), which go with it; anything else is told and left out. */
+	openCadFiles( files ) {
+		return this.guard( async () => {
+			const set = await sortFiles( files, { jobs: true, onUnknownFile: this.unknownFile } );
+			const others = [ ...set.scans, ...( set.job ? [ set.job ] : [] ) ];
+			for ( const other of others ) this.unknownFile( Strings.notCad( other.name ) );
+			if ( set.cad ) await this.openSet( { cad: set.cad } );
+		} );
 	}
 
 	/** Files chosen with the Scan input: scan patches, or stripe images with their scanner
@@ -308,9 +319,9 @@ export class App {
 			let cadInfo = null;
 			if ( cad ) {
 				const bytes = await readFile( cad.blob, cad.name, onProgress );
-				cadInfo = await this.client.loadCad( bytes, cad.name, config.units.cad );
+				cadInfo = await this.client.loadCad( bytes, cad.name, config.units.cad, await besideOf( cad ) );
 				touched.files = true;
-				cadInfo.source = { blob: cad.blob, name: cad.name };
+				cadInfo.source = cad.beside?.length ? { blob: cad.blob, name: cad.name, beside: cad.beside } : { blob: cad.blob, name: cad.name };
 				m.setProgress( null );
 			}
 			let scanInfo = null;
@@ -344,7 +355,9 @@ export class App {
 				this.fitView();
 			}
 			const names = [ cadInfo?.name, scanInfo?.name, parsed && job.name ].filter( Boolean );
-			if ( names.length ) m.message( Strings.loaded( names.join( ', ' ) ) );
+			const warnings = [ ...( cadInfo?.warnings ?? [] ), ...( scanInfo?.warnings ?? [] ) ];
+			if ( names.length && warnings.length ) m.message( Strings.loadedWithWarnings( names.join( ', ' ), warnings ), 'warning' );
+			else if ( names.length ) m.message( Strings.loaded( names.join( ', ' ) ) );
 			this.resumePending( { cadInfo, scanInfo, parsed } );
 		} catch ( error ) {
 			// After a crash the restarted core gets the model's job anyway.

@@ -177,7 +177,8 @@ export class WeldpathClient extends EventTarget {
 	makeJob( job ) { return this.call( 'makeJob', [ job ] ); }
 
 	// ---- files (bytes: an ArrayBuffer, transferred) ----
-	loadCad( bytes, name, units ) { return this.call( 'loadCad', [ new Uint8Array( bytes ), name, units ], [ bytes ] ); }
+	/** `beside`: a .gltf's files opened with it, {name: Uint8Array} (transferred), or undefined. */
+	loadCad( bytes, name, units, beside ) { return this.call( 'loadCad', [ new Uint8Array( bytes ), name, units, beside ?? null ], [ bytes, ...Object.values( beside ?? {} ).map( ( b ) => b.buffer ) ] ); }
 	clearCad() { return this.call( 'clearCad' ); }
 	addScan( bytes, name, units ) { return this.call( 'addScan', [ new Uint8Array( bytes ), name, units ], [ bytes ] ); }
 	clearScan() { return this.call( 'clearScan' ); }
@@ -188,8 +189,8 @@ export class WeldpathClient extends EventTarget {
 	 * error.sessionChanged is false). Resolves to the merged scan, as addScan, with
 	 * `detections`: per stripe image, the stripes found (see Session.addStripeScan). */
 	replaceScans( patches, units, { check = false } = {} ) {
-		const args = patches.map( ( { bytes, name, stripe } ) => ( { bytes: new Uint8Array( bytes ), name, stripe: stripe ?? null } ) );
-		return this.call( 'replaceScans', [ args, units, check ], patches.map( ( p ) => p.bytes ) );
+		const args = patches.map( ( { bytes, name, stripe, beside } ) => ( { bytes: new Uint8Array( bytes ), name, stripe: stripe ?? null, beside: beside ?? null } ) );
+		return this.call( 'replaceScans', [ args, units, check ], patches.flatMap( ( p ) => [ p.bytes, ...Object.values( p.beside ?? {} ).map( ( b ) => b.buffer ) ] ) );
 	}
 
 	// ---- steps ----

@@ -11,6 +11,8 @@
 //   patchOf( source, onProgress )               -> a scan source's bytes (and scanner texts) for the core
 //   scanSource( source, patch )                 -> the scan source as the job keeps it
 //   jsonKind( blob )                            -> 'calibration' | 'pose' | 'job'
+//   gltfFiles( blob )                           -> the file names a .gltf's buffers and images name
+//   besideOf( source )                          -> a .gltf source's files beside it, {name: Uint8Array}
 //   extension( name )                           -> the lower-case extension, '' if none
 //   CAD_EXTENSIONS, SCAN_EXTENSIONS, STRIPE_EXTENSIONS
 
@@ -41,6 +43,37 @@ export async function jsonKind( blob ) {
 	return 'job';
 }
 
+/** The file names (the last part of the path, %-decoded) of the buffers and images a .gltf
+ * names by a relative URI (not data: URIs): the files to hand over with it. [] when it is not
+ * JSON (the core says what is wrong). */
+export async function gltfFiles( blob ) {
+	let value;
+	try {
+		value = JSON.parse( await blob.text() );
+	} catch {
+		return [];
+	}
+	const uris = [ ...( value?.buffers ?? [] ), ...( value?.images ?? [] ) ].map( ( item ) => item?.uri ).filter( ( uri ) => typeof uri === 'string' && ! uri.startsWith( 'data:' ) );
+	return uris.map( ( uri ) => {
+		let path = uri;
+		try {
+			path = decodeURIComponent( uri );
+		} catch {
+			// Not %-encoded: the name as written.
+		}
+		return path.split( /[/\\]/ ).pop();
+	} );
+}
+
+/** The files opened with a .gltf source ({beside: [{blob, name}]}), as the core takes them:
+ * {name: Uint8Array}; undefined when there are none. */
+export async function besideOf( source ) {
+	if ( ! source?.beside?.length ) return undefined;
+	const files = {};
+	for ( const { blob, name } of source.beside ) files[ name ] = new Uint8Array( await blob.arrayBuffer() );
+	return files;
+}
+
 /**
  * Sorts files (File objects) into {cad, scans, job} for App.openSet: STL/OBJ/glTF a CAD model,
  * PLY/XYZ/... scan patches, PNG stripe images and, for JSON, by content (a scanner calibration,
@@ -61,9 +94,23 @@ export async function sortFiles( files, { jobs, onUnknownFile } ) {
 	const images = [];
 	const calibrations = [];
 	const poses = [];
+	// A .gltf's buffers and textures (a .bin, images) opened with it go with it, not sorted.
+	files = [ ...files ];
+	const beside = new Map();
 	for ( const file of files ) {
+		if ( extension( file.name ) !== 'gltf' ) continue;
+		const item = { blob: file, name: file.name, beside: [] };
+		beside.set( file, item );
+		for ( const name of await gltfFiles( file ) ) {
+			const found = files.find( ( f ) => f.name === name && extension( f.name ) !== 'gltf' );
+			if ( found && ! item.beside.some( ( b ) => b.blob === found ) ) item.beside.push( { blob: found, name } );
+		}
+	}
+	const taken = new Set( [ ...beside.values() ].flatMap( ( item ) => item.beside.map( ( b ) => b.blob ) ) );
+	for ( const file of files ) {
+		if ( taken.has( file ) ) continue;
 		const ext = extension( file.name );
-		const item = { blob: file, name: file.name };
+		const item = beside.get( file ) ?? { blob: file, name: file.name };
 		if ( ext === 'json' ) {
 			const kind = await jsonKind( file );
 			if ( kind === 'calibration' ) calibrations.push( item );
@@ -125,6 +172,7 @@ export async function readFile( blob, name, onProgress ) {
  */
 export async function patchOf( source, onProgress = null ) {
 	const bytes = onProgress ? await readFile( source.blob, source.name, onProgress ) : await source.blob.arrayBuffer();
+	if ( source.beside?.length ) return { bytes, name: source.name, beside: await besideOf( source ) };
 	if ( ! source.calibration ) return { bytes, name: source.name };
 	const [ calibration, pose ] = await Promise.all( [ source.calibration.blob.text(), source.pose.blob.text() ] );
 	return { bytes, name: source.name, stripe: { calibration, calibrationName: source.calibration.name, pose, poseName: source.pose.name } };
@@ -132,7 +180,8 @@ export async function patchOf( source, onProgress = null ) {
 
 /** A scan source as the job keeps it: {blob, name} and, for a stripe image, its
  * calibration and pose ({blob, name, text} each; `patch` is what the core read, patchOf's). */
-export function scanSource( { blob, name, calibration = null, pose = null }, patch ) {
+export function scanSource( { blob, name, calibration = null, pose = null, beside = null }, patch ) {
+	if ( beside?.length ) return { blob, name, beside };
 	if ( ! calibration ) return { blob, name };
 	return {
 		blob, name,

@@ -120,8 +120,10 @@ export class Panels {
 
 	wireFiles() {
 		$( 'cad-file' ).addEventListener( 'change', ( e ) => {
-			const file = e.target.files[ 0 ];
-			if ( file ) this.actions.openCad( file, file.name );
+			const files = [ ...e.target.files ];
+			// A .gltf picked with its .bin (and textures): they go with it.
+			if ( files.length > 1 ) this.actions.openCadFiles( files );
+			else if ( files.length ) this.actions.openCad( files[ 0 ], files[ 0 ].name );
 			e.target.value = '';
 		} );
 		$( 'scan-file' ).addEventListener( 'change', ( e ) => {

@@ -103,6 +103,8 @@ const en = {
 	loading: 'Loading the sample job…',
 	sampleShown: 'Sample job loaded: a welded T-joint and its scan.',
 	loaded: ( name ) => `Loaded ${name}.`,
+	/** Loaded, but a file broke its format in a way that was read anyway (the core's warnings). */
+	loadedWithWarnings: ( name, warnings ) => `Loaded ${name}, read leniently: ${warnings.join( ' ' )}`,
 	cancelled: 'Registration cancelled.',
 	tapMissed: 'That tap is not on the part: tap on the part itself.',
 	needCad: 'Open a CAD model first.',
@@ -111,6 +113,7 @@ const en = {
 	exported: ( name ) => `Saved ${name}.`,
 	fatal: ( m ) => `${m} Reload the page to go on.`,
 	unknownFile: ( name ) => `Cannot tell what ${name} is: use the file inputs.`,
+	notCad: ( name ) => `${name} is not a CAD model or a file its .gltf names: open it with its own input.`,
 	unknownJson: ( name ) => `${name} is neither a scanner calibration ("weldpath_scanner") nor a scanner pose (16 numbers): open it as a job with the Job input.`,
 	stripeNeedsCalibration: ( names ) => `${names.join( ', ' )} ${names.length > 1 ? 'are stripe images' : 'is a stripe image'} of the structured-light scanner: open ${names.length > 1 ? 'them' : 'it'} together with the scanner's calibration file (JSON with "weldpath_scanner") and ${names.length > 1 ? 'their poses' : 'its pose'} (robot_from_scanner, JSON).`,
 	stripeCalibrations: ( names ) => `Several scanner calibrations were opened (${names.join( ', ' )}): open one calibration with the stripe images it belongs to.`,

@@ -56,8 +56,8 @@ async function sha256( bytes ) {
 
 /** Adds one patch: a geometry file, or a stripe image with its scanner calibration and pose
  * (texts); `sha` is its digest (or undefined). */
-function addPatch( target, { bytes, name, stripe }, units, sha ) {
-	if ( ! stripe ) return target.addScan( bytes, name, units, sha );
+function addPatch( target, { bytes, name, stripe, beside }, units, sha ) {
+	if ( ! stripe ) return target.addScan( bytes, name, units, sha, beside ?? undefined );
 	return target.addStripeScan( bytes, name, stripe.calibration, stripe.calibrationName, stripe.pose, stripe.poseName, sha );
 }
 
@@ -129,8 +129,8 @@ async function call( id, method, args ) {
 		return info;
 	}
 	if ( method === 'loadCad' || method === 'addScan' ) {
-		const [ bytes, name, units ] = args;
-		const info = session[ method ]( bytes, name, units, await sha256( bytes ) );
+		const [ bytes, name, units, beside ] = args;
+		const info = session[ method ]( bytes, name, units, await sha256( bytes ), beside ?? undefined );
 		if ( method === 'addScan' ) prepareWhenIdle();
 		return info;
 	}

@@ -31,7 +31,7 @@ use wasm_bindgen::prelude::*;
 use wasm_bindgen_futures::{future_to_promise, JsFuture};
 
 use crate::checks::Check;
-use crate::error::{Error, Sequence};
+use crate::error::{Error, Sequence, Warning};
 use crate::export::{self, Sources};
 use crate::io::Units;
 use crate::job::{Click, Config, Job, Thresholds, View};
@@ -85,6 +85,44 @@ pub fn version() -> String {
 pub fn panic_for_test() {
     install_panic_hook();
     panic!("weldpath: panic for the crash-recovery test");
+}
+
+/// The files handed over with a `.gltf` (`{name: Uint8Array}`), by name.
+fn beside_files(beside: Option<Object>) -> Result<Vec<(String, Vec<u8>)>, JsValue> {
+    let Some(beside) = beside else {
+        return Ok(Vec::new());
+    };
+    let mut files = Vec::new();
+    for entry in Object::entries(&beside).iter() {
+        let pair = js_sys::Array::from(&entry);
+        let name = pair.get(0).as_string().unwrap_or_default();
+        let bytes = pair
+            .get(1)
+            .dyn_into::<Uint8Array>()
+            .map_err(|_| js_error(format!("the file beside the .gltf is not bytes — {name}")))?;
+        files.push((name, bytes.to_vec()));
+    }
+    Ok(files)
+}
+
+/// The file a `.gltf` names by `path` (inside its folder, checked by the core) among the files
+/// handed over with it: by the whole path, else by its file name (dropped files have no folder).
+fn find_beside(files: &[(String, Vec<u8>)], path: &str) -> Option<Vec<u8>> {
+    let base = path.rsplit('/').next().unwrap_or(path);
+    files
+        .iter()
+        .find(|(name, _)| name == path)
+        .or_else(|| files.iter().find(|(name, _)| name == base))
+        .map(|(_, bytes)| bytes.clone())
+}
+
+/// Warnings as the operator reads them (strings).
+fn warnings_js(warnings: &[Warning]) -> JsValue {
+    warnings
+        .iter()
+        .map(|w| JsValue::from_str(&w.to_string()))
+        .collect::<js_sys::Array>()
+        .into()
 }
 
 /// A JS `Error` with the message of `e`.
@@ -410,6 +448,7 @@ impl Session {
             set(&out, "aabbMax", &to_js(&b.max.to_array())?)?;
         }
         set(&out, "positions", &flat(&mesh.positions))?;
+        set(&out, "warnings", &warnings_js(s.patches.warnings()))?;
         Ok(out)
     }
 
@@ -497,9 +536,11 @@ impl Session {
     /// Loads a CAD model (STL, OBJ, PLY, GLB/glTF) from its bytes. `name` is the file name (it
     /// picks the format and names the model in the XML), `units` is "mm", "m" or "in". Returns
     /// `{name, sha256, vertices, triangles, aabbMin, aabbMax, positions: Float32Array,
-    /// indices: Uint32Array}` (mm, CAD frame) for display. `sha256`, when given, is the file's
-    /// hex SHA-256 as the caller computed it (the worker hashes with Web Crypto, in the browser's
-    /// native code); without it the core hashes the bytes.
+    /// indices: Uint32Array, warnings: string[]}` (mm, CAD frame) for display; `warnings` says
+    /// what was read leniently. `sha256`, when given, is the file's hex SHA-256 as the caller
+    /// computed it (the worker hashes with Web Crypto, in the browser's native code); without it
+    /// the core hashes the bytes. `beside`, for a `.gltf`: the files dropped or picked with it,
+    /// `{name: Uint8Array}`, where its buffers are looked up by their path, then by file name.
     #[wasm_bindgen(js_name = loadCad)]
     pub fn load_cad(
         &self,
@@ -507,13 +548,16 @@ impl Session {
         name: &str,
         units_text: &str,
         sha256: Option<String>,
+        beside: Option<Object>,
     ) -> Result<JsValue, JsValue> {
         let units = units(units_text)?;
+        let files = beside_files(beside)?;
+        let resolve = |path: &str| find_beside(&files, path);
         let mut s = self.state.borrow_mut();
         s.timer.forget(Stage::LoadCad);
         // The bytes are freed once parsed, before the ray index is built.
         let cad = s.timer.time(Stage::LoadCad, || {
-            Cad::from_owned_bytes(bytes, name, units, sha256.as_deref())
+            Cad::from_owned_bytes_with(bytes, name, units, sha256.as_deref(), Some(&resolve))
         })?;
         let out = Object::new();
         set(&out, "name", &JsValue::from_str(&cad.name))?;
@@ -524,6 +568,7 @@ impl Session {
         set(&out, "aabbMax", &to_js(&cad.aabb.max.to_array())?)?;
         set(&out, "positions", &flat(&cad.mesh.positions))?;
         set(&out, "indices", &flat_triangles(&cad.mesh.triangles))?;
+        set(&out, "warnings", &warnings_js(&cad.warnings))?;
         s.invalidate();
         s.cad = Some(Rc::new(cad));
         Ok(out.into())
@@ -540,8 +585,10 @@ impl Session {
     /// Adds a scan patch (PLY, XYZ/CSV/TXT, STL, OBJ; robot frame) from its bytes; patches are
     /// merged in load order exactly as the CLI merges repeated `--scan` files
     /// ([`ScanBuilder`]). Returns the merged scan: `{name, sha256, points, patches, aabbMin,
-    /// aabbMax, positions: Float32Array}`. `sha256`: the file's digest, as for
+    /// aabbMax, positions: Float32Array, warnings: string[]}` (`warnings`: what was read
+    /// leniently in the patches so far). `sha256`: the file's digest, as for
     /// [`Session::load_cad`]; the merged scan's is [`plan::combined_sha256`] of its patches'.
+    /// `beside`: a `.gltf`'s files, as for [`Session::load_cad`].
     #[wasm_bindgen(js_name = addScan)]
     pub fn add_scan(
         &self,
@@ -549,10 +596,14 @@ impl Session {
         name: &str,
         units_text: &str,
         sha256: Option<String>,
+        beside: Option<Object>,
     ) -> Result<JsValue, JsValue> {
         let units = units(units_text)?;
-        let (_, out) =
-            self.add_patch(|patches| patches.add_file(bytes, name, units, sha256.as_deref()))?;
+        let files = beside_files(beside)?;
+        let resolve = |path: &str| find_beside(&files, path);
+        let (_, out) = self.add_patch(|patches| {
+            patches.add_file_with(bytes, name, units, sha256.as_deref(), Some(&resolve))
+        })?;
         Ok(out.into())
     }
 

@@ -103,7 +103,13 @@ fn view(job: &Job) -> JsValue {
 fn loaded(s: &Sample) -> Session {
     let session = Session::new();
     let cad = session
-        .load_cad(s.files["tjoint.stl"].clone(), "tjoint.stl", "mm", None)
+        .load_cad(
+            s.files["tjoint.stl"].clone(),
+            "tjoint.stl",
+            "mm",
+            None,
+            None,
+        )
         .unwrap();
     assert_eq!(get(&cad, "triangles").as_f64(), Some(52.0));
     let positions: js_sys::Float32Array = get(&cad, "positions").dyn_into().unwrap();
@@ -112,7 +118,7 @@ fn loaded(s: &Sample) -> Session {
         3.0 * get(&cad, "vertices").as_f64().unwrap()
     );
     let scan = session
-        .add_scan(s.files["scan.ply"].clone(), "scan.ply", "mm", None)
+        .add_scan(s.files["scan.ply"].clone(), "scan.ply", "mm", None, None)
         .unwrap();
     assert!(get(&scan, "points").as_f64().unwrap() > 10_000.0);
     let text = String::from_utf8(s.files["job.json"].clone()).unwrap();
@@ -154,7 +160,13 @@ fn core_plan(s: &Sample) -> (String, String) {
 async fn registered(s: &Sample, scan: &str) -> (Session, JsValue) {
     let session = Session::new();
     session
-        .load_cad(s.files["tjoint.stl"].clone(), "tjoint.stl", "mm", None)
+        .load_cad(
+            s.files["tjoint.stl"].clone(),
+            "tjoint.stl",
+            "mm",
+            None,
+            None,
+        )
         .unwrap();
     if scan.ends_with(".png") {
         let text = |name: &str| String::from_utf8(s.files[name].clone()).unwrap();
@@ -171,7 +183,7 @@ async fn registered(s: &Sample, scan: &str) -> (Session, JsValue) {
             .unwrap();
     } else {
         session
-            .add_scan(s.files[scan].clone(), scan, "mm", None)
+            .add_scan(s.files[scan].clone(), scan, "mm", None, None)
             .unwrap();
     }
     let text = String::from_utf8(s.files["job.json"].clone()).unwrap();
@@ -220,13 +232,13 @@ async fn errors_are_js_errors_with_the_core_message() {
     let session = Session::new();
     let e = message(
         session
-            .load_cad(b"solid x\nfacet".to_vec(), "bracket.stl", "mm", None)
+            .load_cad(b"solid x\nfacet".to_vec(), "bracket.stl", "mm", None, None)
             .unwrap_err(),
     );
     assert!(e.contains("bracket.stl"), "{e}");
     let e = message(
         session
-            .load_cad(b"abc".to_vec(), "bracket.doc", "mm", None)
+            .load_cad(b"abc".to_vec(), "bracket.doc", "mm", None, None)
             .unwrap_err(),
     );
     assert!(
@@ -235,7 +247,7 @@ async fn errors_are_js_errors_with_the_core_message() {
     );
     let e = message(
         session
-            .load_cad(b"abc".to_vec(), "bracket.stl", "cubits", None)
+            .load_cad(b"abc".to_vec(), "bracket.stl", "cubits", None, None)
             .unwrap_err(),
     );
     assert!(e.contains("cubits"), "{e}");
@@ -417,7 +429,7 @@ async fn golden_online() {
     let s = sample();
     let session = Session::new();
     session
-        .add_scan(s.files["scan.ply"].clone(), "scan.ply", "mm", None)
+        .add_scan(s.files["scan.ply"].clone(), "scan.ply", "mm", None, None)
         .unwrap();
     breathe().await;
     let clicks: weldpath::job::Clicks =
@@ -539,12 +551,12 @@ async fn scan_patches_merge_like_the_cli() {
     let session = Session::new();
     let bytes = &s.files["scan.ply"];
     session
-        .add_scan(bytes.clone(), "a.ply", "mm", None)
+        .add_scan(bytes.clone(), "a.ply", "mm", None, None)
         .unwrap();
     // The second patch with its digest computed by the caller (the worker's Web Crypto).
     let given = plan::sha256_hex(bytes).to_uppercase();
     let info = session
-        .add_scan(bytes.clone(), "b.ply", "mm", Some(given))
+        .add_scan(bytes.clone(), "b.ply", "mm", Some(given), None)
         .unwrap();
     let mut builder = ScanBuilder::new();
     for name in ["a.ply", "b.ply"] {
@@ -563,7 +575,7 @@ async fn scan_patches_merge_like_the_cli() {
     // A digest that is not one is refused, naming the file.
     let e = message(
         session
-            .add_scan(bytes.clone(), "c.ply", "mm", Some("12ab".into()))
+            .add_scan(bytes.clone(), "c.ply", "mm", Some("12ab".into()), None)
             .unwrap_err(),
     );
     assert!(e.contains("c.ply") && e.contains("SHA-256"), "{e}");
@@ -688,7 +700,13 @@ async fn golden_no_go() {
     breathe().await;
     let session = Session::new();
     session
-        .load_cad(s.files["tjoint.stl"].clone(), "tjoint.stl", "mm", None)
+        .load_cad(
+            s.files["tjoint.stl"].clone(),
+            "tjoint.stl",
+            "mm",
+            None,
+            None,
+        )
         .unwrap();
     session
         .add_stripe_scan(
@@ -718,4 +736,81 @@ async fn golden_no_go() {
     let expected: Vec<String> = serde_json::from_value(report["failed"].clone()).unwrap();
     assert_eq!(failed, expected);
     assert!(session.export_xml().is_err());
+}
+
+/// Issue 12: a `.gltf` loaded with its `.bin` handed over beside it (`{name: Uint8Array}`, as the
+/// page passes files picked together) is the GLB it came from; without it the message names the
+/// missing file; a lenient reading's warning comes back in `warnings`.
+#[wasm_bindgen_test]
+async fn issue12_gltf_with_its_bin_beside_it() {
+    let _t = timed("issue12_gltf_with_its_bin_beside_it");
+    let s = sample();
+    let glb = &s.files["tjoint.glb"];
+    let u32_at = |at: usize| u32::from_le_bytes(glb[at..at + 4].try_into().unwrap()) as usize;
+    let json_len = u32_at(12);
+    let bin_at = 20 + json_len;
+    let bin = &glb[bin_at + 8..bin_at + 8 + u32_at(bin_at)];
+    let mut doc: serde_json::Value = serde_json::from_slice(&glb[20..20 + json_len]).unwrap();
+    doc["buffers"][0]["uri"] = serde_json::json!("tjoint.bin");
+    let gltf = doc.to_string().into_bytes();
+
+    let session = Session::new();
+    let want = session
+        .load_cad(glb.clone(), "tjoint.glb", "mm", None, None)
+        .unwrap();
+    let e = message(
+        session
+            .load_cad(gltf.clone(), "tjoint.gltf", "mm", None, None)
+            .unwrap_err(),
+    );
+    assert!(
+        e.contains("'tjoint.bin'")
+            && e.contains("both files together")
+            && e.ends_with("— tjoint.gltf"),
+        "{e}"
+    );
+    let beside = js_sys::Object::new();
+    Reflect::set(
+        &beside,
+        &"tjoint.bin".into(),
+        &js_sys::Uint8Array::from(bin),
+    )
+    .unwrap();
+    let got = session
+        .load_cad(gltf, "tjoint.gltf", "mm", None, Some(beside))
+        .unwrap();
+    for key in ["triangles", "vertices", "aabbMin", "aabbMax"] {
+        assert_eq!(
+            format!("{:?}", get(&got, key)),
+            format!("{:?}", get(&want, key)),
+            "{key}"
+        );
+    }
+    let positions = |v: &JsValue| js_sys::Float32Array::from(get(v, "positions")).to_vec();
+    assert_eq!(positions(&got), positions(&want));
+    let warnings: js_sys::Array = get(&got, "warnings").dyn_into().unwrap();
+    assert_eq!(warnings.length(), 0);
+    // An unpadded JSON chunk: read, with the warning.
+    let mut text = String::from_utf8(glb[20..20 + json_len].to_vec()).unwrap();
+    text.truncate(text.trim_end().len());
+    if text.len() % 4 == 0 {
+        text.push(' ');
+    }
+    let mut unpadded = b"glTF".to_vec();
+    unpadded.extend(2u32.to_le_bytes());
+    unpadded.extend(((20 + text.len() + glb.len() - bin_at) as u32).to_le_bytes());
+    unpadded.extend((text.len() as u32).to_le_bytes());
+    unpadded.extend(b"JSON");
+    unpadded.extend(text.as_bytes());
+    unpadded.extend(&glb[bin_at..]);
+    let got = session
+        .load_cad(unpadded, "unpadded.glb", "mm", None, None)
+        .unwrap();
+    let warnings: js_sys::Array = get(&got, "warnings").dyn_into().unwrap();
+    assert_eq!(warnings.length(), 1);
+    let w = warnings.get(0).as_string().unwrap();
+    assert!(
+        w.contains("not padded") && w.ends_with("— unpadded.glb"),
+        "{w}"
+    );
 }
