@@ -173,6 +173,12 @@ fn issue12_gltf_with_external_buffer_reads_through_the_resolver() {
     .expect("CAD");
     let size = cad.aabb.max - cad.aabb.min;
     assert!((size.x - 25_000.0).abs() < 1e-6, "{size}");
+    // Its digest covers the buffer file.
+    let want = weldpath::plan::combined_sha256(&[
+        weldpath::plan::sha256_hex(json.as_bytes()),
+        weldpath::plan::sha256_hex(&files["part data.bin"]),
+    ]);
+    assert_eq!(cad.sha256, want);
 
     // No resolver, or a resolver without the file: the file is named, the fix said.
     for e in [
@@ -279,6 +285,45 @@ fn issue12_cli_reads_the_gltf_buffer_from_its_folder() {
     };
     assert_eq!(path("gltf.xml"), path("glb.xml"));
     assert!(path("gltf.xml").matches("<point").count() >= 5);
+    // The recorded digest covers the .bin: sha256sum tjoint.gltf tjoint.bin | cut | sha256sum.
+    let xml = std::fs::read_to_string(dir.join("gltf.xml")).unwrap();
+    let recorded = xml
+        .split("cadSha256=\"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap();
+    let want = weldpath::plan::combined_sha256(&[
+        weldpath::plan::sha256_hex(json.as_bytes()),
+        weldpath::plan::sha256_hex(&bin),
+    ]);
+    assert_eq!(recorded, want);
+    assert_ne!(recorded, weldpath::plan::sha256_hex(json.as_bytes()));
+    // A lenient reading is told on standard error, and the plan goes on: an unpadded GLB.
+    let json_len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    let mut text = String::from_utf8(glb[20..20 + json_len].to_vec()).unwrap();
+    text.truncate(text.trim_end().len());
+    if text.len() % 4 == 0 {
+        text.push(' ');
+    }
+    let mut unpadded = b"glTF".to_vec();
+    unpadded.extend(2u32.to_le_bytes());
+    unpadded.extend(((glb.len() - json_len + text.len()) as u32).to_le_bytes());
+    unpadded.extend((text.len() as u32).to_le_bytes());
+    unpadded.extend(b"JSON");
+    unpadded.extend(text.as_bytes());
+    unpadded.extend(&glb[20 + json_len..]);
+    std::fs::write(dir.join("unpadded.glb"), unpadded).unwrap();
+    let (code, _, err) = plan("unpadded.glb", "unpadded.xml");
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("weldpath: warning: glTF file at byte 12")
+            && err.contains("not padded")
+            && err.contains("— unpadded.glb"),
+        "{err}"
+    );
+    assert_eq!(path("unpadded.xml"), path("glb.xml"));
 
     let (code, _, err) = plan("model/outside.gltf", "outside.xml");
     assert_ne!(code, 0);

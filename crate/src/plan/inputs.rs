@@ -53,7 +53,8 @@ impl Cad {
 
     /// [`Cad::from_owned_bytes`] for a file that may refer to files beside it (a `.gltf`'s
     /// buffers), which `resolve` hands over; the lenient reading's warnings are kept in
-    /// [`Cad::warnings`]. The digest is the main file's.
+    /// [`Cad::warnings`]. The digest is the file's, or with files beside it
+    /// [`combined_sha256`] of the file's and theirs, in the order they were asked for.
     pub fn from_owned_bytes_with(
         bytes: Vec<u8>,
         name: &str,
@@ -63,7 +64,9 @@ impl Cad {
     ) -> Result<Cad> {
         let sha = file_sha256(&bytes, name, sha256)?;
         let mut warnings = Vec::new();
-        let mesh = io::read_cad_with(&bytes, name, units, resolve, &mut warnings)?;
+        let (mesh, sha) = with_digests(sha, resolve, |resolve| {
+            io::read_cad_with(&bytes, name, units, resolve, &mut warnings)
+        })?;
         drop(bytes);
         let mut cad = Cad::from_mesh(mesh, name, sha)?;
         cad.warnings = warnings;
@@ -246,6 +249,24 @@ pub struct ScanBuilder {
     warnings: Vec<Warning>,
 }
 
+/// Runs `read` with `resolve` wrapped so that each file it hands over is hashed, and the digest
+/// of the whole: `main` alone when no file beside it was read, else [`combined_sha256`] of
+/// `main` and theirs in the order asked for (a changed `.bin` changes the recorded digest).
+fn with_digests<T>(
+    main: String,
+    resolve: Option<Resolve<'_>>,
+    read: impl FnOnce(Option<Resolve<'_>>) -> Result<T>,
+) -> Result<(T, String)> {
+    let digests = std::cell::RefCell::new(vec![main]);
+    let tracked = |path: &str| {
+        let bytes = resolve?(path)?;
+        digests.borrow_mut().push(sha256_hex(&bytes));
+        Some(bytes)
+    };
+    let out = read(resolve.is_some().then_some(&tracked as Resolve<'_>))?;
+    Ok((out, combined_sha256(&digests.into_inner())))
+}
+
 /// What the detector found in a stripe image, for drawing over it.
 #[derive(Debug, Clone)]
 pub struct StripeDetection {
@@ -281,6 +302,7 @@ impl ScanBuilder {
     /// [`ScanBuilder::add_file`] for a file that may refer to files beside it (a `.gltf`'s
     /// buffers), which `resolve` hands over; the lenient reading's warnings are kept
     /// ([`ScanBuilder::warnings`], then [`Scan::warnings`]). A patch that fails adds nothing.
+    /// The patch's digest covers the files beside it, as [`Cad::from_owned_bytes_with`]'s.
     pub fn add_file_with(
         &mut self,
         bytes: impl AsRef<[u8]>,
@@ -291,7 +313,9 @@ impl ScanBuilder {
     ) -> Result<()> {
         let sha = file_sha256(bytes.as_ref(), name, sha256)?;
         let mut warnings = Vec::new();
-        let patch = io::read_scan_with(bytes.as_ref(), name, units, resolve, &mut warnings)?;
+        let (patch, sha) = with_digests(sha, resolve, |resolve| {
+            io::read_scan_with(bytes.as_ref(), name, units, resolve, &mut warnings)
+        })?;
         drop(bytes);
         self.add_patch(patch, name, sha);
         self.warnings.extend(warnings);
