@@ -12,7 +12,9 @@
 //! (textures) are never read.
 //!
 //! A GLB whose JSON chunk is not padded to 4 bytes (some exporters write it so), with its BIN
-//! chunk right after it instead of at the next aligned offset, is read with a [`Warning`].
+//! chunk right after it instead of at the next aligned offset, is read with a [`Warning`]; so is
+//! a JSON chunk padded with NUL bytes instead of spaces. A `.gltf`'s UTF-8 byte-order mark is
+//! ignored.
 //!
 //! The JSON is parsed with the `gltf` crate without its validation (which rejects harmless custom
 //! attributes such as `_BATCHID`); every index, offset, stride and count used here is checked
@@ -63,9 +65,27 @@ pub fn read_with(
                 ),
             ));
         }
-        (glb.0, glb.1, Some(20))
+        // The specification pads the JSON chunk with spaces; some exporters pad with NUL bytes.
+        let json = glb.0;
+        let trimmed = json.len() - json.iter().rev().take_while(|&&b| b == 0).count();
+        if trimmed < json.len() {
+            warnings.push(Warning::new(
+                WHAT,
+                file,
+                Some(Location::Byte(20 + trimmed)),
+                format!(
+                    "the JSON chunk ends in {} NUL bytes (the glTF specification pads it with spaces): they were ignored",
+                    json.len() - trimmed
+                ),
+            ));
+        }
+        (&json[..trimmed], glb.1, Some(20))
     } else {
-        (bytes, None, None)
+        // A byte-order mark some editors add.
+        let text = bytes
+            .strip_prefix(b"\xEF\xBB\xBF".as_slice())
+            .unwrap_or(bytes);
+        (text, None, None)
     };
     let gltf = gltf::Gltf::from_slice_without_validation(json_bytes).map_err(|e| match e {
         gltf::Error::Deserialize(_) if is_gltf_1(json_bytes) => {
@@ -940,6 +960,38 @@ mod tests {
             quad()
         );
         assert!(warnings.is_empty());
+    }
+
+    /// Issue 12: a JSON chunk padded with NUL bytes (instead of spaces, as some exporters do)
+    /// reads.
+    #[test]
+    fn issue12_json_chunk_padded_with_nul() {
+        let (json, bin) = chunks(&write_glb(&quad()));
+        let mut text = String::from_utf8(json)
+            .unwrap()
+            .trim_end()
+            .as_bytes()
+            .to_vec();
+        text.extend([0u8; 4]);
+        while text.len() % 4 != 0 {
+            text.push(0);
+        }
+        let glb = raw_glb(&[(b"JSON", &text), (b"BIN\0", &bin)]);
+        let mut warnings = Vec::new();
+        assert_eq!(
+            read_with(&glb, "n.glb", None, &mut warnings).expect("NUL padding"),
+            quad()
+        );
+        assert_eq!(warnings.len(), 1);
+        assert!(
+            warnings[0].to_string().contains("NUL bytes"),
+            "{warnings:?}"
+        );
+        // A .gltf with a byte-order mark reads as without.
+        let empty = write_glb(&Mesh::default());
+        let mut bom = b"\xEF\xBB\xBF".to_vec();
+        bom.extend(split_glb(&empty).expect("split").0);
+        assert_eq!(read(&bom, "b.gltf").expect("BOM"), Mesh::default());
     }
 
     /// Issue 12: a buffer's URI is a path inside the `.gltf`'s folder or it is refused.
