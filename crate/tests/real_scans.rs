@@ -346,3 +346,65 @@ fn rays_through_holes_in_a_real_scan_are_refused() {
         }
     }
 }
+
+/// The whole chain on a real scan (issue 12): bun045 against the zipper mesh, the clicks through
+/// its points, from the `bun.conf` pose itself and from 5 degrees and 5 mm off it.
+#[test]
+fn the_chain_on_a_real_scan_from_the_truth_and_off_it() {
+    let Some(data) = stanford() else { return };
+    let config = Config::default();
+    let name = "bun045.ply";
+    let scan = load_scan(name);
+    let truth = world_from_scan(&data.conf, name).inverse();
+    let cad_from_robot = truth.inverse();
+    let centre = scan.points.iter().map(|p| p.as_dvec3()).sum::<DVec3>() / scan.points.len() as f64;
+    let view = weldpath::job::View {
+        eye: (centre - VIEW * 500.0).to_array(),
+        target: centre.to_array(),
+        up: [0.0, 1.0, 0.0],
+        fov_y_deg: 25.0,
+        width: 640,
+        height: 480,
+        near: 100.0,
+        far: 1000.0,
+    };
+    let aimed = aimed_points(&scan, 12, 7, |_| true);
+    let clicks: Vec<Click> = aimed
+        .iter()
+        .map(|&i| {
+            let q = scan.points[i].as_dvec3();
+            Click {
+                origin: cad_from_robot
+                    .transform_point3(q - VIEW * STANDOFF_MM)
+                    .to_array(),
+                direction: cad_from_robot.transform_vector3(VIEW).to_array(),
+            }
+        })
+        .collect();
+    let off = weldpath::sample::misplacement(5.0, 5.0, 45) * truth;
+    for (start, initial) in [("the truth", truth), ("5° and 5 mm off", off)] {
+        let outcome = common::plan(
+            &data.cad,
+            &scan,
+            &clicks,
+            "clicks.json",
+            &view,
+            &initial,
+            &config,
+        )
+        .unwrap();
+        let r = outcome.registration.as_ref().unwrap();
+        let (deg, mm) = common::pose_error_deg_mm(&r.robot_from_cad, &truth);
+        eprintln!(
+            "{name} from {start}: {} iterations, converged {}, {deg:.3}° {mm:.3} mm from bun.conf, go {} {:?}",
+            r.iterations, r.converged, outcome.go, outcome.checks
+        );
+        assert!(deg < 0.2 && mm < 0.5, "from {start}: {deg}° {mm} mm");
+        assert!(
+            r.converged,
+            "from {start}: not converged in {} iterations",
+            r.iterations
+        );
+        assert!(outcome.go, "from {start}: {:?}", outcome.checks);
+    }
+}
