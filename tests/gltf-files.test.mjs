@@ -8,7 +8,7 @@ import assert from 'node:assert/strict';
 import { mkdtempSync, readFileSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { openApp, waitForVerdict, download, runCli, assertClean, SAMPLE } from './helpers.mjs';
+import { openApp, waitForVerdict, download, runCli, assertClean, closePage, SAMPLE } from './helpers.mjs';
 
 let app;
 let dir;
@@ -68,6 +68,15 @@ test( 'issue 12: a .gltf and its .bin dropped with the scan and the job: the CLI
 	const cli = runCli( { cad: join( dir, 'tjoint.gltf' ), scans: [ join( SAMPLE, 'scan.ply' ) ], job: join( SAMPLE, 'job.json' ) } );
 	assert.equal( xml.text, cli.xml, 'XML: browser and CLI' );
 	assert.match( xml.text, /cad="tjoint\.gltf"/ );
+	// The job reopens with its .bin (kept beside the .gltf on this device) and its result.
+	await page.evaluate( () => window.weldpath.autosave.idle() );
+	await closePage( app, page );
+	const next = await app.newPage();
+	await next.waitForSelector( 'html[data-restored="yes"]', { timeout: 120_000 } );
+	await next.waitForFunction( () => window.weldpath.model.verdict?.restored === true, null, { timeout: 60_000 } );
+	assert.match( await next.locator( '#cad-info' ).innerText(), /tjoint\.gltf: 52 triangles/ );
+	const again = await download( next, 'Export XML' );
+	assert.ok( again.text === xml.text, 'the XML after the reload is byte-identical' );
 } );
 
 test( 'issue 12: a GLB whose JSON chunk is not padded opens, and the page says it was read leniently', async () => {

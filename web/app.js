@@ -79,7 +79,7 @@ export class App {
 	jobFiles() {
 		const m = this.model;
 		return {
-			cad: m.cad ? { name: m.cad.source.name, sha256: m.cad.sha256, blob: m.cad.source.blob } : null,
+			cad: m.cad ? { name: m.cad.source.name, sha256: m.cad.sha256, blob: m.cad.source.blob, beside: m.cad.source.beside } : null,
 			// A stripe image's calibration and pose are part of the scan: the same image under
 			// another pose is another scan (the core's sha256 is of the image alone, as the CLI's).
 			scans: m.scan ? {

@@ -2,7 +2,8 @@
 // database "weldpath", so that a reload, a closed tab or a crashed browser loses nothing.
 //
 //   store "files": "cad" {name, sha256, blob}, "scans" {sha256, items: [{name, blob}]} (a
-//                  stripe image's item also {calibration: {name, blob}, pose: {name, blob}}),
+//                  stripe image's item also {calibration: {name, blob}, pose: {name, blob}};
+//                  a .gltf, CAD or scan, also beside: [{name, blob}], its buffers' files),
 //                  "job" {name, blob} (the job file last opened), the loaded files themselves
 //   store "state": "current", the model's toJSON() (clicks, pose, view, settings, history,
 //                  a verdict summary, the verdict's result record: see Session.result) and
@@ -19,9 +20,20 @@ const DB_VERSION = 1;
 const STATE_KEY = 'current';
 const DEBOUNCE_MS = 200;
 
+/** The files a .gltf was opened with, as kept: [{name, blob}]. */
+function besideItems( beside ) {
+	return beside.map( ( { name, blob } ) => ( { name, blob } ) );
+}
+
+/** A CAD file as kept or given back: {name, blob}, and for a .gltf the files beside it. */
+function cadItem( { name, blob, beside } ) {
+	return beside?.length ? { name, blob, beside: besideItems( beside ) } : { name, blob };
+}
+
 /** A scan patch as kept: {name, blob}, and for a stripe image its scanner calibration and
  * pose, {name, blob} each. */
-function scanItem( { name, blob, calibration, pose } ) {
+function scanItem( { name, blob, calibration, pose, beside } ) {
+	if ( beside?.length ) return { name, blob, beside: besideItems( beside ) };
 	if ( ! calibration ) return { name, blob };
 	return { name, blob, calibration: { name: calibration.name, blob: calibration.blob }, pose: { name: pose.name, blob: pose.blob } };
 }
@@ -110,7 +122,7 @@ export class JobStore extends EventTarget {
 		const want = state.files ?? {};
 		return {
 			state,
-			cad: want.cad && cad && cad.sha256 === want.cad.sha256 ? { blob: cad.blob, name: cad.name } : null,
+			cad: want.cad && cad && cad.sha256 === want.cad.sha256 ? cadItem( cad ) : null,
 			scans: want.scan && scans && scans.sha256 === want.scan.sha256 ? scans.items.map( scanItem ) : [],
 			job: job ? { blob: job.blob, name: job.name } : null,
 		};
@@ -313,7 +325,8 @@ export class Autosave {
 			this.failed[ key ] = ok ? null : id;
 		};
 		const { cad, scans, job } = files;
-		await sync( 'cad', cad?.sha256 ?? null, cad && { name: cad.name, sha256: cad.sha256, blob: cad.blob }, cad && { name: cad.name, bytes: cad.blob.size } );
+		await sync( 'cad', cad?.sha256 ?? null, cad && { sha256: cad.sha256, ...cadItem( cad ) },
+			cad && { name: cad.name, bytes: cad.blob.size + ( cad.beside ?? [] ).reduce( ( n, b ) => n + b.blob.size, 0 ) } );
 		await sync( 'scans', scans?.id ?? scans?.sha256 ?? null, scans && { sha256: scans.sha256, items: scans.items.map( scanItem ) },
 			scans && { name: scans.items.map( ( i ) => i.name ).join( ', ' ), bytes: scans.items.reduce( ( n, i ) => n + i.blob.size, 0 ) } );
 		await sync( 'job', job?.blob ?? null, job && { name: job.name, blob: job.blob }, job && { name: job.name, bytes: job.blob.size } );
