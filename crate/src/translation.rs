@@ -59,6 +59,11 @@ pub enum TranslationFailure {
     Grazing,
 }
 
+/// With the CAD, a crossing more than this many fit radii from the registered CAD point along
+/// the ray is another surface (behind a hole in the scan, or across the part): the weld
+/// surface is not scanned there.
+const BEYOND_RADII: f64 = 3.0;
+
 /// Fewest agreeing points for a plane.
 const MIN_SUPPORT: usize = 6;
 
@@ -126,6 +131,10 @@ pub fn translate(
             }
         };
         if let Some(hit) = hit {
+            let along = (hit.point - origin).dot(direction);
+            if near_t.is_some_and(|t| (along - t).abs() > BEYOND_RADII * radius_mm) {
+                return Err(TranslationFailure::Missed);
+            }
             return surface_at(scan, &ray, hit.point, prior, radius_mm).map_err(|r| r.failure);
         }
     }
@@ -215,7 +224,9 @@ fn crossing(
                         return Ok(hit);
                     };
                     let distance = ((hit.point - ray.origin).dot(ray.direction) - near).abs();
-                    if best.as_ref().is_none_or(|b| distance < b.0) {
+                    if distance <= BEYOND_RADII * radius_mm
+                        && best.as_ref().is_none_or(|b| distance < b.0)
+                    {
                         best = Some((distance, hit));
                     }
                     // Its surface is found: its points seed nothing more.

@@ -408,3 +408,164 @@ fn the_chain_on_a_real_scan_from_the_truth_and_off_it() {
         assert!(outcome.go, "from {start}: {:?}", outcome.checks);
     }
 }
+
+/// The real holes of a range scan, mm: enclosed runs of empty cells of its range grid (the PLY's
+/// `range_grid` element: one line per cell, `0` or `1 <vertex>`) of at least `min_cells` cells,
+/// each as the centroid of the scan points around it and their plane's normal, facing the
+/// scanner.
+fn real_holes(name: &str, min_cells: usize) -> Vec<(DVec3, DVec3)> {
+    let bytes = common::shared_data_file(&format!("stanford-bunny/{name}")).unwrap();
+    let text = String::from_utf8(bytes).unwrap();
+    let mut lines = text.lines();
+    let (mut vertices, mut cols, mut rows) = (0, 0, 0);
+    for line in lines.by_ref() {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        match words.as_slice() {
+            ["element", "vertex", n] => vertices = n.parse().unwrap(),
+            ["obj_info", "num_cols", n] => cols = n.parse().unwrap(),
+            ["obj_info", "num_rows", n] => rows = n.parse().unwrap(),
+            ["end_header"] => break,
+            _ => {}
+        }
+    }
+    let points: Vec<DVec3> = lines
+        .by_ref()
+        .take(vertices)
+        .map(|l| {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .take(3)
+                .map(|x| x.parse().unwrap())
+                .collect();
+            DVec3::new(v[0], v[1], v[2]) * 1000.0
+        })
+        .collect();
+    let grid: Vec<Option<usize>> = lines
+        .take(cols * rows)
+        .map(|l| {
+            let v: Vec<usize> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            (v[0] == 1).then(|| v[1])
+        })
+        .collect();
+    let mut seen = vec![false; grid.len()];
+    let mut holes = Vec::new();
+    for start in 0..grid.len() {
+        if grid[start].is_some() || seen[start] {
+            continue;
+        }
+        let (mut stack, mut cells, mut open) = (vec![start], Vec::new(), false);
+        seen[start] = true;
+        while let Some(c) = stack.pop() {
+            cells.push(c);
+            let (x, y) = (c % cols, c / cols);
+            open |= x == 0 || y == 0 || x == cols - 1 || y == rows - 1;
+            for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                if nx >= 0 && ny >= 0 && (nx as usize) < cols && (ny as usize) < rows {
+                    let n = ny as usize * cols + nx as usize;
+                    if grid[n].is_none() && !seen[n] {
+                        seen[n] = true;
+                        stack.push(n);
+                    }
+                }
+            }
+        }
+        if open || cells.len() < min_cells {
+            continue;
+        }
+        let mut ring = Vec::new();
+        for &c in &cells {
+            let (x, y) = ((c % cols) as i64, (c / cols) as i64);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    let n = (y + dy) * cols as i64 + x + dx;
+                    if let Some(Some(v)) = grid.get(n as usize) {
+                        ring.push(points[*v]);
+                    }
+                }
+            }
+        }
+        let xs: Vec<usize> = cells.iter().map(|c| c % cols).collect();
+        let ys: Vec<usize> = cells.iter().map(|c| c / cols).collect();
+        eprintln!(
+            "{name}: hole of {} cells, columns {}-{}, rows {}-{}",
+            cells.len(),
+            xs.iter().min().unwrap(),
+            xs.iter().max().unwrap(),
+            ys.iter().min().unwrap(),
+            ys.iter().max().unwrap()
+        );
+        let (plane, _) = weldpath::linalg::fit_plane(ring.iter().map(|p| (*p, 1.0))).unwrap();
+        let normal = plane.normal * plane.normal.dot(-VIEW).signum();
+        holes.push((ring.iter().sum::<DVec3>() / ring.len() as f64, normal));
+    }
+    holes
+}
+
+/// Issue 12: rays from the scanner's side through the real holes of the Stanford scans (30 and
+/// more empty cells of the range grid, enclosed by scanned ones) are refused, online and with
+/// the CAD (whose zipper mesh has surface there, filled from the other scans).
+#[test]
+fn rays_through_real_holes_are_refused() {
+    let Some(data) = stanford() else { return };
+    let config = Config::default();
+    let pipeline = Pipeline::new(&config);
+    let mut tried = 0;
+    // (bun180's hole of 39 grid cells is not one in space: scan points lie within 0.4 mm of its
+    // middle, from the scan's interlaced passes.)
+    for name in ["top2.ply", "chin.ply"] {
+        let scan = load_scan(name);
+        let robot_from_cad = world_from_scan(&data.conf, name).inverse();
+        let cad_from_robot = robot_from_cad.inverse();
+        for (hole, normal) in real_holes(name, 30) {
+            tried += 1;
+            // Down the hole's axis, from the scanner's side.
+            let ray = Click {
+                origin: (hole + normal * STANDOFF_MM).to_array(),
+                direction: (-normal).to_array(),
+            };
+            let online = pipeline.tag_online(&scan, &[ray], "clicks.json");
+            let nearest = scan.index.nearest(hole.as_vec3()).unwrap().1;
+            let lateral = scan
+                .points
+                .iter()
+                .map(|p| {
+                    (p.as_dvec3() - hole)
+                        .reject_from_normalized(normal)
+                        .length()
+                })
+                .fold(f64::INFINITY, f64::min);
+            eprintln!("{name}: hole at {hole:?} (nearest point {nearest:.2} mm, {lateral:.2} mm off the ray): online {:?}", online.as_ref().map(|c| c[0].p2));
+            // Online the first scanned crossing counts: a surface seen through the hole, never
+            // one guessed across it (within 1 mm of the hole's plane).
+            if let Ok(c) = &online {
+                let off_plane = (c[0].p2 - hole).dot(normal).abs();
+                let support = scan.index.nearest(c[0].p2.as_vec3()).unwrap().1;
+                assert!(
+                    off_plane > 1.0 && support < 0.5,
+                    "{name}: online, the hole at {hole:?} was crossed at {:?}",
+                    c[0].p2
+                );
+            }
+            let click = Click {
+                origin: cad_from_robot.transform_point3(ray.origin()).to_array(),
+                direction: cad_from_robot.transform_vector3(-normal).to_array(),
+            };
+            let control = pipeline
+                .tag(
+                    &data.cad,
+                    &[click],
+                    "clicks.json",
+                    &mut weldpath::plan::NoHooks,
+                )
+                .unwrap();
+            let moved = move_onto_scan(&scan, &control[0], &robot_from_cad, &config);
+            eprintln!("{name}: hole at {hole:?}: with the CAD {moved:?}");
+            assert!(
+                matches!(moved, Err(TranslationFailure::Missed)),
+                "{name}: with the CAD, the hole at {hole:?} was crossed: {moved:?}"
+            );
+        }
+    }
+    assert_eq!(tried, 4, "the real holes of 30 cells or more");
+}
