@@ -85,10 +85,15 @@ pub fn sample_dir(seed: u64) -> tempfile::TempDir {
 /// so on the terminal even when it passes. Under `CI` (where `shared/` is always beside the
 /// clone) a missing file panics instead of skipping.
 pub fn shared_data_file(relative: &str) -> Option<Vec<u8>> {
-    let path = format!(
-        "{}/../../shared/data/{relative}",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    // `WELDPATH_SHARED_DATA` names the folder when the clone is not beside `shared/` (a git
+    // worktree elsewhere).
+    let path = match std::env::var_os("WELDPATH_SHARED_DATA") {
+        Some(dir) => format!("{}/{relative}", dir.to_string_lossy()),
+        None => format!(
+            "{}/../../shared/data/{relative}",
+            env!("CARGO_MANIFEST_DIR")
+        ),
+    };
     match std::fs::read(&path) {
         Ok(bytes) => Some(bytes),
         // CI has shared/ beside the clone: there a missing file is a failure, not a skip.
