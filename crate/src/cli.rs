@@ -608,6 +608,9 @@ fn run_reconstruct(args: &ReconstructArgs) -> Result<i32, Failure> {
             "left unindexed: {} groups of stripes not tied to the reference (beyond an occlusion), {} whose reference candidates disagree",
             stats.groups_without_reference, stats.groups_with_disagreeing_references
         );
+        if let Some(region) = stats.largest_unindexed {
+            say!("the largest: {region}");
+        }
     }
     say!("wrote {}", display(&args.out));
     Ok(EXIT_GO)

@@ -144,7 +144,7 @@ fn noisy_images_of_the_sample_part_meet_the_figures() {
 }
 
 #[test]
-fn a_box_in_front_of_a_plane_is_left_unindexed_not_wrong() {
+fn a_box_beyond_the_reference_is_left_unindexed_not_wrong() {
     // Scanner frame = robot frame. A wall 555 mm away, a box floating 75 mm in front of it in
     // the lower left, clear of the reference stripe, turned about the optical axis; its
     // upper and right edges hide the wall and cast shadows the camera sees.
@@ -187,10 +187,30 @@ fn a_box_in_front_of_a_plane_is_left_unindexed_not_wrong() {
         );
         assert!(box_samples > 2_000, "the box must be in view");
         assert_eq!(score.wrong_segments, 0, "{score:?}");
-        // The box's stripes cannot be tied to the reference across the occlusion.
+        // The box's stripes cannot be tied to the reference across the occlusion: the
+        // reference does not cross it (a box that it crosses is indexed, see
+        // stripe_scenes.rs). The largest such group is the box's, and says so (issue 12).
         assert!(
             box_indexed * 10 < box_samples,
             "{box_indexed} of {box_samples}"
+        );
+        let region = rec
+            .stats
+            .largest_unindexed
+            .expect("the box is left unindexed");
+        assert_eq!(region.why, scanner::Unindexed::NoReference, "{region:?}");
+        let box_columns: Vec<u32> = sim
+            .visible_samples()
+            .filter(|s| on_box(s.point_in_scanner))
+            .map(|s| s.column)
+            .collect();
+        let (lo, hi) = (
+            *box_columns.iter().min().unwrap(),
+            *box_columns.iter().max().unwrap(),
+        );
+        assert!(
+            region.first_column + 20 >= lo && region.last_column <= hi + 20,
+            "{region:?}, the box in columns {lo} to {hi}"
         );
         // The wall is still reconstructed.
         let wall = sim

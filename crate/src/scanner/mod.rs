@@ -83,7 +83,10 @@ use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 
 pub use crate::io::image::{Pixels, StripeImage};
-pub use reconstruct::{reconstruct, Centre, Detection, Reconstruction, Segment, Stats, Traces};
+pub use reconstruct::{
+    reconstruct, Centre, Detection, Reconstruction, Segment, Stats, Traces, Unindexed,
+    UnindexedRegion,
+};
 pub use simulate::{
     simulate, BitDepth, ImageModel, Score, Simulation, TruthSample, MATCH_PX, NO_STRIPE,
 };
@@ -444,8 +447,12 @@ pub fn patch(reconstruction: Reconstruction, file: &str) -> Result<Mesh> {
             stats.centres
         )
     } else {
+        let region = stats
+            .largest_unindexed
+            .map(|r| format!("; {r}"))
+            .unwrap_or_default();
         format!(
-            "{} stripe centres found but fewer than {MIN_PATCH_POINTS} could be numbered from the reference stripe: the image may be of another scanner, or the part too broken up by shadows",
+            "{} stripe centres found but fewer than {MIN_PATCH_POINTS} could be numbered from the reference stripe: the image may be of another scanner, or the part too broken up by shadows{region}",
             stats.centres
         )
     };

@@ -4,6 +4,8 @@
 //! Entry point: [`index_segments`].
 
 use super::adjacency::Edge;
+use serde::Serialize;
+
 use super::{Detection, Segment, Stats, NONE};
 
 /// An edge is strong when its segments are stacked over at least this fraction of the columns
@@ -25,6 +27,16 @@ const MAX_ROUNDS: usize = 256;
 /// Most restarts of the joining step; beyond them, every group still in conflict is left
 /// unindexed.
 const MAX_RESTARTS: usize = 400;
+
+/// Most rounds of splitting groups whose reference candidates disagree.
+const MAX_SPLIT_ROUNDS: usize = 32;
+
+/// A group is split only where the cut weighs at most this fraction's inverse of the links
+/// within either part.
+const CLEAN_CUT_FACTOR: u64 = 4;
+
+/// Most augmenting paths of one least cut.
+const MAX_AUGMENTATIONS: usize = 10_000;
 
 /// A conflicting edge weaker than this fraction of the weakest edge it contradicts is taken as
 /// noise and dropped alone.
@@ -230,31 +242,31 @@ fn merge_unanimous(sets: &mut OffsetSets, weak: &[Edge], min_votes: u64) {
     }
 }
 
-/// Step 4: the stripe index of every segment.
-pub(super) fn index_segments(
-    segments: &[Segment],
+/// Step 4, the groups: strong edges first (conflicts resolved by cutting, see the module
+/// docs of [`super`]), then the weak edges where they agree. `cut` marks the edges (indices
+/// into `all_edges`) left out. Returns the groups, the segments whose group could not be made
+/// consistent, and the conflicts resolved.
+fn build_groups(
+    count: usize,
     all_edges: &[Edge],
-    reference: &[bool],
-    reference_index: i32,
+    is_strong: &[bool],
+    cut: &[bool],
     det: &Detection,
-    stats: &mut Stats,
-) -> Vec<Option<i32>> {
-    let count = segments.len();
-    // Strong edges: two segments stacked over most of the columns they share.
-    let strong = |e: &Edge| {
-        let (sa, sb) = (&segments[e.a as usize], &segments[e.b as usize]);
-        let shared = sa.last_column.min(sb.last_column) as i64
-            - sa.first_column.max(sb.first_column) as i64
-            + 1;
-        e.offset != 0
-            && e.support >= STRONG_COLUMNS * det.min_segment_px
-            && e.support as f64 >= STRONG_FRACTION * shared as f64
+) -> (OffsetSets, Vec<u32>, usize) {
+    let pick = |strong: bool| -> Vec<Edge> {
+        all_edges
+            .iter()
+            .zip(is_strong.iter().zip(cut))
+            .filter(|(_, (&s, &c))| s == strong && !c)
+            .map(|(e, _)| *e)
+            .collect()
     };
-    let edges: Vec<Edge> = all_edges.iter().copied().filter(|e| strong(e)).collect();
-    let weak: Vec<Edge> = all_edges.iter().copied().filter(|e| !strong(e)).collect();
+    let edges = pick(true);
+    let weak = pick(false);
     let edges = &edges[..];
     let mut banned = vec![false; edges.len()];
     let mut unresolved = Vec::new();
+    let mut conflicts = 0;
     let mut restart = 0;
     let mut sets = loop {
         let mut sets = OffsetSets::new(count);
@@ -295,7 +307,7 @@ pub(super) fn index_segments(
                         unresolved.push(a);
                         continue;
                     }
-                    stats.conflicts += 1;
+                    conflicts += 1;
                     let Edge { a: wa, b: wb, .. } = edges[weakest];
                     let side_a = tree_side(count, edges, &tree, weakest, wa);
                     let side_b = tree_side(count, edges, &tree, weakest, wb);
@@ -318,25 +330,230 @@ pub(super) fn index_segments(
         restart += 1;
     };
     merge_unanimous(&mut sets, &weak, det.min_segment_px as u64);
-    // Each group's offset from its reference segments.
-    let mut group_offset: Vec<Option<Option<i32>>> = vec![None; count];
-    for s in 0..count as u32 {
-        if !reference[s as usize] {
-            continue;
+    (sets, unresolved, conflicts)
+}
+
+/// The edges of a least-weight cut between the segments `sources` and `sinks` over `edges`
+/// (indices into `all_edges`; weight = support): max flow by shortest augmenting paths
+/// (Edmonds–Karp), the cut being the edges from the segments the source still reaches to the
+/// rest. `None` when the cut is not clean: weighing more than 1 / [`CLEAN_CUT_FACTOR`] of the
+/// edges within either side (a false reference candidate inside one surface is cut off only
+/// by all of its own links).
+fn least_cut(
+    all_edges: &[Edge],
+    edges: &[usize],
+    sources: &[u32],
+    sinks: &[u32],
+) -> Option<Vec<usize>> {
+    use std::collections::HashMap;
+    let mut local: HashMap<u32, usize> = HashMap::new();
+    let (source, sink) = (0usize, 1usize);
+    let node = |s: u32, local: &mut HashMap<u32, usize>| {
+        let next = local.len() + 2;
+        *local.entry(s).or_insert(next)
+    };
+    // Arcs in pairs (arc ^ 1 is its reverse): (to, residual capacity).
+    let mut arcs: Vec<(usize, u64)> = Vec::new();
+    let mut ends: Vec<(usize, usize)> = Vec::new();
+    for &e in edges {
+        let Edge { a, b, support, .. } = all_edges[e];
+        let (x, y) = (node(a, &mut local), node(b, &mut local));
+        ends.push((x, y));
+        arcs.push((y, support as u64));
+        arcs.push((x, support as u64));
+    }
+    const ENDLESS: u64 = u64::MAX / 4;
+    for &s in sources {
+        let x = node(s, &mut local);
+        arcs.push((x, ENDLESS));
+        arcs.push((source, 0));
+        ends.push((source, x));
+    }
+    for &s in sinks {
+        let x = node(s, &mut local);
+        arcs.push((sink, ENDLESS));
+        arcs.push((x, 0));
+        ends.push((x, sink));
+    }
+    let n = local.len() + 2;
+    let mut out: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (k, &(x, y)) in ends.iter().enumerate() {
+        out[x].push(2 * k);
+        out[y].push(2 * k + 1);
+    }
+    let reach = |arcs: &[(usize, u64)], via: &mut Vec<usize>| {
+        via.clear();
+        via.resize(n, usize::MAX);
+        via[source] = usize::MAX - 1;
+        let mut queue = std::collections::VecDeque::from([source]);
+        while let Some(x) = queue.pop_front() {
+            for &arc in &out[x] {
+                let (y, capacity) = arcs[arc];
+                if capacity > 0 && via[y] == usize::MAX {
+                    via[y] = arc;
+                    queue.push_back(y);
+                }
+            }
         }
-        let (root, offset) = sets.find(s);
-        let implied = reference_index - offset;
-        let slot = &mut group_offset[root as usize];
-        *slot = match *slot {
-            None => Some(Some(implied)),
-            Some(Some(o)) if o == implied => Some(Some(o)),
-            _ => Some(None),
-        };
+    };
+    let mut via = Vec::new();
+    for _ in 0..MAX_AUGMENTATIONS {
+        reach(&arcs, &mut via);
+        if via[sink] == usize::MAX {
+            break;
+        }
+        let mut bottleneck = ENDLESS;
+        let mut y = sink;
+        while y != source {
+            let arc = via[y];
+            bottleneck = bottleneck.min(arcs[arc].1);
+            y = arcs[arc ^ 1].0;
+        }
+        let mut y = sink;
+        while y != source {
+            let arc = via[y];
+            arcs[arc].1 -= bottleneck;
+            arcs[arc ^ 1].1 += bottleneck;
+            y = arcs[arc ^ 1].0;
+        }
     }
-    for a in unresolved.iter().copied() {
-        let (root, _) = sets.find(a);
-        group_offset[root as usize] = Some(None);
+    reach(&arcs, &mut via);
+    let reached = |x: usize| via[x] != usize::MAX;
+    // The cut, and the weight of the edges left on either side of it.
+    let (mut cut, mut weight, mut inside) = (Vec::new(), 0u64, [0u64; 2]);
+    for (&e, &(x, y)) in edges.iter().zip(&ends) {
+        let support = all_edges[e].support as u64;
+        match (reached(x), reached(y)) {
+            (true, true) => inside[0] += support,
+            (false, false) => inside[1] += support,
+            _ => {
+                cut.push(e);
+                weight += support;
+            }
+        }
     }
+    // A clean split: the cut is much weaker than what holds either side together.
+    (weight * CLEAN_CUT_FACTOR <= inside[0].min(inside[1])).then_some(cut)
+}
+
+/// Why a group of segments was left unindexed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Unindexed {
+    /// No segment of the group was recognised as the reference stripe and nothing ties it to
+    /// one that was (it lies beyond an occlusion or a shadow).
+    NoReference,
+    /// Its reference candidates imply different indices and no clean cut separates them.
+    DisagreeingReferences,
+}
+
+/// For an unindexed segment: its group (a segment standing for it) and why.
+pub(super) type GroupLeft = Option<(u32, Unindexed)>;
+
+/// Step 4: the stripe index of every segment, and for the unindexed ones their group (a
+/// segment index standing for it) and why.
+pub(super) fn index_segments(
+    segments: &[Segment],
+    all_edges: &[Edge],
+    reference: &[bool],
+    reference_index: i32,
+    det: &Detection,
+    stats: &mut Stats,
+) -> (Vec<Option<i32>>, Vec<GroupLeft>) {
+    let count = segments.len();
+    // Strong edges: two segments stacked over most of the columns they share.
+    let is_strong: Vec<bool> = all_edges
+        .iter()
+        .map(|e| {
+            let (sa, sb) = (&segments[e.a as usize], &segments[e.b as usize]);
+            let shared = sa.last_column.min(sb.last_column) as i64
+                - sa.first_column.max(sb.first_column) as i64
+                + 1;
+            e.offset != 0
+                && e.support >= STRONG_COLUMNS * det.min_segment_px
+                && e.support as f64 >= STRONG_FRACTION * shared as f64
+        })
+        .collect();
+    let mut cut = vec![false; all_edges.len()];
+    let mut round = 0;
+    let (mut sets, group_offset) = loop {
+        let (mut sets, unresolved, conflicts) =
+            build_groups(count, all_edges, &is_strong, &cut, det);
+        stats.conflicts = conflicts;
+        // Each group's reference candidates: the group's label each implies, weighed by centres.
+        let mut candidates: Vec<Vec<(i32, u64, u32)>> = vec![Vec::new(); count];
+        for s in 0..count as u32 {
+            if reference[s as usize] {
+                let (root, offset) = sets.find(s);
+                candidates[root as usize].push((
+                    reference_index - offset,
+                    segments[s as usize].centres as u64,
+                    s,
+                ));
+            }
+        }
+        let mut group_offset: Vec<Option<Option<i32>>> = vec![None; count];
+        let mut disagreeing = Vec::new();
+        for (root, list) in candidates.iter().enumerate() {
+            let Some(&(first, ..)) = list.first() else {
+                continue;
+            };
+            if list.iter().all(|c| c.0 == first) {
+                group_offset[root] = Some(Some(first));
+            } else {
+                group_offset[root] = Some(None);
+                disagreeing.push(root as u32);
+            }
+        }
+        for a in unresolved.iter().copied() {
+            let (root, _) = sets.find(a);
+            group_offset[root as usize] = Some(None);
+        }
+        if disagreeing.is_empty() || round == MAX_SPLIT_ROUNDS {
+            break (sets, group_offset);
+        }
+        round += 1;
+        // Split every group whose candidates disagree at its least-weight cut between the two
+        // heaviest labels' candidates, over the edges that agree with the group's labels.
+        let mut inside: Vec<Vec<usize>> = vec![Vec::new(); count];
+        for (e, edge) in all_edges.iter().enumerate() {
+            if cut[e] {
+                continue;
+            }
+            let (ra, pa) = sets.find(edge.a);
+            let (rb, pb) = sets.find(edge.b);
+            if ra == rb && pb - pa == edge.offset {
+                inside[ra as usize].push(e);
+            }
+        }
+        let mut split = false;
+        for root in disagreeing {
+            let list = &candidates[root as usize];
+            let mut weights: Vec<(i32, u64)> = Vec::new();
+            for &(label, weight, _) in list {
+                match weights.iter_mut().find(|w| w.0 == label) {
+                    Some(w) => w.1 += weight,
+                    None => weights.push((label, weight)),
+                }
+            }
+            weights.sort_by(|x, y| y.1.cmp(&x.1).then(x.0.cmp(&y.0)));
+            let of = |label: i32| -> Vec<u32> {
+                list.iter().filter(|c| c.0 == label).map(|c| c.2).collect()
+            };
+            let (sources, sinks) = (of(weights[0].0), of(weights[1].0));
+            let Some(edges) = least_cut(all_edges, &inside[root as usize], &sources, &sinks) else {
+                continue;
+            };
+            stats.split_links += edges.len();
+            for e in edges {
+                cut[e] = true;
+                split = true;
+            }
+        }
+        if !split {
+            break (sets, group_offset);
+        }
+    };
     // Group sizes, to count the groups left unindexed (fragments of a few centres aside).
     let mut group_centres = vec![0u32; count];
     for s in 0..count as u32 {
@@ -345,28 +562,34 @@ pub(super) fn index_segments(
     }
     let mut roots_seen = vec![false; count];
     let mut labels = Vec::with_capacity(count);
+    let mut why = Vec::with_capacity(count);
     for s in 0..count as u32 {
         let (root, offset) = sets.find(s);
         let first = !roots_seen[root as usize]
             && group_centres[root as usize] >= det.min_segment_px * STRONG_COLUMNS;
         roots_seen[root as usize] = true;
         match group_offset[root as usize] {
-            Some(Some(o)) => labels.push(Some(o + offset)),
+            Some(Some(o)) => {
+                labels.push(Some(o + offset));
+                why.push(None);
+            }
             Some(None) => {
                 if first {
                     stats.groups_with_disagreeing_references += 1;
                 }
                 labels.push(None);
+                why.push(Some((root, Unindexed::DisagreeingReferences)));
             }
             None => {
                 if first {
                     stats.groups_without_reference += 1;
                 }
                 labels.push(None);
+                why.push(Some((root, Unindexed::NoReference)));
             }
         }
     }
-    labels
+    (labels, why)
 }
 
 #[cfg(test)]
@@ -415,7 +638,7 @@ mod tests {
                 .then((x.a, x.b, x.offset).cmp(&(y.a, y.b, y.offset)))
         });
         let mut stats = Stats::default();
-        let labels = index_segments(segments, &edges, reference, 45, &detection(), &mut stats);
+        let (labels, _) = index_segments(segments, &edges, reference, 45, &detection(), &mut stats);
         (labels, stats)
     }
 
@@ -467,7 +690,8 @@ mod tests {
 
     #[test]
     fn disagreeing_reference_candidates_leave_the_group_unindexed() {
-        // Two candidates two stripes apart in one group: either could be the reference.
+        // Two candidates two stripes apart in one group: either could be the reference, and
+        // no cut between them is clean (it weighs as much as the links either side).
         let segments = vec![segment(0, 99); 4];
         let edges = vec![
             edge(0, 1, -1, 100),
@@ -486,6 +710,30 @@ mod tests {
         ];
         let (labels, _) = index(&segments, edges, &[true, false, false, false]);
         assert_eq!(labels, vec![Some(45), Some(44), Some(43), Some(42)]);
+    }
+
+    #[test]
+    fn a_group_whose_candidates_disagree_is_split_at_its_weakest_links() {
+        // Issue 12: a table (0 to 3) and a block standing on it (4 to 7), the reference
+        // stripe crossing both (1 and 5), tied by one wrong link (3 -> 4, 30 columns) that
+        // takes the block's top stripe for the one under the table's. The least cut between
+        // the two candidates is that link, much weaker than either side: each side takes its
+        // own reference.
+        let segments = vec![segment(0, 99); 8];
+        let mut edges = Vec::new();
+        for first in [0, 4] {
+            for k in first..first + 3 {
+                edges.push(edge(k, k + 1, -1, 100));
+            }
+        }
+        edges.push(edge(3, 4, 0, 30));
+        let reference = [false, true, false, false, false, true, false, false];
+        let (labels, stats) = index(&segments, edges, &reference);
+        let side = [Some(46), Some(45), Some(44), Some(43)];
+        assert_eq!(labels[..4], side);
+        assert_eq!(labels[4..], side);
+        assert_eq!(stats.split_links, 1);
+        assert_eq!(stats.groups_with_disagreeing_references, 0);
     }
 
     #[test]

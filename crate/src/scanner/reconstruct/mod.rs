@@ -22,13 +22,16 @@
 //!    [`Detection::min_segment_px`] centres.
 //! 3. **Adjacency** (`adjacency.rs`). Within a column, successive centres on one continuous surface are
 //!    successive stripes (index down by one per centre downwards). A gap counts only when it is
-//!    regular: within the range of the gaps just above and below it, widened by
-//!    [`Detection::max_gap_ratio`] (on a continuous surface a gap averages the spacings of the
-//!    faces it spans; an occlusion shows as a gap out of line, often the width of the
-//!    projector's shadow the camera sees). Each pair of segments so stacked is an edge (index
+//!    regular: within [`Detection::max_gap_ratio`] of the gap just above or below it, or
+//!    between those two when they are within a factor 2 of each other (on a continuous
+//!    surface a gap averages the spacings of the faces it spans; an occlusion shows as a gap
+//!    out of line, often the width of the projector's shadow the camera sees, and a gap next
+//!    to one out of line may hide a stripe). Each pair of segments so stacked is an edge (index
 //!    offset 1) weighted by the columns it was seen in; each weak link is an edge of offset 0
-//!    weighted by a quarter of the shorter segment. The reference segments are recognised here
-//!    (see [`super`]).
+//!    weighted by a quarter of the shorter segment, unless its step jumps out of the range of
+//!    the slopes on either side (a stripe is continuous across a fold; one that ends where
+//!    another goes on a pixel away, at a pocket's rim, is not the same stripe). The reference
+//!    segments are recognised here (see [`super`]).
 //! 4. **Indices** (`indices.rs`). *Strong* edges (segments stacked over at least half of the columns they
 //!    share, and over three times `min_segment_px`: neighbouring stripes of one surface are
 //!    stacked wherever both exist, a near and a far stripe at an occluding edge only briefly)
@@ -39,9 +42,17 @@
 //!    through the weak edges between them, but only where those agree: at least 90 % of their
 //!    weight (and `min_segment_px` columns) must imply one offset; the links across an
 //!    occluding edge imply several, and the groups stay apart. Each group takes its offset from
-//!    its reference segments ([`super::Reference`]); a group with none, or whose reference
-//!    candidates disagree, stays unindexed.
-//! 5. **Points and mesh** (`points.rs`). Eq. 7 for every indexed centre, moved to robot coordinates, and two
+//!    its reference segments ([`super::Reference`]). A group whose reference candidates
+//!    disagree (a part on a table, tied to it by a wrong link) is split at the least-weight
+//!    cut between the candidates of its two heaviest labels (max flow over the links that
+//!    agree with the group), when that cut weighs at most a quarter of the links within either
+//!    side, and the groups are built again without the cut links; each part then takes its
+//!    own reference's index. A group with no candidate, or still disagreeing, stays unindexed
+//!    ([`Stats::largest_unindexed`] says where and why).
+//! 5. **Points and mesh** (`points.rs`). Eq. 7 for every indexed centre, moved to robot coordinates, except
+//!    where two centres of a column a regular gap apart do not have successive indices (a
+//!    segment running on from a block's top edge onto the table behind, where a stripe of each
+//!    meet end to end: issue 12's points 1 to 3 mm off); and two
 //!    triangles per quad of centres (stripes n and n + 1, columns c and c + 1; one triangle
 //!    when a corner is missing) whose edges are shorter than [`Detection::max_edge_stripes`]
 //!    stripe spacings at that depth.
@@ -62,8 +73,9 @@ use crate::mesh::Mesh;
 use adjacency::{stack_columns, weak_edges};
 use centres::{by_column, detect};
 use indices::index_segments;
+pub use indices::Unindexed;
 pub(crate) use points::mesh_stripes;
-use points::{mesh_grid, points, Points};
+use points::{disputed, mesh_grid, points, Points};
 use segments::{link_columns, segments_of};
 
 /// "None" in the `u32` indices of this module.
@@ -224,11 +236,86 @@ pub struct Stats {
     pub groups_without_reference: usize,
     /// Such groups left unindexed because their reference candidates disagree.
     pub groups_with_disagreeing_references: usize,
+    /// The largest group of stripes left unindexed (most centres), where and why.
+    pub largest_unindexed: Option<UnindexedRegion>,
+    /// Links cut to split groups whose reference candidates disagreed (each part then takes
+    /// its index from its own candidates).
+    pub split_links: usize,
+    /// Indexed centres left out of the mesh because the next centre of their column, a
+    /// regular gap away, does not have the next index (one of the two is on another surface).
+    pub disputed_centres: usize,
     /// Centres left out of the mesh because another centre of the same column has the same
     /// index.
     pub duplicates: usize,
     /// Triangles of the patch.
     pub triangles: usize,
+}
+
+/// Where a group of stripes left unindexed lies in the image, and why it was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct UnindexedRegion {
+    /// First image column of its centres.
+    pub first_column: u32,
+    /// Last image column.
+    pub last_column: u32,
+    /// First image row (rounded down).
+    pub first_row: u32,
+    /// Last image row (rounded up).
+    pub last_row: u32,
+    /// Its centres.
+    pub centres: u32,
+    /// Why it was left unindexed.
+    pub why: Unindexed,
+}
+
+impl std::fmt::Display for UnindexedRegion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let why = match self.why {
+            Unindexed::NoReference => {
+                "nothing ties them to the reference stripe (they lie beyond an occlusion or a shadow, or the reference stripe does not cross that surface)"
+            }
+            Unindexed::DisagreeingReferences => {
+                "stripes recognised there as the reference imply different numbers and no clean cut separates them"
+            }
+        };
+        write!(
+            f,
+            "{} stripe centres in columns {} to {}, rows {} to {} were left unnumbered: {why}",
+            self.centres, self.first_column, self.last_column, self.first_row, self.last_row
+        )
+    }
+}
+
+/// The largest unindexed group's region, from each segment's group and reason.
+fn largest_unindexed(
+    peaks: &[centres::Peak],
+    peak_segment: &[u32],
+    why: &[indices::GroupLeft],
+) -> Option<UnindexedRegion> {
+    use std::collections::HashMap;
+    let mut regions: HashMap<u32, UnindexedRegion> = HashMap::new();
+    for (p, &s) in peaks.iter().zip(peak_segment) {
+        let Some(&Some((root, reason))) = why.get(s as usize) else {
+            continue;
+        };
+        let (lo, hi) = (p.row.floor().max(0.0) as u32, p.row.ceil().max(0.0) as u32);
+        let r = regions.entry(root).or_insert(UnindexedRegion {
+            first_column: p.column,
+            last_column: p.column,
+            first_row: lo,
+            last_row: hi,
+            centres: 0,
+            why: reason,
+        });
+        r.first_column = r.first_column.min(p.column);
+        r.last_column = r.last_column.max(p.column);
+        r.first_row = r.first_row.min(lo);
+        r.last_row = r.last_row.max(hi);
+        r.centres += 1;
+    }
+    regions
+        .into_values()
+        .max_by_key(|r| (r.centres, std::cmp::Reverse((r.first_column, r.first_row))))
 }
 
 /// The result of [`reconstruct()`].
@@ -327,7 +414,7 @@ pub fn reconstruct(
     let (peaks, column_start) = by_column(peaks, w);
     let (links, weak) = link_columns(&peaks, &column_start, w, det);
     let (peak_segment, mut segments) = segments_of(&peaks, &column_start, &links, &weak, w, det);
-    let adjacency = stack_columns(&peaks, &column_start, &peak_segment, segments.len(), w, det);
+    let mut adjacency = stack_columns(&peaks, &column_start, &peak_segment, segments.len(), w, det);
     let mut stats = Stats {
         centres: peaks.len(),
         segments: segments.len(),
@@ -337,14 +424,14 @@ pub fn reconstruct(
         s.reference = *r;
     }
     stats.reference_segments = adjacency.reference.iter().filter(|r| **r).count();
-    let mut edges = adjacency.edges;
-    edges.extend(weak_edges(&weak, &peak_segment, &segments));
+    let mut edges = std::mem::take(&mut adjacency.edges);
+    edges.extend(weak_edges(&weak, &peaks, &links, &peak_segment, &segments));
     edges.sort_by(|x, y| {
         y.support
             .cmp(&x.support)
             .then((x.a, x.b, x.offset).cmp(&(y.a, y.b, y.offset)))
     });
-    let labels = index_segments(
+    let (labels, why) = index_segments(
         &segments,
         &edges,
         &adjacency.reference,
@@ -356,8 +443,15 @@ pub fn reconstruct(
         s.stripe = *l;
     }
     stats.indexed_segments = labels.iter().filter(|l| l.is_some()).count();
+    stats.largest_unindexed = largest_unindexed(&peaks, &peak_segment, &why);
 
-    // Eq. 7 for every indexed centre.
+    // Eq. 7 for every indexed centre that agrees with its column.
+    let disputed = disputed(
+        &peak_segment,
+        &labels,
+        &adjacency.regular_below,
+        &mut stats.disputed_centres,
+    );
     let Points {
         centres,
         items,
@@ -366,6 +460,7 @@ pub fn reconstruct(
         &peaks,
         &peak_segment,
         &labels,
+        &disputed,
         calibration,
         robot_from_scanner,
     );

@@ -18,22 +18,54 @@ pub(super) struct Points {
     pub(super) positions: Vec<Vec3>,
 }
 
-/// Step 5's points: eq. 7 for every indexed centre whose profile is whole, moved to robot
-/// coordinates.
+/// The indexed centres that disagree with their column: a centre and the next one of its
+/// column, a regular gap apart (successive stripes of one surface, step 3), whose indices do
+/// not count down by one. One of them belongs to a segment that runs on from one surface onto
+/// another where a stripe of each meet end to end (a block's top edge over the table behind);
+/// neither gives a point.
+pub(super) fn disputed(
+    peak_segment: &[u32],
+    labels: &[Option<i32>],
+    regular_below: &[bool],
+    stats_disputed: &mut usize,
+) -> Vec<bool> {
+    let label = |i: usize| {
+        let s = peak_segment[i];
+        (s != NONE).then(|| labels[s as usize]).flatten()
+    };
+    let mut disputed = vec![false; peak_segment.len()];
+    for i in 0..peak_segment.len().saturating_sub(1) {
+        if !regular_below[i] {
+            continue;
+        }
+        if let (Some(a), Some(b)) = (label(i), label(i + 1)) {
+            if a - b != 1 {
+                disputed[i] = true;
+                disputed[i + 1] = true;
+            }
+        }
+    }
+    *stats_disputed = disputed.iter().filter(|d| **d).count();
+    disputed
+}
+
+/// Step 5's points: eq. 7 for every indexed centre whose profile is whole and that is not
+/// [`disputed`], moved to robot coordinates.
 pub(super) fn points(
     peaks: &[Peak],
     peak_segment: &[u32],
     labels: &[Option<i32>],
+    disputed: &[bool],
     calibration: &Calibration,
     robot_from_scanner: &DAffine3,
 ) -> Points {
     let mut centres: Vec<Centre> = Vec::with_capacity(peaks.len());
     let mut items: Vec<(i32, u32, DVec3)> = Vec::new();
     let mut positions = Vec::new();
-    for (p, &seg) in peaks.iter().zip(peak_segment) {
+    for ((p, &seg), &disputed) in peaks.iter().zip(peak_segment).zip(disputed) {
         let stripe = (seg != NONE).then(|| labels[seg as usize]).flatten();
         let point = stripe
-            .filter(|_| p.whole)
+            .filter(|_| p.whole && !disputed)
             .and_then(|n| calibration.point_in_scanner(p.column as f64, p.row, n as f64));
         let vertex = point.map(|q| {
             items.push((stripe.unwrap_or(0), p.column, q));
