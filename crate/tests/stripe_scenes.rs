@@ -396,7 +396,6 @@ fn figures(scene: &Mesh, surface: &Surface, c: &Calibration, rec: &Reconstructio
         }
     }
     let points = rec.mesh.positions.len();
-    assert!(points > 0);
     let crossings = reachable_crossings(scene, c);
     let mut found: HashMap<(u32, i32), Vec<f64>> = HashMap::new();
     for centre in &rec.centres {
@@ -480,10 +479,14 @@ fn assert_targets(label: &str, f: &Figures) {
 }
 
 /// Issue 12's targets on every scene, both image models (the module's docs). NOT MET YET, so
-/// ignored: run it with `cargo test --release -p weldpath --test stripe_scenes -- --ignored
-/// --nocapture targets`. What fails: segments tied to the reference through a stack of two
-/// stripes across a hidden one (a pocket's rim, a block's top edge over the table: offset 2
-/// taken for 1) are indexed one off, 1.5 to 5 mm from the surface; the second model's
+/// ignored: run it with `WELDPATH_SHARED_DATA=... cargo test --release -p weldpath --test
+/// stripe_scenes -- --ignored --nocapture targets` (`SCENE=steep` for one scene). What fails
+/// (2026-12-18): runs of segments tied to the reference through a stack of two stripes
+/// across a hidden one (a pocket's rim, a block's top edge over the table: an offset of two
+/// taken for one) are indexed one off, 1.5 to 5 mm from the surface, up to a few hundred
+/// points an image;
+/// on the steep table with the simulator's noisy image the one group's reference candidates
+/// disagree and no cut between them is clean, so nothing is indexed; the second model's
 /// raised-cosine profile and textured albedo break stripes into more, shorter segments, and
 /// coverage falls to 52 to 94 %.
 #[test]
