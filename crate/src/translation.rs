@@ -49,13 +49,15 @@ pub struct Translated {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, thiserror::Error)]
 pub enum TranslationFailure {
     /// The ray passes no scanned surface.
-    #[error("its approach ray does not meet the scan (the weld area is not scanned there)")]
+    #[error("its approach ray does not meet the scan (the weld area is not scanned there): scan the weld area, from the side the torch approaches")]
     Missed,
     /// Too few scan points around the hit agree with the surface.
-    #[error("the scan is too sparse or too rough where its approach ray meets it")]
+    #[error("the scan is too sparse or too rough where its approach ray meets it: scan the weld area closer or denser")]
     Sparse,
     /// The ray grazes the surface.
-    #[error("its approach ray grazes the scanned surface")]
+    #[error(
+        "its approach ray grazes the scanned surface: click the weld point from a steeper angle"
+    )]
     Grazing,
 }
 
