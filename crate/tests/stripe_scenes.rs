@@ -597,6 +597,26 @@ fn a_block_on_a_table_gives_the_table_and_the_block() {
     }
 }
 
+/// Issue 12: on the block standing on the table (40 degrees, the simulator's realistic camera)
+/// a run of segments was tied to the reference through two stripes stacked across two hidden
+/// ones and came out two stripes off, 2 to 4 mm from the surface; a weak link contradicts its
+/// indices, and the run is now left unindexed (RMS 0.096 mm before, under 0.08 now; the
+/// coverage stays).
+#[test]
+fn a_run_contradicted_by_an_edge_is_left_unindexed() {
+    let c = scanner::sample_calibration();
+    let Some(mesh) = scene(40.0, &[("featuretype.STL", 0.0, 0.0, 20.0)]) else {
+        return;
+    };
+    let sim = scanner::simulate(&mesh, &c, &DAffine3::IDENTITY, &ImageModel::realistic(), 7);
+    let f = check("block on the table", &mesh, &c, &sim.image);
+    let rec = scanner::reconstruct(&sim.image, &c, &DAffine3::IDENTITY, "x.png").unwrap();
+    assert!(rec.stats.contradicted_segments > 0, "{:?}", rec.stats);
+    assert!(f.rms_mm <= 0.08, "{f:?}");
+    assert!(f.coverage >= 0.98, "{f:?}");
+    assert!(f.far <= 130, "{f:?}");
+}
+
 /// Issue 12, bad input: an image whose stripes cannot be tied to the reference says where and
 /// why. An angled block on a table at 25 degrees, turned 20: the reference candidates of the
 /// one group imply different numbers and no clean cut separates them.

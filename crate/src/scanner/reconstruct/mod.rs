@@ -49,6 +49,13 @@
 //!    side, and the groups are built again without the cut links; each part then takes its
 //!    own reference's index. A group with no candidate, or still disagreeing, stays unindexed
 //!    ([`Stats::largest_unindexed`] says where and why).
+//!    Step 4b (`verify.rs`): the indexed segments are joined along the edges their indices
+//!    agree with, strongest first; an edge of at least `min_segment_px` columns that
+//!    contradicts the indices across it (a run tied to the reference through two stripes
+//!    stacked across a hidden one, one or two stripes off) has the weakest joining edge on
+//!    its cycle cut, and the lighter side is left unindexed when it is a short run (at most a
+//!    twentieth of the other side, no reference segment of its own)
+//!    ([`Stats::contradicted_segments`]).
 //! 5. **Points and mesh** (`points.rs`). Eq. 7 for every indexed centre, moved to robot coordinates, except
 //!    where two centres of a column a regular gap apart do not have successive indices (a
 //!    segment running on from a block's top edge onto the table behind, where a stripe of each
@@ -62,6 +69,7 @@ mod centres;
 mod indices;
 mod points;
 mod segments;
+mod verify;
 
 use glam::DAffine3;
 use serde::{Deserialize, Serialize};
@@ -77,6 +85,7 @@ pub use indices::Unindexed;
 pub(crate) use points::mesh_stripes;
 use points::{disputed, mesh_grid, points, Points};
 use segments::{link_columns, segments_of};
+use verify::unindex_contradicted;
 
 /// "None" in the `u32` indices of this module.
 const NONE: u32 = u32::MAX;
@@ -241,6 +250,10 @@ pub struct Stats {
     /// Links cut to split groups whose reference candidates disagreed (each part then takes
     /// its index from its own candidates).
     pub split_links: usize,
+    /// Segments left unindexed after indexing because an edge of at least `min_segment_px`
+    /// columns contradicts their indices (step 4b): the run they belong to was tied to the
+    /// reference by a stack across a hidden stripe.
+    pub contradicted_segments: usize,
     /// Indexed centres left out of the mesh because the next centre of their column, a
     /// regular gap away, does not have the next index (one of the two is on another surface).
     pub disputed_centres: usize,
@@ -431,13 +444,21 @@ pub fn reconstruct(
             .cmp(&x.support)
             .then((x.a, x.b, x.offset).cmp(&(y.a, y.b, y.offset)))
     });
-    let (labels, why) = index_segments(
+    let (mut labels, why) = index_segments(
         &segments,
         &edges,
         &adjacency.reference,
         calibration.reference.index,
         det,
         &mut stats,
+    );
+    // Step 4b: runs cut off by an edge that contradicts their indices are left unindexed.
+    stats.contradicted_segments = unindex_contradicted(
+        &segments,
+        &edges,
+        &adjacency.reference,
+        &mut labels,
+        det.min_segment_px,
     );
     for (s, l) in segments.iter_mut().zip(&labels) {
         s.stripe = *l;
