@@ -484,7 +484,9 @@ fn assert_targets(label: &str, f: &Figures) {
 /// (2026-12-18): runs of segments tied to the reference through a stack of two stripes
 /// across a hidden one (a pocket's rim, a block's top edge over the table: an offset of two
 /// taken for one) are indexed one off, 1.5 to 5 mm from the surface, up to a few hundred
-/// points an image;
+/// points an image (step 4b now leaves out those contradicted by an edge: the block on the
+/// table, simulator, 162 -> 122 points beyond 1 mm, RMS 0.096 -> 0.077 mm; the rest are tied
+/// by nothing that contradicts them);
 /// on the steep table with the simulator's noisy image the one group's reference candidates
 /// disagree and no cut between them is clean, so nothing is indexed; the second model's
 /// raised-cosine profile and textured albedo break stripes into more, shorter segments, and
