@@ -484,7 +484,9 @@ fn assert_targets(label: &str, f: &Figures) {
 /// (2026-12-18): runs of segments tied to the reference through a stack of two stripes
 /// across a hidden one (a pocket's rim, a block's top edge over the table: an offset of two
 /// taken for one) are indexed one off, 1.5 to 5 mm from the surface, up to a few hundred
-/// points an image;
+/// points an image (step 4b now leaves out those contradicted by an edge: the block on the
+/// table, simulator, 162 -> 122 points beyond 1 mm, RMS 0.096 -> 0.077 mm; the rest are tied
+/// by nothing that contradicts them);
 /// on the steep table with the simulator's noisy image the one group's reference candidates
 /// disagree and no cut between them is clean, so nothing is indexed; the second model's
 /// raised-cosine profile and textured albedo break stripes into more, shorter segments, and
@@ -595,6 +597,26 @@ fn a_block_on_a_table_gives_the_table_and_the_block() {
         );
         assert!(f.max_mm <= 1.0, "{f:?}");
     }
+}
+
+/// Issue 12: on the block standing on the table (40 degrees, the simulator's realistic camera)
+/// a run of segments was tied to the reference through two stripes stacked across two hidden
+/// ones and came out two stripes off, 2 to 4 mm from the surface; a weak link contradicts its
+/// indices, and the run is now left unindexed (RMS 0.096 mm before, under 0.08 now; the
+/// coverage stays).
+#[test]
+fn a_run_contradicted_by_an_edge_is_left_unindexed() {
+    let c = scanner::sample_calibration();
+    let Some(mesh) = scene(40.0, &[("featuretype.STL", 0.0, 0.0, 20.0)]) else {
+        return;
+    };
+    let sim = scanner::simulate(&mesh, &c, &DAffine3::IDENTITY, &ImageModel::realistic(), 7);
+    let f = check("block on the table", &mesh, &c, &sim.image);
+    let rec = scanner::reconstruct(&sim.image, &c, &DAffine3::IDENTITY, "x.png").unwrap();
+    assert!(rec.stats.contradicted_segments > 0, "{:?}", rec.stats);
+    assert!(f.rms_mm <= 0.08, "{f:?}");
+    assert!(f.coverage >= 0.98, "{f:?}");
+    assert!(f.far <= 130, "{f:?}");
 }
 
 /// Issue 12, bad input: an image whose stripes cannot be tied to the reference says where and
