@@ -327,26 +327,22 @@ fn surface_along(
     let mut last = None;
     for _round in 0..4 {
         let patch = local_patch(scan, centre, normal, radius_mm);
-        if patch.members.len() < MIN_SUPPORT {
-            return reject(TranslationFailure::Sparse, patch.members);
+        if patch.len() < MIN_SUPPORT {
+            return reject(TranslationFailure::Sparse, patch);
         }
-        let points: Vec<DVec3> = patch
-            .members
-            .iter()
-            .map(|&i| scan.points[i].as_dvec3())
-            .collect();
+        let points: Vec<DVec3> = patch.iter().map(|&i| scan.points[i].as_dvec3()).collect();
         let Some(fit) = HeightField::fit(&points, centre, normal, radius_mm) else {
-            return reject(TranslationFailure::Sparse, patch.members);
+            return reject(TranslationFailure::Sparse, patch);
         };
         let Some(point) = fit.intersect(ray) else {
-            return reject(TranslationFailure::Grazing, patch.members);
+            return reject(TranslationFailure::Grazing, patch);
         };
         let mut n = fit.normal_at(point);
         if n.dot(ray.direction) > 0.0 {
             n = -n;
         }
         if n.dot(ray.direction).abs() < 0.1 {
-            return reject(TranslationFailure::Grazing, patch.members);
+            return reject(TranslationFailure::Grazing, patch);
         }
         let moved = (point - centre).length();
         last = Some((
@@ -371,7 +367,6 @@ fn surface_along(
     // Scanned there: the patch's nearest point to the crossing is within the scan's sampling
     // there (the across-line spacing of the patch's points nearest the crossing).
     let mut by_distance: Vec<(f64, usize)> = patch
-        .members
         .iter()
         .map(|&i| ((scan.points[i].as_dvec3() - hit.point).length(), i))
         .collect();
@@ -379,7 +374,7 @@ fn surface_along(
     let nearest = by_distance.first().map_or(f64::INFINITY, |d| d.0);
     let spacing_mm = across_spacing(scan, by_distance.iter().take(8).map(|d| d.1));
     if nearest.is_nan() || nearest > COVERED_SPACINGS * spacing_mm {
-        return reject(TranslationFailure::Missed, patch.members);
+        return reject(TranslationFailure::Missed, patch);
     }
     Ok(hit)
 }
@@ -415,16 +410,11 @@ fn across_spacing(scan: ScanView<'_>, points: impl Iterator<Item = usize>) -> f6
     across[across.len() / 2]
 }
 
-/// The scan points of one surface around a centre.
-struct Patch {
-    /// Indices into the scan, connected to the point nearest the centre.
-    members: Vec<usize>,
-}
-
 /// Scan points within `radius_mm` of `centre` whose normals agree with `normal`, connected to
 /// the one nearest `centre` through links of at most [`LINK_SPACINGS`] across-line spacings
 /// (of the scan around the centre).
-fn local_patch(scan: ScanView<'_>, centre: DVec3, normal: DVec3, radius_mm: f64) -> Patch {
+/// Indices into the scan.
+fn local_patch(scan: ScanView<'_>, centre: DVec3, normal: DVec3, radius_mm: f64) -> Vec<usize> {
     let mut near: Vec<(f64, usize)> = scan
         .index
         .within_unordered(centre.as_vec3(), radius_mm as f32)
@@ -442,9 +432,7 @@ fn local_patch(scan: ScanView<'_>, centre: DVec3, normal: DVec3, radius_mm: f64)
         .collect();
     let n = points.len();
     if n < MIN_SUPPORT {
-        return Patch {
-            members: near.into_iter().map(|(_, i)| i).collect(),
-        };
+        return near.into_iter().map(|(_, i)| i).collect();
     }
     let spacing_mm = across_spacing(scan, near.iter().take(8).map(|&(_, i)| i));
     let link2 = (LINK_SPACINGS * spacing_mm).powi(2);
@@ -460,14 +448,11 @@ fn local_patch(scan: ScanView<'_>, centre: DVec3, normal: DVec3, radius_mm: f64)
             }
         }
     }
-    Patch {
-        members: near
-            .iter()
-            .zip(&reached)
-            .filter(|(_, &r)| r)
-            .map(|(&(_, i), _)| i)
-            .collect(),
-    }
+    near.iter()
+        .zip(&reached)
+        .filter(|(_, &r)| r)
+        .map(|(&(_, i), _)| i)
+        .collect()
 }
 
 /// A surface `h = f(u, v)` over the tangent plane at `origin` (axes `e1`, `e2`, normal `n`):
