@@ -169,6 +169,23 @@ pub enum Error {
         /// Why it is refused ("a web address", "an absolute path", ...).
         fault: &'static str,
     },
+    /// Following an edge between two taps found no seam: no inner-corner edge near a tap, or
+    /// no chain of them joining the two. The job is left unchanged.
+    #[error("no seam found: {reason}")]
+    SeamNotFound {
+        /// Why, with what to do.
+        reason: String,
+    },
+    /// A seam setting (work, travel or roll angle, sampling step) is out of its range.
+    #[error("{field} is {value}, which is out of range: it must be {range}")]
+    AngleOutOfRange {
+        /// The setting's name as in the job file.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The allowed range, in words.
+        range: String,
+    },
 }
 
 /// A file that was read, but leniently: it breaks its format's specification in a way whose

@@ -14,6 +14,8 @@
 //! - [`registration`]: ICP of the visible CAD to the partial scan (eqs. 8-10).
 //! - [`metrics`]: global and local RMSE (eq. 12, standard form) and overlap.
 //! - [`translation`]: each control point moved along its approach direction onto the scan.
+//! - [`seam`]: weld seams along CAD edges, the torch's work and travel angles, and the seam
+//!   found on the scan.
 //! - [`export`]: the path as XML and ABB RAPID.
 //! - [`checks`]: the failed checks of a verdict as data ([`checks::Check`]).
 //! - [`plan`]: the chain written once ([`plan::Pipeline`]) with its verdict; the loaded files
@@ -42,6 +44,7 @@ pub mod registration;
 pub mod rng;
 pub mod sample;
 pub mod scanner;
+pub mod seam;
 pub mod spatial;
 pub mod tagging;
 pub mod translation;

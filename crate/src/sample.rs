@@ -47,6 +47,9 @@ pub struct TJointParams {
     /// away from the rib). The base plate, the beads and the rib stay where they are, so a
     /// leaning web is a deformed part whose scan does not match the CAD model.
     pub web_lean_deg: f64,
+    /// Root gap, mm (default 0): the web (alone) stands this far above the base plate, as when
+    /// it is tacked on spacers. A part with a gap is another deformed part.
+    pub root_gap: f64,
 }
 
 impl Default for TJointParams {
@@ -63,6 +66,7 @@ impl Default for TJointParams {
             rib_leg: 60.0,
             rib_snipe: 15.0,
             web_lean_deg: 0.0,
+            root_gap: 0.0,
         }
     }
 }
@@ -79,10 +83,11 @@ impl TJointParams {
         base + web + beads + rib
     }
 
-    /// `part_from_nominal` of the web: the lean about the weld line.
+    /// `part_from_nominal` of the web: the lean about the weld line, then the root gap (a lift
+    /// along z).
     pub fn web_lean(&self) -> DAffine3 {
         let root = DVec3::new(0.0, 0.0, self.base_thickness);
-        DAffine3::from_translation(root)
+        DAffine3::from_translation(root + DVec3::Z * self.root_gap.max(0.0))
             * DAffine3::from_rotation_x(self.web_lean_deg.to_radians())
             * DAffine3::from_translation(-root)
     }
@@ -127,8 +132,9 @@ pub fn t_joint(params: &TJointParams) -> Mesh {
         hx,
         &p.web_lean(),
     );
-    // Fillet beads: the corner triangles between the web's faces and the base's top.
-    for side in [1.0, -1.0] {
+    // Fillet beads: the corner triangles between the web's faces and the base's top (none
+    // with a leg of zero: a CAD model drawn without its welds).
+    for side in [1.0, -1.0].into_iter().filter(|_| leg > 0.0) {
         let profile = [
             DVec2::new(side * hw, zt),
             DVec2::new(side * (hw + leg), zt),

@@ -228,6 +228,20 @@ impl MeshIndex {
             normal,
         })
     }
+
+    /// The triangles (indices into `mesh.triangles`) whose bounding boxes overlap the box
+    /// `[lo, hi]`: every triangle that touches the box, and a few near it. `mesh` is the mesh
+    /// the index was built over (another one gives none).
+    pub fn triangles_in_box(&self, mesh: &Mesh, lo: DVec3, hi: DVec3) -> Vec<usize> {
+        if mesh.positions.len() != self.vertices || mesh.triangles.len() != self.triangles {
+            return Vec::new();
+        }
+        self.bvh
+            .overlapping(lo, hi)
+            .into_iter()
+            .map(|i| i as usize)
+            .collect()
+    }
 }
 
 /// Area-weighted vertex normals from the triangles, not normalized (zero for vertices without

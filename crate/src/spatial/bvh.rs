@@ -180,6 +180,33 @@ impl TriangleBvh {
         Some(([corner(a)?, corner(b)?, corner(c)?], id))
     }
 
+    /// The ids of the triangles whose boxes overlap the box `[lo, hi]`, in leaf order (a
+    /// superset of the triangles that touch it; the caller tests the triangles themselves).
+    pub(crate) fn overlapping(&self, lo: DVec3, hi: DVec3) -> Vec<u32> {
+        let mut found = Vec::new();
+        if self.nodes.is_empty() || !lo.is_finite() || !hi.is_finite() {
+            return found;
+        }
+        let overlaps = |node: &Node| {
+            (0..3).all(|a| node.min[a] as f64 <= hi[a] && node.max[a] as f64 >= lo[a])
+        };
+        let mut stack = vec![0u32];
+        while let Some(at) = stack.pop() {
+            let node = self.nodes[at as usize];
+            if !overlaps(&node) {
+                continue;
+            }
+            if node.count > 0 {
+                let first = node.index as usize;
+                found.extend_from_slice(&self.ids[first..first + node.count as usize]);
+            } else {
+                stack.push(node.index);
+                stack.push(at + 1);
+            }
+        }
+        found
+    }
+
     /// The nearest hit of the ray `origin + t * direction`, t in [0, max_t], both faces, on the
     /// mesh the BVH was built over: `(t, leaf-order triangle)`. Of hits at the same `t`, the
     /// smallest id wins.

@@ -1,0 +1,1095 @@
+//! Weld seams: seams along CAD edges, the torch's work and travel angles, and the seam found
+//! on the scan (the paper's aim, section 1: "adjust the welding path designed from the CAD
+//! model to the actual workpiece", done per seam rather than per point).
+//!
+//! **Seam edges.** A seam runs where two faces meet with air between them at less than a flat
+//! angle: the root of a T-joint or a lap joint, the inner corner of a bent part. The CAD model
+//! may be one closed solid or an assembly of touching solids (a web standing on a base plate,
+//! whose bottom face lies on the plate's top face and whose bottom edge crosses the plate's
+//! triangles, not along their edges). So around a mesh edge [`SeamFinder`] collects
+//! *half-planes*: each face that holds the edge, as the direction in the face away from the edge
+//! and the face's outward normal, from the triangles on the edge and from any triangle whose
+//! plane holds the edge within a tolerance (both sides of the edge when it crosses the
+//! triangle's interior). Two half-planes in the same direction with opposite normals are a
+//! contact between solids and are dropped. Two half-planes left whose normals both point into
+//! the sector between them make a concave edge with that sector's angle as its opening; an
+//! opening below 180° by more than [`SeamSettings::min_concavity_deg`] is a fillet (or lap)
+//! seam. Two coplanar half-planes left where a contact was dropped are a butt seam (two parts
+//! meeting flush).
+//!
+//! **Follow an edge.** Between two taps the seam is the shortest chain of seam edges from the
+//! seam edge nearest the first tap to the one nearest the second (Dijkstra over the mesh's
+//! vertices, welded by position, through seam edges only), sampled every
+//! [`SeamSettings::step_mm`] from its start plus its end. Each sample keeps its two faces.
+//!
+//! **Torch frame** (AWS A3.0 terms; the convention, stated once): the tool's z axis is the torch
+//! axis, pointing from the torch into the seam; x is the travel direction made orthogonal to z;
+//! y = z × x. The *work angle* is the torch's tilt from the reference face (face 0, the larger
+//! one: the major workpiece surface), measured in the plane normal to the seam, towards the other
+//! face (default: the bisector, 45° for a 90° T-joint); the *travel angle* tilts the torch along
+//! the seam, positive = push (the torch points ahead, in the travel direction), negative = drag;
+//! *roll* turns the frame about the torch axis. Approach and retreat points lie `standoff_mm`
+//! back along the torch axis.
+//!
+//! **The seam on the real part** ([`fit_real_seam`]): near a registered seam point, the scan
+//! points that lie on each of the two registered faces (in the face's half-plane, near its
+//! plane, with agreeing normals) are fitted with a trimmed plane; the two planes meet in the
+//! real seam line, and the seam point moves to its nearest point on that line. The correction,
+//! the fit residuals and the support are reported; a face the scanner did not see is named.
+//!
+//! Entry points: [`SeamFinder::new`], [`SeamFinder::follow_edge`], [`TorchAngles::frame`],
+//! [`fit_real_seam`].
+
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, HashMap};
+
+use glam::{DMat3, DVec3, Vec3};
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::linalg::fit_plane;
+use crate::mesh::Mesh;
+use crate::registration::ScanView;
+use crate::spatial::MeshIndex;
+
+/// How seams are found and sampled.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SeamSettings {
+    /// Distance between seam samples along the seam, mm (default 5).
+    pub step_mm: f64,
+    /// A concave edge is a seam when its opening is below 180° by more than this, degrees
+    /// (default 15).
+    pub min_concavity_deg: f64,
+}
+
+impl Default for SeamSettings {
+    fn default() -> Self {
+        SeamSettings {
+            step_mm: 5.0,
+            min_concavity_deg: 15.0,
+        }
+    }
+}
+
+/// One of the two faces a seam joins, at a seam point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SeamFace {
+    /// The face's unit outward normal (towards the air).
+    pub normal: DVec3,
+    /// The unit direction in the face away from the seam line (normal to the seam).
+    pub direction: DVec3,
+}
+
+/// What kind of joint a seam edge is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum JointKind {
+    /// Two faces meeting at a concave corner (T-joint, lap joint, inner corner): the opening
+    /// angle between them, radians.
+    Fillet {
+        /// The angle of the air sector between the two faces, radians (below π).
+        opening: f64,
+    },
+    /// Two parts meeting flush: the faces are coplanar (opening π).
+    Butt,
+}
+
+impl JointKind {
+    /// The air sector's angle between the two faces, radians.
+    pub fn opening(self) -> f64 {
+        match self {
+            JointKind::Fillet { opening } => opening,
+            JointKind::Butt => std::f64::consts::PI,
+        }
+    }
+}
+
+/// One sample of a seam, in the CAD frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SeamPoint {
+    /// The point on the seam line, mm.
+    pub point: DVec3,
+    /// The unit seam direction (the travel direction, from the seam's start to its end).
+    pub tangent: DVec3,
+    /// The two faces: `[0]` the reference face (the larger), `[1]` the other.
+    pub faces: [SeamFace; 2],
+    /// The joint at this point.
+    pub kind: JointKind,
+}
+
+impl SeamPoint {
+    /// The point moved by a rigid transform (e.g. `robot_from_cad`).
+    pub fn transformed(&self, to_from_self: &glam::DAffine3) -> SeamPoint {
+        let turn = |v: DVec3| to_from_self.transform_vector3(v).normalize_or_zero();
+        SeamPoint {
+            point: to_from_self.transform_point3(self.point),
+            tangent: turn(self.tangent),
+            faces: self.faces.map(|f| SeamFace {
+                normal: turn(f.normal),
+                direction: turn(f.direction),
+            }),
+            kind: self.kind,
+        }
+    }
+}
+
+/// A classified mesh edge that is a seam: its two faces (reference first) and its kind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct EdgeSeam {
+    faces: [SeamFace; 2],
+    kind: JointKind,
+}
+
+/// A half-plane around an edge: direction away from the edge, outward normal, and the area of
+/// the triangle it came from (the larger face is the reference).
+#[derive(Debug, Clone, Copy)]
+struct HalfPlane {
+    direction: DVec3,
+    normal: DVec3,
+    area: f64,
+}
+
+/// Finds seams along the edges of a CAD mesh. Built once per model (welds vertices by
+/// position and lists each vertex's triangles); edges are classified when a search reaches them.
+pub struct SeamFinder<'m> {
+    mesh: &'m Mesh,
+    index: &'m MeshIndex,
+    /// Each vertex's welded representative.
+    canonical: Vec<u32>,
+    /// Triangles of each welded vertex: `incident[start[v]..start[v + 1]]`.
+    start: Vec<u32>,
+    incident: Vec<u32>,
+    /// Distance within which a face holds an edge, mm.
+    tolerance_mm: f64,
+    settings: SeamSettings,
+    cache: std::cell::RefCell<HashMap<(u32, u32), Option<EdgeSeam>>>,
+}
+
+/// A followed seam: its samples in order and its length.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FollowedSeam {
+    /// The samples, CAD frame, from the first tap's end to the second's.
+    pub points: Vec<SeamPoint>,
+    /// The seam's length along its edges, mm.
+    pub length_mm: f64,
+}
+
+impl<'m> SeamFinder<'m> {
+    /// Prepares `mesh` (with its index) for seam searches.
+    pub fn new(mesh: &'m Mesh, index: &'m MeshIndex, settings: SeamSettings) -> SeamFinder<'m> {
+        let diagonal = mesh.aabb().map_or(1.0, |b| b.diagonal()).max(1e-6);
+        // f32 positions round at about 6e-8 of their size; a face holds an edge within a
+        // millionth of the model's size (0.5 µm on a 500 mm part), at least 0.1 µm.
+        let tolerance_mm = (diagonal * 1e-6).max(1e-4);
+        let canonical = weld_by_position(&mesh.positions, tolerance_mm);
+        let n = mesh.positions.len();
+        let mut count = vec![0u32; n + 1];
+        for t in &mesh.triangles {
+            for &v in t {
+                if let Some(c) = canonical.get(v as usize) {
+                    count[*c as usize + 1] += 1;
+                }
+            }
+        }
+        for i in 0..n {
+            count[i + 1] += count[i];
+        }
+        let start = count.clone();
+        let mut fill = count;
+        let mut incident = vec![0u32; start[n] as usize];
+        for (ti, t) in mesh.triangles.iter().enumerate() {
+            for &v in t {
+                if let Some(&c) = canonical.get(v as usize) {
+                    incident[fill[c as usize] as usize] = ti as u32;
+                    fill[c as usize] += 1;
+                }
+            }
+        }
+        SeamFinder {
+            mesh,
+            index,
+            canonical,
+            start,
+            incident,
+            tolerance_mm,
+            settings,
+            cache: Default::default(),
+        }
+    }
+
+    fn position(&self, v: u32) -> DVec3 {
+        self.mesh.positions[v as usize].as_dvec3()
+    }
+
+    fn triangle_of(&self, t: usize) -> Option<[u32; 3]> {
+        let tri = self.mesh.triangles.get(t)?;
+        let c = tri.map(|v| self.canonical.get(v as usize).copied());
+        Some([c[0]?, c[1]?, c[2]?])
+    }
+
+    fn incident(&self, v: u32) -> &[u32] {
+        let (a, b) = (self.start[v as usize], self.start[v as usize + 1]);
+        &self.incident[a as usize..b as usize]
+    }
+
+    /// The welded vertices joined to `v` by a triangle edge.
+    fn neighbours(&self, v: u32) -> Vec<u32> {
+        let mut out: Vec<u32> = self
+            .incident(v)
+            .iter()
+            .filter_map(|&t| self.triangle_of(t as usize))
+            .flat_map(|t| t.into_iter())
+            .filter(|&w| w != v)
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    /// The seam at edge (a, b), or `None` when it is no seam (cached).
+    fn edge_seam(&self, a: u32, b: u32) -> Option<EdgeSeam> {
+        let key = (a.min(b), a.max(b));
+        if let Some(hit) = self.cache.borrow().get(&key) {
+            return *hit;
+        }
+        let seam = self.classify(key.0, key.1);
+        self.cache.borrow_mut().insert(key, seam);
+        seam
+    }
+
+    /// The half-planes around edge (a, b) and what they make (see the module docs).
+    fn classify(&self, a: u32, b: u32) -> Option<EdgeSeam> {
+        let (pa, pb) = (self.position(a), self.position(b));
+        let length = (pb - pa).length();
+        if length <= self.tolerance_mm {
+            return None;
+        }
+        let e = (pb - pa) / length;
+        let mid = 0.5 * (pa + pb);
+        let tol = self.tolerance_mm;
+        let mut planes: Vec<HalfPlane> = Vec::new();
+        let lo = pa.min(pb) - DVec3::splat(tol);
+        let hi = pa.max(pb) + DVec3::splat(tol);
+        // A probe just off the edge, normal to it: far enough to leave the edge's rounding,
+        // near enough to stay inside any face that holds it.
+        let probe = (length * 1e-3).max(4.0 * tol);
+        for t in self.index.triangles_in_box(self.mesh, lo, hi) {
+            let Some(tri) = self.triangle_of(t) else {
+                continue;
+            };
+            let [p0, p1, p2] = tri.map(|v| self.position(v));
+            let cross = (p1 - p0).cross(p2 - p0);
+            let Some(normal) = cross.try_normalize() else {
+                continue;
+            };
+            // The face's plane holds the edge.
+            if (pa - p0).dot(normal).abs() > tol || (pb - p0).dot(normal).abs() > tol {
+                continue;
+            }
+            let area = 0.5 * cross.length();
+            let across = normal.cross(e);
+            for side in [across, -across] {
+                let q = mid + side * probe;
+                if inside_triangle(q, p0, p1, p2, normal, tol) {
+                    planes.push(HalfPlane {
+                        direction: side,
+                        normal,
+                        area,
+                    });
+                }
+            }
+        }
+        // Contacts between solids: the same direction, opposite normals. Duplicated faces (the
+        // same direction and normal) count once.
+        let same_direction =
+            |x: &HalfPlane, y: &HalfPlane| x.direction.dot(y.direction) > 1.0 - 1e-6;
+        let mut kept: Vec<HalfPlane> = Vec::new();
+        let mut contacts = 0usize;
+        for h in planes {
+            if let Some(k) = kept
+                .iter()
+                .position(|k| same_direction(k, &h) && k.normal.dot(h.normal) < -0.999)
+            {
+                kept.swap_remove(k);
+                contacts += 1;
+            } else if let Some(k) = kept
+                .iter_mut()
+                .find(|k| same_direction(k, &h) && k.normal.dot(h.normal) > 0.999)
+            {
+                k.area = k.area.max(h.area);
+            } else {
+                kept.push(h);
+            }
+        }
+        let [h0, h1] = <[HalfPlane; 2]>::try_from(kept).ok()?;
+        let cos_opening = h0.direction.dot(h1.direction).clamp(-1.0, 1.0);
+        let opening = cos_opening.acos();
+        let kind = if opening > std::f64::consts::PI - 1e-3 {
+            // Flush: a butt seam only where two parts meet (a contact below), with one normal.
+            if contacts == 0 || h0.normal.dot(h1.normal) < 0.999 {
+                return None;
+            }
+            JointKind::Butt
+        } else {
+            // Air between them: each face's normal points towards the other face.
+            if h0.normal.dot(h1.direction) <= 0.0 || h1.normal.dot(h0.direction) <= 0.0 {
+                return None;
+            }
+            if opening > std::f64::consts::PI - self.settings.min_concavity_deg.to_radians() {
+                return None;
+            }
+            JointKind::Fillet { opening }
+        };
+        let (reference, other) = if h1.area > h0.area * (1.0 + 1e-9) {
+            (h1, h0)
+        } else {
+            (h0, h1)
+        };
+        let face = |h: HalfPlane| SeamFace {
+            normal: h.normal,
+            direction: h.direction,
+        };
+        Some(EdgeSeam {
+            faces: [face(reference), face(other)],
+            kind,
+        })
+    }
+
+    /// The seam edge nearest `p`: its ends and the point on it nearest `p`, searching
+    /// outwards to `max_mm`.
+    fn nearest_seam_edge(&self, p: DVec3, max_mm: f64) -> Option<(u32, u32, DVec3, f64)> {
+        let mut radius = (4.0 * self.settings.step_mm).min(max_mm).max(1e-3);
+        loop {
+            let r = DVec3::splat(radius);
+            let mut best: Option<(u32, u32, DVec3, f64)> = None;
+            for t in self.index.triangles_in_box(self.mesh, p - r, p + r) {
+                let Some(tri) = self.triangle_of(t) else {
+                    continue;
+                };
+                for k in 0..3 {
+                    let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                    let (pa, pb) = (self.position(a), self.position(b));
+                    let q = closest_on_segment(p, pa, pb);
+                    let d = (q - p).length();
+                    if d > radius || best.is_some_and(|x| d >= x.3) {
+                        continue;
+                    }
+                    if self.edge_seam(a, b).is_some() {
+                        best = Some((a.min(b), a.max(b), q, d));
+                    }
+                }
+            }
+            if best.is_some() || radius >= max_mm {
+                return best;
+            }
+            radius = (radius * 4.0).min(max_mm);
+        }
+    }
+
+    /// The seam between two tapped points on the model (CAD frame): the shortest chain of seam
+    /// edges from the seam edge nearest `from` to the one nearest `to`, sampled every
+    /// `step_mm` plus its end. A seam edge must lie within `reach_mm` of each tap.
+    pub fn follow_edge(&self, from: DVec3, to: DVec3, reach_mm: f64) -> Result<FollowedSeam> {
+        let not_found = |reason: String| Error::SeamNotFound { reason };
+        let step = self.settings.step_mm;
+        if !(step.is_finite() && step > 0.0) {
+            return Err(Error::AngleOutOfRange {
+                field: "step_mm",
+                value: step,
+                range: "more than 0 mm".into(),
+            });
+        }
+        let near = |p: DVec3, which: &str| {
+            self.nearest_seam_edge(p, reach_mm).ok_or_else(|| {
+                not_found(format!(
+                    "no edge where two faces meet at an inner corner lies within {reach_mm:.0} mm \
+                     of the {which} tap: tap on a face right beside the seam"
+                ))
+            })
+        };
+        let (a0, b0, start, _) = near(from, "first")?;
+        let (a1, b1, end, _) = near(to, "second")?;
+        let corners: Vec<DVec3> = if (a0, b0) == (a1, b1) {
+            vec![start, end]
+        } else {
+            let path = self
+                .shortest_chain((a0, b0, start), (a1, b1, end))
+                .ok_or_else(|| {
+                    not_found(
+                        "the two taps are on seams that no chain of inner-corner edges joins: \
+                     tap both ends of one seam"
+                            .into(),
+                    )
+                })?;
+            let mut corners = vec![start];
+            corners.extend(path.iter().map(|&v| self.position(v)));
+            corners.push(end);
+            corners.dedup_by(|x, y| (*x - *y).length() <= self.tolerance_mm);
+            corners
+        };
+        let length_mm: f64 = corners.windows(2).map(|w| (w[1] - w[0]).length()).sum();
+        if length_mm <= self.tolerance_mm {
+            return Err(not_found(
+                "the two taps give the same point of the seam: tap its two ends".into(),
+            ));
+        }
+        let mut points = Vec::new();
+        let mut walked = 0.0;
+        let mut next = 0.0;
+        for w in corners.windows(2) {
+            let (p, q) = (w[0], w[1]);
+            let len = (q - p).length();
+            if len <= self.tolerance_mm {
+                continue;
+            }
+            let tangent = (q - p) / len;
+            let seam = self.seam_at(0.5 * (p + q), tangent)?;
+            while next <= walked + len + 1e-9 && next <= length_mm - 0.01 * step {
+                let point = p + tangent * (next - walked).clamp(0.0, len);
+                points.push(SeamPoint {
+                    point,
+                    tangent,
+                    faces: seam.faces,
+                    kind: seam.kind,
+                });
+                next += step;
+            }
+            walked += len;
+            if (length_mm - walked).abs() <= 1e-9 {
+                points.push(SeamPoint {
+                    point: q,
+                    tangent,
+                    faces: seam.faces,
+                    kind: seam.kind,
+                });
+            }
+        }
+        Ok(FollowedSeam { points, length_mm })
+    }
+
+    /// The seam on the chain's segment through `mid` along `tangent` (a seam edge, or a part
+    /// of one).
+    fn seam_at(&self, mid: DVec3, tangent: DVec3) -> Result<EdgeSeam> {
+        let (a, b, _, _) = self
+            .nearest_seam_edge(mid, 10.0 * self.tolerance_mm)
+            .ok_or_else(|| Error::SeamNotFound {
+                reason: "the seam's edge chain breaks off: tap both ends of one seam".into(),
+            })?;
+        let mut seam = self.edge_seam(a, b).ok_or_else(|| Error::SeamNotFound {
+            reason: "the seam's edge chain breaks off: tap both ends of one seam".into(),
+        })?;
+        // Directions stay normal to the travel direction whichever way the edge runs.
+        for f in &mut seam.faces {
+            f.direction = f
+                .direction
+                .reject_from_normalized(tangent)
+                .normalize_or_zero();
+        }
+        Ok(seam)
+    }
+
+    /// Dijkstra over welded vertices through seam edges, from the start edge's ends to the
+    /// end edge's ends: the vertices of the chain, in order.
+    fn shortest_chain(
+        &self,
+        (a0, b0, start): (u32, u32, DVec3),
+        (a1, b1, end): (u32, u32, DVec3),
+    ) -> Option<Vec<u32>> {
+        #[derive(PartialEq)]
+        struct Entry(f64, u32);
+        impl Eq for Entry {}
+        impl PartialOrd for Entry {
+            fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+                Some(self.cmp(other))
+            }
+        }
+        impl Ord for Entry {
+            fn cmp(&self, other: &Self) -> Ordering {
+                other.0.total_cmp(&self.0).then(other.1.cmp(&self.1))
+            }
+        }
+        let mut cost: HashMap<u32, f64> = HashMap::new();
+        let mut previous: HashMap<u32, u32> = HashMap::new();
+        let mut heap = BinaryHeap::new();
+        for v in [a0, b0] {
+            let c = (self.position(v) - start).length();
+            cost.insert(v, c);
+            heap.push(Entry(c, v));
+        }
+        let goal_cost = |v: u32| (v == a1 || v == b1).then(|| (self.position(v) - end).length());
+        let mut best: Option<(f64, u32)> = None;
+        while let Some(Entry(c, v)) = heap.pop() {
+            if c > *cost.get(&v).unwrap_or(&f64::INFINITY) {
+                continue;
+            }
+            if best.is_some_and(|b| c >= b.0) {
+                break;
+            }
+            if let Some(g) = goal_cost(v) {
+                if best.is_none_or(|b| c + g < b.0) {
+                    best = Some((c + g, v));
+                }
+            }
+            for w in self.neighbours(v) {
+                if self.edge_seam(v, w).is_none() {
+                    continue;
+                }
+                let next = c + (self.position(w) - self.position(v)).length();
+                if next < *cost.get(&w).unwrap_or(&f64::INFINITY) {
+                    cost.insert(w, next);
+                    previous.insert(w, v);
+                    heap.push(Entry(next, w));
+                }
+            }
+        }
+        let (_, mut v) = best?;
+        let mut chain = vec![v];
+        while let Some(&p) = previous.get(&v) {
+            chain.push(p);
+            v = p;
+        }
+        chain.reverse();
+        Some(chain)
+    }
+}
+
+/// Each vertex's representative: the first vertex within a cell of `tolerance_mm` (rounded
+/// coordinates), as [`Mesh::weld`] merges them.
+fn weld_by_position(positions: &[Vec3], tolerance_mm: f64) -> Vec<u32> {
+    let mut first: HashMap<[i64; 3], u32> = HashMap::with_capacity(positions.len());
+    positions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let key = p
+                .as_dvec3()
+                .to_array()
+                .map(|c| (c / tolerance_mm).round() as i64);
+            *first.entry(key).or_insert(i as u32)
+        })
+        .collect()
+}
+
+fn closest_on_segment(p: DVec3, a: DVec3, b: DVec3) -> DVec3 {
+    let ab = b - a;
+    let len2 = ab.length_squared();
+    if len2 <= 0.0 {
+        return a;
+    }
+    a + ab * ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+}
+
+/// `q` (within `tol` of the triangle's plane) lies inside the triangle, edges excluded by `tol`.
+fn inside_triangle(q: DVec3, a: DVec3, b: DVec3, c: DVec3, normal: DVec3, tol: f64) -> bool {
+    if (q - a).dot(normal).abs() > tol {
+        return false;
+    }
+    [(a, b), (b, c), (c, a)].iter().all(|&(p, r)| {
+        let edge = r - p;
+        let inward = normal.cross(edge).normalize_or_zero();
+        (q - p).dot(inward) > tol
+    })
+}
+
+/// The torch's orientation to a seam (see the module docs for the convention).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct TorchAngles {
+    /// Tilt from the reference face towards the other in the plane normal to the seam,
+    /// degrees; `None` for the bisector of the two faces.
+    pub work_deg: Option<f64>,
+    /// Tilt along the seam, degrees: positive push, negative drag (default 10).
+    pub travel_deg: f64,
+    /// Turn about the torch axis, degrees (default 0).
+    pub roll_deg: f64,
+}
+
+impl Default for TorchAngles {
+    fn default() -> Self {
+        TorchAngles {
+            work_deg: None,
+            travel_deg: 10.0,
+            roll_deg: 0.0,
+        }
+    }
+}
+
+/// Largest travel angle, degrees: beyond it the torch drags along the seam.
+pub const MAX_TRAVEL_DEG: f64 = 60.0;
+
+impl TorchAngles {
+    /// Checks the angles for a seam of opening `opening` (radians), naming the field out of
+    /// range.
+    pub fn check(&self, opening: f64) -> Result<()> {
+        let opening_deg = opening.to_degrees();
+        if let Some(work) = self.work_deg {
+            if !(work.is_finite() && work > 0.0 && work < opening_deg) {
+                return Err(Error::AngleOutOfRange {
+                    field: "work_angle_deg",
+                    value: work,
+                    range: format!(
+                        "between 0° and {opening_deg:.0}° (the opening between the seam's faces)"
+                    ),
+                });
+            }
+        }
+        if !(self.travel_deg.is_finite() && self.travel_deg.abs() <= MAX_TRAVEL_DEG) {
+            return Err(Error::AngleOutOfRange {
+                field: "travel_angle_deg",
+                value: self.travel_deg,
+                range: format!("from -{MAX_TRAVEL_DEG:.0}° (drag) to {MAX_TRAVEL_DEG:.0}° (push)"),
+            });
+        }
+        if !(self.roll_deg.is_finite() && self.roll_deg.abs() <= 180.0) {
+            return Err(Error::AngleOutOfRange {
+                field: "roll_deg",
+                value: self.roll_deg,
+                range: "from -180° to 180°".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The tool frame at a seam point: columns x (travel, orthogonal to z), y = z × x, z (the
+    /// torch axis, into the seam).
+    pub fn frame(&self, at: &SeamPoint) -> Result<DMat3> {
+        self.check(at.kind.opening())?;
+        let [reference, _] = at.faces;
+        let t = at.tangent;
+        let work = self
+            .work_deg
+            .map_or(0.5 * at.kind.opening(), f64::to_radians);
+        // Out of the seam towards the torch, in the plane normal to the seam.
+        let out = reference.direction * work.cos() + reference.normal * work.sin();
+        let travel = self.travel_deg.to_radians();
+        let z = (t * travel.sin() - out * travel.cos()).normalize();
+        let x0 = t.reject_from_normalized(z).normalize();
+        let roll = self.roll_deg.to_radians();
+        let x = x0 * roll.cos() + z.cross(x0) * roll.sin();
+        let y = z.cross(x);
+        Ok(DMat3::from_cols(x, y, z))
+    }
+}
+
+/// How one face of a seam fitted the scan.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FaceFit {
+    /// The fitted plane's unit normal (towards the air).
+    pub normal: DVec3,
+    /// Scan points the plane was fitted to.
+    pub support: usize,
+    /// RMS distance of those points from the plane, mm.
+    pub residual_mm: f64,
+}
+
+/// A seam point moved onto the real seam.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RealSeamPoint {
+    /// The point on the real seam line nearest the registered seam point, mm.
+    pub point: DVec3,
+    /// The real seam line's unit direction (along the registered tangent).
+    pub direction: DVec3,
+    /// `point` minus the registered seam point, mm.
+    pub correction: DVec3,
+    /// The two faces' fits, reference face first.
+    pub faces: [FaceFit; 2],
+}
+
+/// Why a seam point could not be found on the scan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum SeamFitFailure {
+    /// Face `0` or `1` has too few scan points near the seam point: the scanner did not see it.
+    Unseen(usize),
+    /// The two fitted faces are nearly parallel: no seam line between them.
+    Parallel,
+}
+
+/// Fewest scan points a face's fit takes.
+pub const MIN_FACE_SUPPORT: usize = 12;
+
+/// The real seam near a registered seam point (robot frame): see the module docs. `radius_mm`
+/// is the neighbourhood fitted (a few mm: wider sees more of a leaning face, narrower follows a
+/// curved seam).
+pub fn fit_real_seam(
+    scan: ScanView<'_>,
+    expected: &SeamPoint,
+    radius_mm: f64,
+) -> std::result::Result<RealSeamPoint, SeamFitFailure> {
+    let p = expected.point;
+    let near = scan.index.within(p.as_vec3(), radius_mm as f32);
+    // Points this close to the other face's plane are left to the corner (fillet radii, mixed
+    // normals, spatter).
+    let corner_mm = (2.0 * scan.spacing_mm).max(0.5);
+    // At first a face may lie 2 mm off its registered plane (a registration pulled by a
+    // deformed part) and lean from it by 10° across the neighbourhood; the normals keep the
+    // other face's points out.
+    let band0 = 2.0 + radius_mm * 10f64.to_radians().sin();
+    let mut planes: [(DVec3, DVec3); 2] = expected.faces.map(|f| (p, f.normal));
+    let mut fits = [FaceFit {
+        normal: DVec3::ZERO,
+        support: 0,
+        residual_mm: 0.0,
+    }; 2];
+    for round in 0..3 {
+        let mut next = planes;
+        for k in 0..2 {
+            let face = expected.faces[k];
+            let (origin, normal) = planes[k];
+            let band = if round == 0 {
+                band0
+            } else {
+                (4.0 * fits[k].residual_mm)
+                    .max(3.0 * scan.spacing_mm.min(0.5))
+                    .max(0.15)
+            };
+            let (other_origin, other_normal) = planes[1 - k];
+            let mut members: Vec<DVec3> = near
+                .iter()
+                .filter_map(|&i| {
+                    let q = scan.points[i].as_dvec3();
+                    let along_face = (q - p).dot(face.direction);
+                    let height = (q - origin).dot(normal);
+                    let off_other = (q - other_origin).dot(other_normal);
+                    let n = scan.normals.get(i).map_or(DVec3::ZERO, |n| n.as_dvec3());
+                    let agrees = n == DVec3::ZERO || n.dot(normal).abs() > 25f64.to_radians().cos();
+                    (along_face > 0.0 && height.abs() <= band && off_other > corner_mm && agrees)
+                        .then_some(q)
+                })
+                .collect();
+            if members.len() < MIN_FACE_SUPPORT {
+                return Err(SeamFitFailure::Unseen(k));
+            }
+            // Trimmed plane: fit, drop the points beyond 2.5 RMS, fit again.
+            let mut fitted = None;
+            for _ in 0..2 {
+                let Some((plane, _)) = fit_plane(members.iter().map(|&q| (q, 1.0))) else {
+                    return Err(SeamFitFailure::Unseen(k));
+                };
+                let rms = (members
+                    .iter()
+                    .map(|&q| plane.distance(q).powi(2))
+                    .sum::<f64>()
+                    / members.len() as f64)
+                    .sqrt();
+                fitted = Some((plane, rms, members.len()));
+                let keep: Vec<DVec3> = members
+                    .iter()
+                    .copied()
+                    .filter(|&q| plane.distance(q).abs() <= (2.5 * rms).max(1e-6))
+                    .collect();
+                if keep.len() < MIN_FACE_SUPPORT || keep.len() == members.len() {
+                    break;
+                }
+                members = keep;
+            }
+            let Some((plane, rms, support)) = fitted else {
+                return Err(SeamFitFailure::Unseen(k));
+            };
+            let n = if plane.normal.dot(face.normal) < 0.0 {
+                -plane.normal
+            } else {
+                plane.normal
+            };
+            fits[k] = FaceFit {
+                normal: n,
+                support,
+                residual_mm: rms,
+            };
+            next[k] = (plane.point, n);
+        }
+        planes = next;
+    }
+    let [(o0, n0), (o1, n1)] = planes;
+    let direction = n0.cross(n1);
+    if direction.length() < 15f64.to_radians().sin() {
+        return Err(SeamFitFailure::Parallel);
+    }
+    let direction = direction.normalize();
+    let direction = if direction.dot(expected.tangent) < 0.0 {
+        -direction
+    } else {
+        direction
+    };
+    // The point of the line nearest p: p + α n0 + β n1 on both planes.
+    let g = n0.dot(n1);
+    let r0 = (o0 - p).dot(n0);
+    let r1 = (o1 - p).dot(n1);
+    let det = 1.0 - g * g;
+    let alpha = (r0 - g * r1) / det;
+    let beta = (r1 - g * r0) / det;
+    let point = p + n0 * alpha + n1 * beta;
+    Ok(RealSeamPoint {
+        point,
+        direction,
+        correction: point - p,
+        faces: fits,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sample::{self, ScanNoise, TJointParams};
+    use crate::spatial::{estimate_normals, median_spacing, PointIndex};
+
+    fn bare_t_joint() -> TJointParams {
+        TJointParams {
+            weld_leg: 0.0,
+            ..TJointParams::default()
+        }
+    }
+
+    #[test]
+    fn follows_the_root_of_a_t_joint_between_two_taps() {
+        let params = bare_t_joint();
+        let cad = sample::t_joint(&params);
+        let index = MeshIndex::new(&cad);
+        let finder = SeamFinder::new(&cad, &index, SeamSettings::default());
+        // Taps on the base plate beside the web's +y root, 100 mm apart.
+        let seam = finder
+            .follow_edge(
+                DVec3::new(-50.0, 8.0, 10.0),
+                DVec3::new(40.0, 6.0, 10.0),
+                20.0,
+            )
+            .unwrap();
+        assert!((seam.length_mm - 90.0).abs() < 1e-3, "{}", seam.length_mm);
+        assert_eq!(seam.points.len(), 19);
+        for (k, s) in seam.points.iter().enumerate() {
+            let want = DVec3::new(-50.0 + 5.0 * k as f64, 5.0, 10.0);
+            assert!((s.point - want).length() < 1e-4, "{k}: {}", s.point);
+            assert!((s.tangent - DVec3::X).length() < 1e-9);
+            assert!(
+                (s.faces[0].normal - DVec3::Z).length() < 1e-6,
+                "{:?}",
+                s.faces
+            );
+            assert!((s.faces[1].normal - DVec3::Y).length() < 1e-6);
+            assert!((s.kind.opening() - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+        }
+        // Default torch: bisector, 10° push.
+        let frame = TorchAngles::default().frame(&seam.points[3]).unwrap();
+        let bisector = DVec3::new(0.0, 1.0, 1.0).normalize();
+        let z = frame.z_axis;
+        assert!((z.dot(-bisector) - 10f64.to_radians().cos()).abs() < 1e-9);
+        assert!((z.dot(DVec3::X) - 10f64.to_radians().sin()).abs() < 1e-9);
+        assert!((frame.x_axis.cross(frame.y_axis) - z).length() < 1e-9);
+        assert!(frame.x_axis.dot(DVec3::X) > 0.98);
+    }
+
+    #[test]
+    fn follows_a_seam_round_a_corner_and_refuses_a_convex_edge() {
+        let params = bare_t_joint();
+        let cad = sample::t_joint(&params);
+        let index = MeshIndex::new(&cad);
+        let finder = SeamFinder::new(&cad, &index, SeamSettings::default());
+        // Up the rib's -x face where it meets the web: a vertical seam.
+        let x0 = params.rib_x - 0.5 * params.rib_thickness;
+        let up = finder
+            .follow_edge(
+                DVec3::new(x0 - 1.0, 6.0, 10.0 + params.rib_snipe + 2.0),
+                DVec3::new(x0 - 1.0, 6.0, 10.0 + params.rib_leg - 5.0),
+                10.0,
+            )
+            .unwrap();
+        assert!(up.points.len() >= 5, "{}", up.points.len());
+        for s in &up.points {
+            assert!((s.point.x - x0).abs() < 1e-4 && (s.point.y - 5.0).abs() < 1e-4);
+            assert!(s.tangent.z.abs() > 0.999);
+        }
+        // The base plate alone: its outer edges are no seams.
+        let plate_only = Mesh {
+            positions: cad.positions[..8].to_vec(),
+            triangles: cad.triangles[..12].to_vec(),
+            normals: None,
+        };
+        let plate_index = MeshIndex::new(&plate_only);
+        let plate = SeamFinder::new(&plate_only, &plate_index, SeamSettings::default());
+        let err = plate
+            .follow_edge(
+                DVec3::new(-50.0, 79.0, 10.0),
+                DVec3::new(50.0, 79.0, 10.0),
+                20.0,
+            )
+            .unwrap_err();
+        assert!(err.to_string().contains("inner corner"), "{err}");
+    }
+
+    /// Scans the real part (a T-joint without beads, deformed by `params`) with the sample
+    /// scanner and fits the real seam at the nominal +y root points.
+    fn fit_on(params: TJointParams, seed: u64) -> Vec<(RealSeamPoint, DVec3)> {
+        let nominal = sample::t_joint(&bare_t_joint());
+        let real = sample::t_joint(&params);
+        let scan = sample::simulate_scan(
+            &real,
+            &sample::sample_scanner(),
+            &ScanNoise {
+                sigma_mm: 0.05,
+                outlier_fraction: 0.0,
+            },
+            seed,
+            false,
+        );
+        let points = scan.positions.clone();
+        let index = PointIndex::new(&points);
+        let normals = estimate_normals(&scan, &index, 12, Some(sample::sample_scanner().eye));
+        let view = ScanView {
+            points: &points,
+            normals: &normals,
+            index: &index,
+            spacing_mm: median_spacing(&points, &index),
+        };
+        let cad_index = MeshIndex::new(&nominal);
+        let finder = SeamFinder::new(&nominal, &cad_index, SeamSettings::default());
+        let seam = finder
+            .follow_edge(
+                DVec3::new(-40.0, 7.0, 10.0),
+                DVec3::new(40.0, 7.0, 10.0),
+                20.0,
+            )
+            .unwrap();
+        // The true seam: the real web's +y face meets the base plate's top.
+        let web = params.web_lean();
+        let face_point = web.transform_point3(DVec3::new(0.0, 0.5 * params.web_thickness, 10.0));
+        let face_normal = web.transform_vector3(DVec3::Y);
+        // The registration is off by a little (1.3 mm, 2°), as it is when a deformed part pulls it.
+        let off = glam::DAffine3::from_translation(DVec3::new(0.4, -1.0, 0.7))
+            * glam::DAffine3::from_axis_angle(
+                DVec3::new(1.0, 0.3, 0.2).normalize(),
+                2f64.to_radians(),
+            );
+        seam.points
+            .iter()
+            .map(|s| {
+                let fit = fit_real_seam(view, &s.transformed(&off), 8.0).unwrap();
+                // On z = 10: the face's y there.
+                let y = face_point.y - (10.0 - face_point.z) * face_normal.z / face_normal.y;
+                let truth = DVec3::new(fit.point.x, y, 10.0);
+                (fit, truth)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_real_seam_of_a_leaning_web_and_of_a_root_gap() {
+        for (lean, gap) in [(0.0, 0.0), (3.0, 0.0), (6.0, 0.0), (-6.0, 0.0), (0.0, 1.0)] {
+            let params = TJointParams {
+                web_lean_deg: lean,
+                root_gap: gap,
+                ..bare_t_joint()
+            };
+            let fits = fit_on(params, 7);
+            let worst = fits
+                .iter()
+                .map(|(f, t)| (f.point - *t).length())
+                .fold(0.0, f64::max);
+            let moved = fits
+                .iter()
+                .map(|(f, _)| f.correction.length())
+                .fold(0.0, f64::max);
+            eprintln!("lean {lean}°, gap {gap} mm: worst {worst:.3} mm, correction up to {moved:.3} mm, {} points", fits.len());
+            assert!(fits.len() == 17);
+            assert!(worst < 0.1, "lean {lean}°, gap {gap} mm: {worst:.3} mm");
+            for (f, _) in &fits {
+                assert!(f
+                    .faces
+                    .iter()
+                    .all(|x| x.support >= 50 && x.residual_mm < 0.08));
+            }
+        }
+    }
+
+    #[test]
+    fn a_face_the_scanner_did_not_see_is_named() {
+        // The -y root faces away from the sample scanner: the web hides it (both faces).
+        let params = bare_t_joint();
+        let cad = sample::t_joint(&params);
+        let scan = sample::simulate_scan(
+            &cad,
+            &sample::sample_scanner(),
+            &ScanNoise::none(),
+            1,
+            false,
+        );
+        let index = PointIndex::new(&scan.positions);
+        let normals = estimate_normals(&scan, &index, 12, Some(sample::sample_scanner().eye));
+        let view = ScanView {
+            points: &scan.positions,
+            normals: &normals,
+            index: &index,
+            spacing_mm: median_spacing(&scan.positions, &index),
+        };
+        let cad_index = MeshIndex::new(&cad);
+        let finder = SeamFinder::new(&cad, &cad_index, SeamSettings::default());
+        let seam = finder
+            .follow_edge(
+                DVec3::new(-20.0, -7.0, 10.0),
+                DVec3::new(20.0, -7.0, 10.0),
+                20.0,
+            )
+            .unwrap();
+        assert!(seam.points.iter().all(|s| (s.point.y + 5.0).abs() < 1e-4));
+        for s in &seam.points {
+            assert!(matches!(
+                fit_real_seam(view, s, 8.0),
+                Err(SeamFitFailure::Unseen(_))
+            ));
+        }
+    }
+
+    #[test]
+    fn angles_out_of_range_name_their_field() {
+        let s = SeamPoint {
+            point: DVec3::ZERO,
+            tangent: DVec3::X,
+            faces: [
+                SeamFace {
+                    normal: DVec3::Z,
+                    direction: DVec3::Y,
+                },
+                SeamFace {
+                    normal: DVec3::Y,
+                    direction: DVec3::Z,
+                },
+            ],
+            kind: JointKind::Fillet {
+                opening: std::f64::consts::FRAC_PI_2,
+            },
+        };
+        for (angles, field) in [
+            (
+                TorchAngles {
+                    work_deg: Some(95.0),
+                    ..TorchAngles::default()
+                },
+                "work_angle_deg",
+            ),
+            (
+                TorchAngles {
+                    travel_deg: f64::NAN,
+                    ..TorchAngles::default()
+                },
+                "travel_angle_deg",
+            ),
+            (
+                TorchAngles {
+                    roll_deg: 200.0,
+                    ..TorchAngles::default()
+                },
+                "roll_deg",
+            ),
+        ] {
+            let e = angles.frame(&s).unwrap_err();
+            assert!(e.to_string().contains(field), "{e}");
+        }
+        let f = TorchAngles {
+            work_deg: Some(30.0),
+            travel_deg: -15.0,
+            roll_deg: 0.0,
+        }
+        .frame(&s)
+        .unwrap();
+        // 30° up from the base plate, 15° drag: the torch points backwards along -x.
+        assert!((f.z_axis.dot(DVec3::X) + 15f64.to_radians().sin()).abs() < 1e-9);
+        let across = f.z_axis.reject_from_normalized(DVec3::X).normalize();
+        assert!((across.dot(-DVec3::Z) - 30f64.to_radians().sin()).abs() < 1e-9);
+    }
+}
