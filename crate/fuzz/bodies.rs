@@ -122,6 +122,9 @@ pub fn export(data: &[u8]) {
                 beta: 0.0,
             },
             failure: None,
+            seam: 0,
+            seam_fit: None,
+            torch_quaternion: [1.0, 0.0, 0.0, 0.0],
         })
         .collect();
     let outcome = Outcome {

@@ -7,7 +7,8 @@
 //!
 //! The checks, in the order a verdict lists them (paper section 6 and what the paper's method
 //! needs to be trusted): the registration ran; global RMSE; local RMSE; overlap; no free
-//! motion; repeatable from nearby starts; every weld point moved onto the scan.
+//! motion; repeatable from nearby starts; every weld point moved onto the scan; every point of
+//! a followed seam found on the scan (and, in adapt mode, within the seam limits).
 
 use std::fmt;
 
@@ -16,6 +17,7 @@ use serde::Serialize;
 
 use crate::error::RegistrationFailure;
 use crate::registration::Registration;
+use crate::seam::SeamFitFailure;
 use crate::translation::TranslationFailure;
 
 /// One failed check, with the figures behind it. Lengths in mm, directions in the robot frame.
@@ -70,6 +72,57 @@ pub enum Check {
         index: usize,
         /// Why.
         reason: TranslationFailure,
+    },
+    /// A point of a followed seam could not be found on the scan (its faces not both seen).
+    SeamNotSeen {
+        /// 0-based index of the point in path order.
+        index: usize,
+        /// 0-based seam (welding order).
+        seam: usize,
+        /// 0-based point within the seam.
+        point: usize,
+        /// Why.
+        failure: SeamFitFailure,
+    },
+    /// Adapt mode: a seam point's fit on the scan is outside its limits.
+    SeamOff {
+        /// 0-based index of the point in path order.
+        index: usize,
+        /// 0-based seam (welding order).
+        seam: usize,
+        /// 0-based point within the seam.
+        point: usize,
+        /// What is outside its limit.
+        fault: SeamFault,
+    },
+}
+
+/// What makes a seam fit untrustworthy in adapt mode (figures in mm).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SeamFault {
+    /// The point moved farther onto the real seam than allowed.
+    Correction {
+        /// The move, mm.
+        mm: f64,
+        /// The limit, mm.
+        limit_mm: f64,
+    },
+    /// A face's plane fits its scan points worse than allowed.
+    Residual {
+        /// 0 for the reference face, 1 for the other.
+        face: usize,
+        /// RMS residual, mm.
+        mm: f64,
+        /// The limit, mm.
+        limit_mm: f64,
+    },
+    /// The correction changes too much from the seam's previous point.
+    Jump {
+        /// The change, mm.
+        mm: f64,
+        /// The limit, mm.
+        limit_mm: f64,
     },
 }
 
@@ -137,6 +190,45 @@ impl fmt::Display for Check {
             ),
             Check::PointNotMoved { index, reason } => {
                 write!(f, "point {index} could not be moved onto the scan: {reason}")
+            }
+            Check::SeamNotSeen {
+                seam,
+                point,
+                failure,
+                ..
+            } => {
+                let (s, p) = (seam + 1, point + 1);
+                match failure {
+                    SeamFitFailure::Unseen(face) => write!(
+                        f,
+                        "seam {s}, point {p}: the scan does not show its {} near it, so the real seam cannot be found; scan the seam from the side the torch comes from",
+                        if *face == 0 { "reference face" } else { "second face" }
+                    ),
+                    SeamFitFailure::Parallel => write!(
+                        f,
+                        "seam {s}, point {p}: the two faces fitted on the scan are nearly parallel there, so they meet in no seam line; check that the part is the CAD's and scan the seam again"
+                    ),
+                }
+            }
+            Check::SeamOff {
+                seam, point, fault, ..
+            } => {
+                let (s, p) = (seam + 1, point + 1);
+                match fault {
+                    SeamFault::Correction { mm, limit_mm } => write!(
+                        f,
+                        "seam {s}, point {p}: the real seam is {mm:.2} mm from the registered CAD seam, more than the {limit_mm:.2} mm adapt mode allows; check the part and its placement"
+                    ),
+                    SeamFault::Residual { face, mm, limit_mm } => write!(
+                        f,
+                        "seam {s}, point {p}: the {} is not flat on the scan there (RMS {mm:.3} mm, limit {limit_mm:.3} mm): tack welds, spatter or a wrong part; clean or re-scan the seam",
+                        if *face == 0 { "reference face" } else { "second face" }
+                    ),
+                    SeamFault::Jump { mm, limit_mm } => write!(
+                        f,
+                        "seam {s}, point {p}: the real seam jumps {mm:.2} mm from the previous point (limit {limit_mm:.2} mm); check the seam there"
+                    ),
+                }
             }
         }
     }

@@ -171,14 +171,18 @@ pub enum Error {
     },
     /// Following an edge between two taps found no seam: no inner-corner edge near a tap, or
     /// no chain of them joining the two. The job is left unchanged.
-    #[error("no seam found: {reason}")]
+    #[error("no seam found for '{seam}': {reason}")]
     SeamNotFound {
+        /// The seam's name.
+        seam: String,
         /// Why, with what to do.
         reason: String,
     },
-    /// A seam setting (work, travel or roll angle, sampling step) is out of its range.
-    #[error("{field} is {value}, which is out of range: it must be {range}")]
+    /// A seam's torch angle is out of its range.
+    #[error("seam '{seam}': {field} is {value}, which is out of range: it must be {range}")]
     AngleOutOfRange {
+        /// The seam's name.
+        seam: String,
         /// The setting's name as in the job file.
         field: &'static str,
         /// The value given.

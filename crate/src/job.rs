@@ -427,6 +427,138 @@ impl Default for RapidConfig {
     }
 }
 
+/// How a job's seams are checked against the scan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SeamMode {
+    /// The paper's: the part must match its CAD model; the global and local checks gate.
+    #[default]
+    Verify,
+    /// The part may differ from its CAD model locally (a leaning web, a gap): the path
+    /// follows the real seam, gated by the seam fits; the registration's trust checks still
+    /// gate.
+    Adapt,
+}
+
+/// Seam settings: following edges, and finding the seam on the scan.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SeamConfig {
+    /// `"verify"` (default) or `"adapt"`.
+    pub mode: SeamMode,
+    /// Distance between the samples of a followed seam, mm (default 5).
+    pub step_mm: f64,
+    /// A concave edge is a seam when its opening is below 180° by more than this, degrees
+    /// (default 15).
+    pub min_concavity_deg: f64,
+    /// A tap must lie within this distance of the seam it picks, mm (default 20).
+    pub reach_mm: f64,
+    /// Radius of the scan neighbourhood fitted around each seam point, mm (default 8).
+    pub fit_radius_mm: f64,
+    /// Adapt mode: largest move of a seam point onto the real seam, mm (default 3).
+    pub max_correction_mm: f64,
+    /// Adapt mode: largest RMS residual of a face's fit, mm (default 0.15).
+    pub max_residual_mm: f64,
+    /// Adapt mode: largest change of the correction between neighbouring seam points, mm
+    /// (default 0.5).
+    pub max_jump_mm: f64,
+}
+
+impl Default for SeamConfig {
+    fn default() -> Self {
+        SeamConfig {
+            mode: SeamMode::Verify,
+            step_mm: 5.0,
+            min_concavity_deg: 15.0,
+            reach_mm: 20.0,
+            fit_radius_mm: 8.0,
+            max_correction_mm: 3.0,
+            max_residual_mm: 0.15,
+            max_jump_mm: 0.5,
+        }
+    }
+}
+
+impl SeamConfig {
+    fn is_default(&self) -> bool {
+        *self == SeamConfig::default()
+    }
+}
+
+/// One seam of a job: a name, its points (tapped one by one, or an edge followed between two
+/// taps) and its torch angles. Taps are rays in CAD coordinates, like clicks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeamSpec {
+    /// The seam's name (what programs and reports call it).
+    pub name: String,
+    /// Tapped points in welding order (a seam of tapped points; eqs. 4-5 frames).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub clicks: Vec<Click>,
+    /// The taps at the seam's start and end: the seam follows the CAD's edge between them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub follow: Option<[Click; 2]>,
+    /// The torch's work, travel and roll angles (followed seams).
+    #[serde(default)]
+    pub torch: crate::seam::TorchAngles,
+}
+
+/// Longest seam name, characters.
+pub const MAX_SEAM_NAME: usize = 64;
+
+/// Checks a job's seams: a name each (unique), taps or a followed edge (not both), angles in
+/// range.
+pub fn check_seams(seams: &[SeamSpec], file: &str) -> Result<()> {
+    let bad = |fault: String| Error::Json {
+        file: file.into(),
+        location: None,
+        fault,
+    };
+    for (i, s) in seams.iter().enumerate() {
+        let n = i + 1;
+        let name = s.name.trim();
+        if name.is_empty() || name.chars().count() > MAX_SEAM_NAME {
+            return Err(bad(format!(
+                "seam {n} needs a name of 1 to {MAX_SEAM_NAME} characters"
+            )));
+        }
+        if seams[..i].iter().any(|o| o.name.trim() == name) {
+            return Err(bad(format!(
+                "two seams are called '{name}': name each seam once"
+            )));
+        }
+        match (&s.follow, s.clicks.is_empty()) {
+            (Some(_), false) => {
+                return Err(bad(format!(
+                    "seam '{name}' has both tapped points and an edge to follow: give one"
+                )))
+            }
+            (None, true) => {
+                return Err(bad(format!(
+                    "seam '{name}' has no points: tap its points, or its two ends to follow an edge"
+                )))
+            }
+            (Some(ends), true) => check_clicks(ends, file)?,
+            (None, false) => check_clicks(&s.clicks, file)?,
+        }
+        // The work angle is checked against the seam's opening once the seam is found.
+        crate::seam::TorchAngles {
+            work_angle_deg: None,
+            ..s.torch
+        }
+        .check(name, std::f64::consts::PI)
+        .map_err(|e| bad(e.to_string()))?;
+        if let Some(w) = s.torch.work_angle_deg {
+            if !(w.is_finite() && w > 0.0 && w < 180.0) {
+                return Err(bad(format!(
+                    "seam '{name}': work_angle_deg is {w}, which is out of range: it must be between 0° and the opening between the seam's faces"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Every option of a job; each key optional.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -452,6 +584,9 @@ pub struct Config {
     pub units: UnitsConfig,
     /// RAPID settings.
     pub rapid: RapidConfig,
+    /// Seam settings (left out of a written job when all are defaults).
+    #[serde(skip_serializing_if = "SeamConfig::is_default")]
+    pub seams: SeamConfig,
 }
 
 impl Default for Config {
@@ -467,6 +602,7 @@ impl Default for Config {
             checks: ChecksConfig::default(),
             units: UnitsConfig::default(),
             rapid: RapidConfig::default(),
+            seams: SeamConfig::default(),
         }
     }
 }
@@ -481,7 +617,29 @@ impl Config {
 
     /// Checks that every number is in its range.
     pub fn check(&self, file: &str) -> Result<()> {
-        let checks: [(&str, f64, f64, f64); 12] = [
+        let checks: [(&str, f64, f64, f64); 19] = [
+            ("seams.step_mm", self.seams.step_mm, 0.1, 1000.0),
+            (
+                "seams.min_concavity_deg",
+                self.seams.min_concavity_deg,
+                1.0,
+                90.0,
+            ),
+            ("seams.reach_mm", self.seams.reach_mm, 0.1, 1000.0),
+            ("seams.fit_radius_mm", self.seams.fit_radius_mm, 0.5, 100.0),
+            (
+                "seams.max_correction_mm",
+                self.seams.max_correction_mm,
+                0.0,
+                100.0,
+            ),
+            (
+                "seams.max_residual_mm",
+                self.seams.max_residual_mm,
+                0.0,
+                10.0,
+            ),
+            ("seams.max_jump_mm", self.seams.max_jump_mm, 0.0, 100.0),
             ("checks.start_deg", self.checks.start_deg, 0.0, 45.0),
             ("checks.start_mm", self.checks.start_mm, 0.0, 1000.0),
             ("thresholds.global_mm", self.thresholds.global_mm, 0.0, 1e6),
@@ -555,9 +713,13 @@ impl Config {
 pub struct Job {
     /// Format version, 1.
     pub weldpath_job: u32,
-    /// Clicks in path order (CAD coordinates; robot coordinates in online mode).
+    /// Clicks in path order (CAD coordinates; robot coordinates in online mode): one seam of
+    /// tapped points. A job gives either `clicks` or `seams`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub clicks: Vec<Click>,
+    /// Seams in welding order (CAD coordinates).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub seams: Vec<SeamSpec>,
     /// The camera, in robot coordinates.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub view: Option<View>,
@@ -574,6 +736,7 @@ impl Default for Job {
         Job {
             weldpath_job: 1,
             clicks: Vec::new(),
+            seams: Vec::new(),
             view: None,
             initial_pose: None,
             config: Config::default(),
@@ -596,6 +759,14 @@ impl Job {
             });
         }
         check_clicks(&job.clicks, file)?;
+        if !job.clicks.is_empty() && !job.seams.is_empty() {
+            return Err(Error::Json {
+                file: file.into(),
+                location: None,
+                fault: "the job has both clicks and seams: give the clicks as a seam".into(),
+            });
+        }
+        check_seams(&job.seams, file)?;
         if let Some(v) = &job.view {
             v.check(file)?;
         }

@@ -164,6 +164,45 @@ pub struct SeamFinder<'m> {
     cache: std::cell::RefCell<HashMap<(u32, u32), Option<EdgeSeam>>>,
 }
 
+/// Why no seam joins two taps.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum SeamSearchFailure {
+    /// No seam edge lies within `reach_mm` of the first (`0`) or second (`1`) tap.
+    NoEdgeNear {
+        /// 0 for the start tap, 1 for the end tap.
+        tap: usize,
+        /// The search radius, mm.
+        reach_mm: f64,
+    },
+    /// The taps are on seams that no chain of seam edges joins.
+    NotJoined,
+    /// Both taps pick the same point of the seam.
+    SameEnds,
+    /// The sampling step is not a positive length.
+    BadStep,
+}
+
+impl std::fmt::Display for SeamSearchFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SeamSearchFailure::NoEdgeNear { tap, reach_mm } => write!(
+                f,
+                "no edge where two faces meet at an inner corner lies within {reach_mm:.0} mm of the {} tap: tap on a face right beside the seam",
+                if *tap == 0 { "start" } else { "end" }
+            ),
+            SeamSearchFailure::NotJoined => write!(
+                f,
+                "the two taps are on seams that no chain of inner-corner edges joins: tap both ends of one seam"
+            ),
+            SeamSearchFailure::SameEnds => write!(
+                f,
+                "the two taps give the same point of the seam: tap its two ends"
+            ),
+            SeamSearchFailure::BadStep => write!(f, "seams.step_mm must be more than 0 mm"),
+        }
+    }
+}
+
 /// A followed seam: its samples in order and its length.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FollowedSeam {
@@ -388,38 +427,28 @@ impl<'m> SeamFinder<'m> {
     /// The seam between two tapped points on the model (CAD frame): the shortest chain of seam
     /// edges from the seam edge nearest `from` to the one nearest `to`, sampled every
     /// `step_mm` plus its end. A seam edge must lie within `reach_mm` of each tap.
-    pub fn follow_edge(&self, from: DVec3, to: DVec3, reach_mm: f64) -> Result<FollowedSeam> {
-        let not_found = |reason: String| Error::SeamNotFound { reason };
+    pub fn follow_edge(
+        &self,
+        from: DVec3,
+        to: DVec3,
+        reach_mm: f64,
+    ) -> std::result::Result<FollowedSeam, SeamSearchFailure> {
         let step = self.settings.step_mm;
         if !(step.is_finite() && step > 0.0) {
-            return Err(Error::AngleOutOfRange {
-                field: "step_mm",
-                value: step,
-                range: "more than 0 mm".into(),
-            });
+            return Err(SeamSearchFailure::BadStep);
         }
-        let near = |p: DVec3, which: &str| {
-            self.nearest_seam_edge(p, reach_mm).ok_or_else(|| {
-                not_found(format!(
-                    "no edge where two faces meet at an inner corner lies within {reach_mm:.0} mm \
-                     of the {which} tap: tap on a face right beside the seam"
-                ))
-            })
+        let near = |p: DVec3, tap: usize| {
+            self.nearest_seam_edge(p, reach_mm)
+                .ok_or(SeamSearchFailure::NoEdgeNear { tap, reach_mm })
         };
-        let (a0, b0, start, _) = near(from, "first")?;
-        let (a1, b1, end, _) = near(to, "second")?;
+        let (a0, b0, start, _) = near(from, 0)?;
+        let (a1, b1, end, _) = near(to, 1)?;
         let corners: Vec<DVec3> = if (a0, b0) == (a1, b1) {
             vec![start, end]
         } else {
             let path = self
                 .shortest_chain((a0, b0, start), (a1, b1, end))
-                .ok_or_else(|| {
-                    not_found(
-                        "the two taps are on seams that no chain of inner-corner edges joins: \
-                     tap both ends of one seam"
-                            .into(),
-                    )
-                })?;
+                .ok_or(SeamSearchFailure::NotJoined)?;
             let mut corners = vec![start];
             corners.extend(path.iter().map(|&v| self.position(v)));
             corners.push(end);
@@ -428,9 +457,7 @@ impl<'m> SeamFinder<'m> {
         };
         let length_mm: f64 = corners.windows(2).map(|w| (w[1] - w[0]).length()).sum();
         if length_mm <= self.tolerance_mm {
-            return Err(not_found(
-                "the two taps give the same point of the seam: tap its two ends".into(),
-            ));
+            return Err(SeamSearchFailure::SameEnds);
         }
         let mut points = Vec::new();
         let mut walked = 0.0;
@@ -468,15 +495,15 @@ impl<'m> SeamFinder<'m> {
 
     /// The seam on the chain's segment through `mid` along `tangent` (a seam edge, or a part
     /// of one).
-    fn seam_at(&self, mid: DVec3, tangent: DVec3) -> Result<EdgeSeam> {
+    fn seam_at(
+        &self,
+        mid: DVec3,
+        tangent: DVec3,
+    ) -> std::result::Result<EdgeSeam, SeamSearchFailure> {
         let (a, b, _, _) = self
             .nearest_seam_edge(mid, 10.0 * self.tolerance_mm)
-            .ok_or_else(|| Error::SeamNotFound {
-                reason: "the seam's edge chain breaks off: tap both ends of one seam".into(),
-            })?;
-        let mut seam = self.edge_seam(a, b).ok_or_else(|| Error::SeamNotFound {
-            reason: "the seam's edge chain breaks off: tap both ends of one seam".into(),
-        })?;
+            .ok_or(SeamSearchFailure::NotJoined)?;
+        let mut seam = self.edge_seam(a, b).ok_or(SeamSearchFailure::NotJoined)?;
         // Directions stay normal to the travel direction whichever way the edge runs.
         for f in &mut seam.faces {
             f.direction = f
@@ -592,12 +619,14 @@ fn inside_triangle(q: DVec3, a: DVec3, b: DVec3, c: DVec3, normal: DVec3, tol: f
 
 /// The torch's orientation to a seam (see the module docs for the convention).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct TorchAngles {
     /// Tilt from the reference face towards the other in the plane normal to the seam,
-    /// degrees; `None` for the bisector of the two faces.
-    pub work_deg: Option<f64>,
+    /// degrees; `None` (absent) for the bisector of the two faces.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub work_angle_deg: Option<f64>,
     /// Tilt along the seam, degrees: positive push, negative drag (default 10).
-    pub travel_deg: f64,
+    pub travel_angle_deg: f64,
     /// Turn about the torch axis, degrees (default 0).
     pub roll_deg: f64,
 }
@@ -605,8 +634,8 @@ pub struct TorchAngles {
 impl Default for TorchAngles {
     fn default() -> Self {
         TorchAngles {
-            work_deg: None,
-            travel_deg: 10.0,
+            work_angle_deg: None,
+            travel_angle_deg: 10.0,
             roll_deg: 0.0,
         }
     }
@@ -618,11 +647,12 @@ pub const MAX_TRAVEL_DEG: f64 = 60.0;
 impl TorchAngles {
     /// Checks the angles for a seam of opening `opening` (radians), naming the field out of
     /// range.
-    pub fn check(&self, opening: f64) -> Result<()> {
+    pub fn check(&self, seam: &str, opening: f64) -> Result<()> {
         let opening_deg = opening.to_degrees();
-        if let Some(work) = self.work_deg {
+        if let Some(work) = self.work_angle_deg {
             if !(work.is_finite() && work > 0.0 && work < opening_deg) {
                 return Err(Error::AngleOutOfRange {
+                    seam: seam.into(),
                     field: "work_angle_deg",
                     value: work,
                     range: format!(
@@ -631,15 +661,17 @@ impl TorchAngles {
                 });
             }
         }
-        if !(self.travel_deg.is_finite() && self.travel_deg.abs() <= MAX_TRAVEL_DEG) {
+        if !(self.travel_angle_deg.is_finite() && self.travel_angle_deg.abs() <= MAX_TRAVEL_DEG) {
             return Err(Error::AngleOutOfRange {
+                seam: seam.into(),
                 field: "travel_angle_deg",
-                value: self.travel_deg,
+                value: self.travel_angle_deg,
                 range: format!("from -{MAX_TRAVEL_DEG:.0}° (drag) to {MAX_TRAVEL_DEG:.0}° (push)"),
             });
         }
         if !(self.roll_deg.is_finite() && self.roll_deg.abs() <= 180.0) {
             return Err(Error::AngleOutOfRange {
+                seam: seam.into(),
                 field: "roll_deg",
                 value: self.roll_deg,
                 range: "from -180° to 180°".into(),
@@ -650,16 +682,16 @@ impl TorchAngles {
 
     /// The tool frame at a seam point: columns x (travel, orthogonal to z), y = z × x, z (the
     /// torch axis, into the seam).
-    pub fn frame(&self, at: &SeamPoint) -> Result<DMat3> {
-        self.check(at.kind.opening())?;
+    pub fn frame(&self, seam: &str, at: &SeamPoint) -> Result<DMat3> {
+        self.check(seam, at.kind.opening())?;
         let [reference, _] = at.faces;
         let t = at.tangent;
         let work = self
-            .work_deg
+            .work_angle_deg
             .map_or(0.5 * at.kind.opening(), f64::to_radians);
         // Out of the seam towards the torch, in the plane normal to the seam.
         let out = reference.direction * work.cos() + reference.normal * work.sin();
-        let travel = self.travel_deg.to_radians();
+        let travel = self.travel_angle_deg.to_radians();
         let z = (t * travel.sin() - out * travel.cos()).normalize();
         let x0 = t.reject_from_normalized(z).normalize();
         let roll = self.roll_deg.to_radians();
@@ -866,7 +898,9 @@ mod tests {
             assert!((s.kind.opening() - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
         }
         // Default torch: bisector, 10° push.
-        let frame = TorchAngles::default().frame(&seam.points[3]).unwrap();
+        let frame = TorchAngles::default()
+            .frame("root", &seam.points[3])
+            .unwrap();
         let bisector = DVec3::new(0.0, 1.0, 1.0).normalize();
         let z = frame.z_axis;
         assert!((z.dot(-bisector) - 10f64.to_radians().cos()).abs() < 1e-9);
@@ -910,6 +944,10 @@ mod tests {
                 20.0,
             )
             .unwrap_err();
+        assert!(
+            matches!(err, SeamSearchFailure::NoEdgeNear { tap: 0, .. }),
+            "{err}"
+        );
         assert!(err.to_string().contains("inner corner"), "{err}");
     }
 
@@ -1057,14 +1095,14 @@ mod tests {
         for (angles, field) in [
             (
                 TorchAngles {
-                    work_deg: Some(95.0),
+                    work_angle_deg: Some(95.0),
                     ..TorchAngles::default()
                 },
                 "work_angle_deg",
             ),
             (
                 TorchAngles {
-                    travel_deg: f64::NAN,
+                    travel_angle_deg: f64::NAN,
                     ..TorchAngles::default()
                 },
                 "travel_angle_deg",
@@ -1077,15 +1115,15 @@ mod tests {
                 "roll_deg",
             ),
         ] {
-            let e = angles.frame(&s).unwrap_err();
+            let e = angles.frame("root", &s).unwrap_err();
             assert!(e.to_string().contains(field), "{e}");
         }
         let f = TorchAngles {
-            work_deg: Some(30.0),
-            travel_deg: -15.0,
+            work_angle_deg: Some(30.0),
+            travel_angle_deg: -15.0,
             roll_deg: 0.0,
         }
-        .frame(&s)
+        .frame("root", &s)
         .unwrap();
         // 30° up from the base plate, 15° drag: the torch points backwards along -x.
         assert!((f.z_axis.dot(DVec3::X) + 15f64.to_radians().sin()).abs() < 1e-9);

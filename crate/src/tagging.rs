@@ -33,6 +33,21 @@ pub struct ControlPoint {
     pub surface_normal: DVec3,
     /// Index of the triangle hit.
     pub triangle: usize,
+    /// The job's seam this point belongs to (0-based, in welding order; 0 for a job of
+    /// clicks).
+    pub seam: usize,
+    /// For a point of a followed edge: the seam's geometry there (CAD frame) and the torch
+    /// angles. `None` for a tapped point.
+    pub edge: Option<EdgeTarget>,
+}
+
+/// A point of a seam followed along a CAD edge: where it lies and how the torch meets it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EdgeTarget {
+    /// The seam's point, direction and faces, CAD frame.
+    pub at: crate::seam::SeamPoint,
+    /// The torch's angles to it.
+    pub torch: crate::seam::TorchAngles,
 }
 
 impl ControlPoint {
@@ -143,6 +158,8 @@ pub fn tag(
             frame,
             surface_normal: hit.normal,
             triangle: hit.triangle,
+            seam: 0,
+            edge: None,
         })
         .collect())
 }

@@ -20,20 +20,23 @@
 //! that it is reported like any other failed check.
 
 mod inputs;
+mod seams;
 
 pub use inputs::{Cad, Scan, ScanBuilder, StripeDetection, WORKING_POINTS};
+pub use seams::{eq4_from_torch, torch_from_eq4};
 
 pub use crate::digest::{combined_sha256, file_sha256, given_sha256, sha256_hex};
 
 use glam::{DAffine3, DMat4, DVec3};
 use serde::Serialize;
 
-use crate::checks::{self, Check, FreeMotion};
+use crate::checks::{self, Check, FreeMotion, SeamFault};
 use crate::error::{Error, RegistrationFailure, Result};
-use crate::job::{Click, Config, View};
+use crate::job::{Click, Config, SeamMode, SeamSpec, View};
 use crate::mesh::Aabb;
 use crate::metrics::{self, GlobalMetrics};
 use crate::registration::{self, Icp, IterationReport, Registration};
+use crate::seam::RealSeamPoint;
 use crate::tagging::{self, abb_quaternion, ControlPoint, EulerAngles};
 use crate::translation::{self, TranslationFailure};
 use crate::visibility::{self, DepthBuffer, Surface};
@@ -213,6 +216,15 @@ pub struct PathPoint {
     pub angles: EulerAngles,
     /// Why the point could not be moved onto the scan.
     pub failure: Option<TranslationFailure>,
+    /// The job's seam the point belongs to (0-based, welding order).
+    pub seam: usize,
+    /// A followed seam's point: how the real seam was found on the scan (the correction, the
+    /// faces' fits). `None` for tapped points, online mode, and a seam not seen.
+    pub seam_fit: Option<RealSeamPoint>,
+    /// The tool frame as a quaternion in the torch convention (z the torch axis into the seam,
+    /// x along travel), ABB order w, x, y, z: what seam programs use. The targets'
+    /// quaternions keep the paper's eq. 4 frame (x the approach direction).
+    pub torch_quaternion: [f64; 4],
 }
 
 /// Offline (a CAD model registered to the scan) or online (the path picked on the scan).
@@ -355,6 +367,19 @@ impl<'a> Pipeline<'a> {
         hooks: &mut dyn Hooks,
     ) -> Result<Outcome> {
         let control = self.tag(cad, request.clicks, request.clicks_file, hooks)?;
+        self.run_tagged(cad, scan, control, request, hooks)
+    }
+
+    /// The offline chain from control points already tagged ([`Pipeline::tag`] or
+    /// [`Pipeline::tag_seams`]): visibility, registration from the initial pose, evaluation.
+    pub fn run_tagged(
+        &self,
+        cad: &Cad,
+        scan: &Scan,
+        control: Vec<ControlPoint>,
+        request: &Request<'_>,
+        hooks: &mut dyn Hooks,
+    ) -> Result<Outcome> {
         let visible = self.visibility(
             cad,
             request.view,
@@ -388,6 +413,29 @@ impl<'a> Pipeline<'a> {
                 clicks_file,
                 "CAD model",
             )
+        })
+    }
+
+    /// Tags a job's seams on the CAD model: tapped seams like clicks (eqs. 1-6), followed
+    /// seams along the CAD's edge between their two taps with the torch's angles (see
+    /// [`crate::seam`]). Control points in welding order, each with its seam's index.
+    pub fn tag_seams(
+        &self,
+        cad: &Cad,
+        seams: &[SeamSpec],
+        seams_file: &str,
+        hooks: &mut dyn Hooks,
+    ) -> Result<Vec<ControlPoint>> {
+        stage(hooks, Stage::Tag, || {
+            if seams.is_empty() {
+                return Err(Error::Json {
+                    file: seams_file.into(),
+                    location: None,
+                    fault: "there are no seams: tap at least one weld point".into(),
+                });
+            }
+            crate::job::check_seams(seams, seams_file)?;
+            seams::tag_seams(cad, seams, seams_file, self.config)
         })
     }
 
@@ -557,6 +605,8 @@ impl<'a> Pipeline<'a> {
                 frame,
                 surface_normal: hit.normal,
                 triangle: usize::MAX,
+                seam: 0,
+                edge: None,
             })
             .collect())
     }
@@ -588,6 +638,9 @@ impl<'a> Pipeline<'a> {
                         deviation_mm: None,
                         angles: EulerAngles::from_frame(&c.frame),
                         failure: None,
+                        seam: c.seam,
+                        seam_fit: None,
+                        torch_quaternion: abb_quaternion(&torch_from_eq4(&c.frame)),
                     }
                 })
                 .collect();
@@ -836,6 +889,11 @@ pub fn move_onto_scan(
     )
 }
 
+/// `value` is at most `limit` (NaN is not).
+fn within(value: f64, limit: f64) -> bool {
+    value <= limit
+}
+
 /// Metrics, translation and verdict after a registration (paper section 6).
 fn evaluate(
     scan: &Scan,
@@ -850,22 +908,91 @@ fn evaluate(
     let mut points = Vec::with_capacity(control.len());
     let mut pairs = Vec::new();
     let mut not_moved = Vec::new();
+    let mut seam_off = Vec::new();
+    let adapt = config.seams.mode == SeamMode::Adapt;
+    // Per seam: the index of its next point, and the previous point's correction.
+    let mut in_seam: Vec<(usize, Option<DVec3>)> = Vec::new();
     for (index, c) in control.iter().enumerate() {
+        if in_seam.len() <= c.seam {
+            in_seam.resize(c.seam + 1, (0, None));
+        }
+        let point = in_seam[c.seam].0;
+        in_seam[c.seam].0 += 1;
         let p1 = t.transform_point3(c.p1);
         let p2 = t.transform_point3(c.p2);
-        let frame = r * c.frame;
-        let q = abb_quaternion(&frame);
-        let moved = move_onto_scan(scan, c, &t, config);
-        let (weld, failure) = match moved {
-            Ok(m) => {
-                pairs.push((p2, m.point));
-                (m.point, None)
-            }
-            Err(reason) => {
-                not_moved.push(Check::PointNotMoved { index, reason });
-                (p2, Some(reason))
-            }
+        let registered = r * c.frame;
+        let (weld, frame, failure, seam_fit) = match &c.edge {
+            None => match move_onto_scan(scan, c, &t, config) {
+                Ok(m) => {
+                    pairs.push((p2, m.point));
+                    (m.point, registered, None, None)
+                }
+                Err(reason) => {
+                    not_moved.push(Check::PointNotMoved { index, reason });
+                    (p2, registered, Some(reason), None)
+                }
+            },
+            Some(edge) => match seams::seam_on_scan(scan, edge, &t, &registered, config) {
+                Ok(on) => {
+                    pairs.push((p2, on.real.point));
+                    if adapt {
+                        let limits = &config.seams;
+                        let mut fault = |fault| {
+                            seam_off.push(Check::SeamOff {
+                                index,
+                                seam: c.seam,
+                                point,
+                                fault,
+                            })
+                        };
+                        let moved = on.real.correction.length();
+                        if !within(moved, limits.max_correction_mm) {
+                            fault(SeamFault::Correction {
+                                mm: moved,
+                                limit_mm: limits.max_correction_mm,
+                            });
+                        }
+                        for (face, fit) in on.real.faces.iter().enumerate() {
+                            if !within(fit.residual_mm, limits.max_residual_mm) {
+                                fault(SeamFault::Residual {
+                                    face,
+                                    mm: fit.residual_mm,
+                                    limit_mm: limits.max_residual_mm,
+                                });
+                            }
+                        }
+                        if let Some(previous) = in_seam[c.seam].1 {
+                            let jump = (on.real.correction - previous).length();
+                            if !within(jump, limits.max_jump_mm) {
+                                fault(SeamFault::Jump {
+                                    mm: jump,
+                                    limit_mm: limits.max_jump_mm,
+                                });
+                            }
+                        }
+                    }
+                    in_seam[c.seam].1 = Some(on.real.correction);
+                    (on.real.point, on.frame, None, Some(on.real))
+                }
+                Err(failure) => {
+                    not_moved.push(Check::SeamNotSeen {
+                        index,
+                        seam: c.seam,
+                        point,
+                        failure,
+                    });
+                    in_seam[c.seam].1 = None;
+                    (p2, registered, Some(TranslationFailure::Missed), None)
+                }
+            },
         };
+        // The approach and retreat keep their distance from the weld point, along the torch.
+        let p1 = if c.edge.is_some() {
+            weld - frame.x_axis * (p2 - p1).length()
+        } else {
+            p1
+        };
+        let q = abb_quaternion(&frame);
         points.push(PathPoint {
             approach: Target {
                 position: p1,
@@ -883,13 +1010,18 @@ fn evaluate(
             deviation_mm: failure.is_none().then(|| (weld - p2).length()),
             angles: EulerAngles::from_frame(&frame),
             failure,
+            seam: c.seam,
+            seam_fit,
+            torch_quaternion: abb_quaternion(&torch_from_eq4(&frame)),
         });
     }
     let local_rmse_mm = metrics::local_rmse(&pairs);
     let th = config.thresholds;
     let mut failed = Vec::new();
     // Written so that a NaN figure fails its check.
-    let global_ok = global.rmse_mm <= th.global_mm;
+    // Adapt mode: the part may differ from its CAD model, so the RMSE of the fit does not gate;
+    // the seam fits do (and the trust checks below).
+    let global_ok = adapt || global.rmse_mm <= th.global_mm;
     if !global_ok {
         failed.push(Check::GlobalRmse {
             rmse_mm: global.rmse_mm,
@@ -897,7 +1029,7 @@ fn evaluate(
         });
     }
     if let Some(l) = local_rmse_mm {
-        let local_ok = l <= th.local_mm;
+        let local_ok = adapt || l <= th.local_mm;
         if !local_ok {
             failed.push(Check::LocalRmse {
                 rmse_mm: l,
@@ -932,6 +1064,7 @@ fn evaluate(
         }
     }
     failed.extend(not_moved);
+    failed.extend(seam_off);
     Outcome {
         go: failed.is_empty(),
         mode: Mode::Offline,

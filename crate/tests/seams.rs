@@ -1,0 +1,330 @@
+//! Issue 14: seams followed along the CAD's edges through the whole chain, in verify and adapt
+//! mode, on parts that differ from their CAD model (a leaning web, a root gap), on the rigid
+//! part, and on scans that must never give GO (another part, the right part badly misplaced).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use glam::{DAffine3, DVec3};
+use weldpath::checks::Check;
+use weldpath::job::{Click, Config, SeamMode, SeamSpec};
+use weldpath::mesh::Mesh;
+use weldpath::plan::{Cad, NoHooks, Outcome, Pipeline, Request, Scan};
+use weldpath::sample::{self, ScanNoise, TJointParams};
+use weldpath::seam::TorchAngles;
+
+mod common;
+
+/// The T-joint as drawn for welding: no beads.
+fn bare() -> TJointParams {
+    TJointParams {
+        weld_leg: 0.0,
+        ..TJointParams::default()
+    }
+}
+
+/// A tap from the sample view's eye at `aim` (CAD frame = robot frame before registration).
+fn tap(aim: DVec3) -> Click {
+    let eye = sample::sample_scanner().eye;
+    Click {
+        origin: eye.to_array(),
+        direction: (aim - eye).normalize().to_array(),
+    }
+}
+
+/// The +y root of the web followed from x = -50 to x = 50 (taps on the base plate beside it).
+fn root_seam() -> SeamSpec {
+    SeamSpec {
+        name: "web root +y".into(),
+        clicks: Vec::new(),
+        follow: Some([
+            tap(DVec3::new(-50.0, 9.0, 10.0)),
+            tap(DVec3::new(50.0, 9.0, 10.0)),
+        ]),
+        torch: TorchAngles::default(),
+    }
+}
+
+struct Run {
+    outcome: Outcome,
+    /// The true seam line in the robot frame: a point and a direction.
+    line: (DVec3, DVec3),
+}
+
+/// Scans `real` (CAD frame) placed by `robot_from_cad_true` and plans the root seam on the
+/// bare CAD model.
+fn run(real: &TJointParams, robot_from_cad_true: DAffine3, mode: SeamMode, seed: u64) -> Run {
+    let part = sample::t_joint(real).transformed(&robot_from_cad_true);
+    let scan = sample::simulate_scan(
+        &part,
+        &sample::sample_scanner(),
+        &ScanNoise::default(),
+        seed,
+        false,
+    );
+    let scan = Scan::from_mesh(Mesh::from_points(scan.positions), "scan.ply", String::new());
+    let outcome = plan(&scan, mode);
+    // The real web's +y face meets the plate's top (z = 10) along x.
+    let web = real.web_lean();
+    let face_point = web.transform_point3(DVec3::new(0.0, 0.5 * real.web_thickness, 10.0));
+    let n = web.transform_vector3(DVec3::Y);
+    let y = face_point.y - (10.0 - face_point.z) * n.z / n.y;
+    let line = (
+        robot_from_cad_true.transform_point3(DVec3::new(0.0, y, 10.0)),
+        robot_from_cad_true.transform_vector3(DVec3::X),
+    );
+    Run { outcome, line }
+}
+
+fn plan(scan: &Scan, mode: SeamMode) -> Outcome {
+    let cad = Cad::from_mesh(sample::t_joint(&bare()), "tjoint.stl", String::new()).unwrap();
+    let mut config = Config::default();
+    config.seams.mode = mode;
+    let pipeline = Pipeline::new(&config);
+    let seams = [root_seam()];
+    let control = pipeline
+        .tag_seams(&cad, &seams, "job.json", &mut NoHooks)
+        .unwrap();
+    let view = sample::sample_job(1).job.view.unwrap();
+    let request = Request {
+        clicks: &[],
+        clicks_file: "job.json",
+        view: &view,
+        view_file: "job.json",
+        initial_robot_from_cad: DAffine3::IDENTITY,
+    };
+    pipeline
+        .run_tagged(&cad, scan, control, &request, &mut NoHooks)
+        .unwrap()
+}
+
+/// Each weld point's distance from the true seam line, mm.
+fn off_line(run: &Run) -> Vec<f64> {
+    let (o, d) = run.line;
+    run.outcome
+        .points
+        .iter()
+        .map(|p| (p.weld.position - o).reject_from_normalized(d).length())
+        .collect()
+}
+
+fn worst(v: &[f64]) -> f64 {
+    v.iter().copied().fold(0.0, f64::max)
+}
+
+#[test]
+fn the_followed_root_is_sampled_every_5_mm_with_the_torch_at_45_and_10_push() {
+    let cad = Cad::from_mesh(sample::t_joint(&bare()), "tjoint.stl", String::new()).unwrap();
+    let config = Config::default();
+    let control = Pipeline::new(&config)
+        .tag_seams(&cad, &[root_seam()], "job.json", &mut NoHooks)
+        .unwrap();
+    assert_eq!(control.len(), 21);
+    for (k, c) in control.iter().enumerate() {
+        assert!((c.p2 - DVec3::new(-50.0 + 5.0 * k as f64, 5.0, 10.0)).length() < 1e-3);
+        // Eq. 4 frame: x is the torch axis, into the seam: 45° between the faces, 10° push.
+        let axis = c.frame.x_axis;
+        let across = DVec3::new(0.0, -1.0, -1.0).normalize();
+        assert!((axis.dot(DVec3::X) - 10f64.to_radians().sin()).abs() < 1e-9);
+        assert!((axis.dot(across) - 10f64.to_radians().cos()).abs() < 1e-9);
+        // The approach point lies back along the torch axis.
+        assert!((c.p2 - c.p1).normalize().dot(axis) > 1.0 - 1e-9);
+    }
+}
+
+#[test]
+fn the_rigid_part_is_within_0_1_mm_in_both_modes() {
+    for (seed, (deg, mm)) in [(3u64, (3.0, 6.0)), (4, (5.0, 8.0))] {
+        let t = sample::misplacement(deg, mm, seed);
+        for mode in [SeamMode::Verify, SeamMode::Adapt] {
+            let r = run(&bare(), t, mode, seed);
+            let e = off_line(&r);
+            eprintln!("rigid {deg}° {mm} mm {mode:?}: worst {:.3} mm", worst(&e));
+            assert!(r.outcome.go, "{mode:?}: {:?}", r.outcome.checks);
+            assert!(worst(&e) < 0.1, "{mode:?}: {e:?}");
+        }
+    }
+}
+
+#[test]
+fn a_leaning_web_is_no_go_in_verify_mode_and_followed_in_adapt_mode() {
+    let t = sample::misplacement(4.0, 6.0, 21);
+    for lean in [3.0, 6.0] {
+        let real = TJointParams {
+            web_lean_deg: lean,
+            ..bare()
+        };
+        let verify = run(&real, t, SeamMode::Verify, 5);
+        eprintln!(
+            "lean {lean}° verify: go {} checks {:?}",
+            verify.outcome.go,
+            verify.outcome.sentences()
+        );
+        assert!(!verify.outcome.go, "verify mode must refuse a leaning web");
+        let adapt = run(&real, t, SeamMode::Adapt, 5);
+        let e = off_line(&adapt);
+        eprintln!(
+            "lean {lean}° adapt: go {} worst {:.3} mm, checks {:?}",
+            adapt.outcome.go,
+            worst(&e),
+            adapt.outcome.sentences()
+        );
+        assert!(adapt.outcome.go, "{:?}", adapt.outcome.sentences());
+        assert!(worst(&e) < 0.2, "{e:?}");
+    }
+}
+
+#[test]
+fn a_root_gap_puts_the_points_on_the_real_corner() {
+    let t = sample::misplacement(4.0, 6.0, 22);
+    let real = TJointParams {
+        root_gap: 1.0,
+        ..bare()
+    };
+    for mode in [SeamMode::Verify, SeamMode::Adapt] {
+        let r = run(&real, t, mode, 6);
+        let e = off_line(&r);
+        eprintln!(
+            "gap 1 mm {mode:?}: go {} worst {:.3} mm {:?}",
+            r.outcome.go,
+            worst(&e),
+            r.outcome.sentences()
+        );
+        assert!(worst(&e) < 0.2, "{mode:?}: {e:?}");
+        if mode == SeamMode::Adapt {
+            assert!(r.outcome.go, "{:?}", r.outcome.sentences());
+        }
+    }
+}
+
+#[test]
+fn another_part_or_a_bad_placement_is_never_go() {
+    // Another part: a plain plate with a block on it where the web should be, and the right
+    // part misplaced by 25° and 40 mm (beyond what ICP recovers).
+    let plate = common::cuboid_mm(
+        DVec3::new(0.0, 0.0, 5.0),
+        DVec3::new(120.0, 80.0, 5.0),
+        glam::DMat3::IDENTITY,
+    );
+    let mut other = plate;
+    other.merge(&common::cuboid_mm(
+        DVec3::new(0.0, 20.0, 30.0),
+        DVec3::new(100.0, 20.0, 20.0),
+        glam::DMat3::IDENTITY,
+    ));
+    let t = sample::misplacement(4.0, 6.0, 23);
+    let scan_of = |part: &Mesh, seed| {
+        let m = sample::simulate_scan(
+            part,
+            &sample::sample_scanner(),
+            &ScanNoise::default(),
+            seed,
+            false,
+        );
+        Scan::from_mesh(Mesh::from_points(m.positions), "scan.ply", String::new())
+    };
+    let wrong = scan_of(&other.transformed(&t), 8);
+    let far = sample::misplacement(25.0, 40.0, 24);
+    let misplaced = scan_of(&sample::t_joint(&bare()).transformed(&far), 9);
+    for (what, scan) in [("another part", &wrong), ("misplaced", &misplaced)] {
+        for mode in [SeamMode::Verify, SeamMode::Adapt] {
+            let o = plan(scan, mode);
+            eprintln!("{what} {mode:?}: {:?}", o.sentences());
+            assert!(!o.go, "{what} in {mode:?} mode gave GO");
+        }
+    }
+}
+
+#[test]
+fn a_seam_the_scanner_did_not_see_is_named() {
+    // The -y root, hidden behind the web from the scanner.
+    let seam = SeamSpec {
+        name: "web root -y".into(),
+        clicks: Vec::new(),
+        follow: Some([
+            Click {
+                origin: [-40.0, -100.0, 100.0],
+                direction: DVec3::new(0.0, 91.0, -90.0).normalize().to_array(),
+            },
+            Click {
+                origin: [40.0, -100.0, 100.0],
+                direction: DVec3::new(0.0, 91.0, -90.0).normalize().to_array(),
+            },
+        ]),
+        torch: TorchAngles::default(),
+    };
+    let cad = Cad::from_mesh(sample::t_joint(&bare()), "tjoint.stl", String::new()).unwrap();
+    let config = Config::default();
+    let pipeline = Pipeline::new(&config);
+    let control = pipeline
+        .tag_seams(&cad, &[seam], "job.json", &mut NoHooks)
+        .unwrap();
+    assert!(control.iter().all(|c| (c.p2.y + 5.0).abs() < 1e-3));
+    let t = sample::misplacement(4.0, 6.0, 25);
+    let part = sample::t_joint(&bare()).transformed(&t);
+    let m = sample::simulate_scan(
+        &part,
+        &sample::sample_scanner(),
+        &ScanNoise::default(),
+        10,
+        false,
+    );
+    let scan = Scan::from_mesh(Mesh::from_points(m.positions), "scan.ply", String::new());
+    let view = sample::sample_job(1).job.view.unwrap();
+    let request = Request {
+        clicks: &[],
+        clicks_file: "job.json",
+        view: &view,
+        view_file: "job.json",
+        initial_robot_from_cad: DAffine3::IDENTITY,
+    };
+    let o = pipeline
+        .run_tagged(&cad, &scan, control, &request, &mut NoHooks)
+        .unwrap();
+    assert!(!o.go);
+    let unseen = o
+        .checks
+        .iter()
+        .filter(|c| matches!(c, Check::SeamNotSeen { seam: 0, .. }))
+        .count();
+    assert_eq!(unseen, o.points.len());
+    let s = o.sentences().join("\n");
+    assert!(
+        s.contains("seam 1, point 1:") && s.contains("scan the seam"),
+        "{s}"
+    );
+}
+
+#[test]
+fn taps_joined_by_no_inner_corner_are_refused_naming_the_seam() {
+    let cad = Cad::from_mesh(sample::t_joint(&bare()), "tjoint.stl", String::new()).unwrap();
+    let config = Config::default();
+    // Both taps on the top of the web: its edges are outer (convex) edges, no seam.
+    let seam = SeamSpec {
+        name: "top".into(),
+        clicks: Vec::new(),
+        follow: Some([
+            tap(DVec3::new(-50.0, 0.0, 90.0)),
+            tap(DVec3::new(50.0, 0.0, 90.0)),
+        ]),
+        torch: TorchAngles::default(),
+    };
+    let e = Pipeline::new(&config)
+        .tag_seams(&cad, &[seam], "job.json", &mut NoHooks)
+        .unwrap_err();
+    let s = e.to_string();
+    assert!(s.contains("no seam found for 'top'"), "{s}");
+    let bad = SeamSpec {
+        torch: TorchAngles {
+            travel_angle_deg: 75.0,
+            ..TorchAngles::default()
+        },
+        ..root_seam()
+    };
+    let e = Pipeline::new(&config)
+        .tag_seams(&cad, &[bad], "job.json", &mut NoHooks)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("travel_angle_deg") && e.contains("web root +y"),
+        "{e}"
+    );
+}
