@@ -157,8 +157,30 @@ pub fn export(data: &[u8]) {
         wobj: get(6),
         speed: get(7),
         zone: get(8),
+        arc: data.get(1).is_some_and(|b| b & 1 == 1),
+        seamdata: get(9),
+        welddata: get(10),
     };
-    let rapid = export::rapid::write(&outcome, &sources, &rapid_config);
+    // With seams (named by the data): version 2 and a procedure per seam.
+    let labels = export::SeamLabels {
+        mode: weldpath::job::SeamMode::Adapt,
+        seams: vec![export::SeamLabel {
+            name: get(5),
+            followed: true,
+            torch: weldpath::seam::TorchAngles::default(),
+        }],
+    };
+    let seams = data.get(2).is_some_and(|b| b & 1 == 1).then_some(&labels);
+    let xml = export::xml::write_with(&outcome, &sources, seams);
+    let mut reader = quick_xml::Reader::from_str(&xml);
+    loop {
+        match reader.read_event() {
+            Ok(quick_xml::events::Event::Eof) => break,
+            Ok(_) => {}
+            Err(e) => panic!("malformed XML: {e}\n{xml}"),
+        }
+    }
+    let rapid = export::rapid::write_with(&outcome, &sources, &rapid_config, seams);
     let module = rapid
         .lines()
         .next()
@@ -171,7 +193,10 @@ pub fn export(data: &[u8]) {
             && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
     };
     assert!(valid(module), "module name {module:?}");
-    for line in rapid.lines().filter(|l| l.trim_start().starts_with("Move")) {
+    for line in rapid
+        .lines()
+        .filter(|l| l.trim_start().starts_with("Move") || l.trim_start().starts_with("Arc"))
+    {
         let args = line.trim().trim_end_matches(';');
         for word in args
             .split([' ', ',', '\\'])
@@ -180,6 +205,12 @@ pub fn export(data: &[u8]) {
         {
             let id = word.trim_start_matches("WObj:=");
             assert!(valid(id), "identifier {id:?} in {line:?}");
+        }
+    }
+    for line in rapid.lines().map(str::trim) {
+        if let Some(name) = line.strip_prefix("PROC ") {
+            let id = name.trim_end_matches("()");
+            assert!(valid(id), "procedure {id:?}");
         }
     }
     for line in rapid.lines().filter(|l| l.trim_start().starts_with('!')) {

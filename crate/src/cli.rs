@@ -302,6 +302,8 @@ pub fn main() -> i32 {
 struct Inputs {
     clicks: Vec<job::Click>,
     clicks_file: String,
+    /// The job's seams (when it gives seams rather than clicks, and no --clicks is given).
+    seams: Vec<job::SeamSpec>,
     view: Option<(View, String)>,
     initial: DAffine3,
     config: Config,
@@ -311,6 +313,11 @@ fn gather(args: &PlanArgs) -> Result<Inputs, Failure> {
     let (base, job_file) = match &args.job {
         Some(p) => (Job::from_json(&read_text(p)?, &display(p))?, display(p)),
         None => (Job::default(), String::new()),
+    };
+    let seams = if args.clicks.is_none() {
+        base.seams.clone()
+    } else {
+        Vec::new()
     };
     let (clicks, clicks_file) = match &args.clicks {
         Some(p) => (
@@ -346,6 +353,7 @@ fn gather(args: &PlanArgs) -> Result<Inputs, Failure> {
     Ok(Inputs {
         clicks,
         clicks_file,
+        seams,
         view,
         initial,
         config,
@@ -383,9 +391,10 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
     );
     let (outcome, cad_source, extra) = match &args.cad {
         None => {
+            let clicks = online_clicks(&inputs)?;
             let outcome = pipeline.run_online(
                 &scan,
-                &inputs.clicks,
+                &clicks,
                 &inputs.clicks_file,
                 &mut Both(&mut timer, &mut verbose),
             )?;
@@ -416,8 +425,14 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
                 view_file: &view_file,
                 initial_robot_from_cad: inputs.initial,
             };
-            let outcome =
-                pipeline.run(&cad, &scan, &request, &mut Both(&mut timer, &mut verbose))?;
+            let mut hooks = Both(&mut timer, &mut verbose);
+            let outcome = if inputs.seams.is_empty() {
+                pipeline.run(&cad, &scan, &request, &mut hooks)?
+            } else {
+                let control =
+                    pipeline.tag_seams(&cad, &inputs.seams, &inputs.clicks_file, &mut hooks)?;
+                pipeline.run_tagged(&cad, &scan, control, &request, &mut hooks)?
+            };
             (
                 outcome,
                 Some((cad.name.clone(), cad.sha256.clone())),
@@ -457,15 +472,39 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
         }
         return Ok(EXIT_NO_GO);
     }
-    write_file(&args.out, export::xml::write(&outcome, &sources).as_bytes())?;
+    let seams = export::SeamLabels::of(&inputs.seams, config);
+    write_file(
+        &args.out,
+        export::xml::write_with(&outcome, &sources, seams.as_ref()).as_bytes(),
+    )?;
     if let Some(rapid) = &args.rapid {
         write_file(
             rapid,
-            export::rapid::write(&outcome, &sources, &config.rapid).as_bytes(),
+            export::rapid::write_with(&outcome, &sources, &config.rapid, seams.as_ref()).as_bytes(),
         )?;
     }
     say!("GO: wrote {}", display(&args.out));
     Ok(EXIT_GO)
+}
+
+/// Online mode's clicks: the job's clicks, or its tapped seams one after another. Following an
+/// edge needs the CAD model.
+fn online_clicks(inputs: &Inputs) -> Result<Vec<job::Click>, Failure> {
+    if inputs.seams.is_empty() {
+        return Ok(inputs.clicks.clone());
+    }
+    if let Some(s) = inputs.seams.iter().find(|s| s.follow.is_some()) {
+        return Err(input(format!(
+            "seam '{}' follows an edge of the CAD model, but no --cad is given: pass the CAD model, or tap the seam's points — {}",
+            s.name.trim(),
+            inputs.clicks_file
+        )));
+    }
+    Ok(inputs
+        .seams
+        .iter()
+        .flat_map(|s| s.clicks.iter().copied())
+        .collect())
 }
 
 fn print_summary(o: &Outcome) {

@@ -414,6 +414,24 @@ pub struct RapidConfig {
     pub speed: String,
     /// Zone data name (default fine).
     pub zone: String,
+    /// Seam programs weld with `ArcLStart` / `ArcL` / `ArcLEnd` (RobotWare Arc) rather than
+    /// `MoveL` (default false).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub arc: bool,
+    /// Seam data name for the arc instructions (default seam1).
+    #[serde(skip_serializing_if = "is_seam1")]
+    pub seamdata: String,
+    /// Weld data name for the arc instructions (default weld1).
+    #[serde(skip_serializing_if = "is_weld1")]
+    pub welddata: String,
+}
+
+fn is_seam1(s: &str) -> bool {
+    s == "seam1"
+}
+
+fn is_weld1(s: &str) -> bool {
+    s == "weld1"
 }
 
 impl Default for RapidConfig {
@@ -423,6 +441,9 @@ impl Default for RapidConfig {
             wobj: "wobj0".into(),
             speed: "v100".into(),
             zone: "fine".into(),
+            arc: false,
+            seamdata: "seam1".into(),
+            welddata: "weld1".into(),
         }
     }
 }

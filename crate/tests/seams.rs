@@ -328,3 +328,154 @@ fn taps_joined_by_no_inner_corner_are_refused_naming_the_seam() {
         "{e}"
     );
 }
+
+/// (element name, attributes) of every element in the document, in order.
+fn elements(xml: &str) -> Vec<(String, Vec<(String, String)>)> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(xml);
+    let mut out = Vec::new();
+    loop {
+        match reader.read_event().expect("well-formed XML") {
+            Event::Start(e) | Event::Empty(e) => {
+                let name = String::from_utf8(e.name().as_ref().to_vec()).unwrap();
+                let attrs = e
+                    .attributes()
+                    .map(|a| {
+                        let a = a.unwrap();
+                        (
+                            String::from_utf8(a.key.as_ref().to_vec()).unwrap(),
+                            a.unescape_value().unwrap().into_owned(),
+                        )
+                    })
+                    .collect();
+                out.push((name, attrs));
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    out
+}
+
+fn attr<'a>(attrs: &'a [(String, String)], key: &str) -> &'a str {
+    attrs
+        .iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
+        .unwrap_or_else(|| panic!("attribute {key} missing"))
+}
+
+#[test]
+fn the_cli_writes_xml_version_2_and_a_rapid_procedure_per_seam() {
+    let dir = common::tempdir("seams-cli");
+    let d = dir.path();
+    let real = TJointParams {
+        web_lean_deg: 4.0,
+        ..bare()
+    };
+    let t = sample::misplacement(4.0, 6.0, 31);
+    let part = sample::t_joint(&real).transformed(&t);
+    let scan = sample::simulate_scan(
+        &part,
+        &sample::sample_scanner(),
+        &ScanNoise::default(),
+        11,
+        false,
+    );
+    std::fs::write(
+        d.join("tjoint.stl"),
+        weldpath::io::stl::write_binary(&sample::t_joint(&bare()), "bare T-joint"),
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("scan.ply"),
+        weldpath::io::ply::write_binary(&Mesh::from_points(scan.positions)),
+    )
+    .unwrap();
+    let mut job = sample::sample_job(1).job;
+    job.clicks.clear();
+    job.seams = vec![
+        root_seam(),
+        SeamSpec {
+            name: "tacks".into(),
+            clicks: vec![
+                tap(DVec3::new(-20.0, 8.0, 10.0)),
+                tap(DVec3::new(20.0, 8.0, 10.0)),
+            ],
+            follow: None,
+            torch: TorchAngles::default(),
+        },
+    ];
+    job.config.seams.mode = SeamMode::Adapt;
+    job.config.rapid.arc = true;
+    std::fs::write(d.join("job.json"), job.to_json()).unwrap();
+    let (code, out, err) = common::run_weldpath(
+        &[
+            "plan",
+            "--cad",
+            "tjoint.stl",
+            "--scan",
+            "scan.ply",
+            "--job",
+            "job.json",
+            "--out",
+            "path.xml",
+            "--rapid",
+            "path.mod",
+        ],
+        d,
+    );
+    assert_eq!(code, 0, "{out}\n{err}");
+    let xml = std::fs::read_to_string(d.join("path.xml")).unwrap();
+    let el = elements(&xml);
+    assert_eq!(attr(&el[0].1, "version"), "2");
+    let seams: Vec<_> = el.iter().filter(|(n, _)| n == "seam").collect();
+    assert_eq!(seams.len(), 2);
+    assert_eq!(attr(&seams[0].1, "name"), "web root +y");
+    assert_eq!(attr(&seams[0].1, "kind"), "followed");
+    assert_eq!(attr(&seams[0].1, "count"), "21");
+    assert_eq!(attr(&seams[0].1, "workAngle"), "bisector");
+    assert_eq!(attr(&seams[1].1, "kind"), "tapped");
+    assert_eq!(attr(&seams[1].1, "count"), "2");
+    assert_eq!(el.iter().filter(|(n, _)| n == "correction").count(), 21);
+    assert_eq!(el.iter().filter(|(n, _)| n == "face").count(), 42);
+    // Every weld point of the followed seam lies on the real (leaning) seam line.
+    let web = real.web_lean();
+    let fp = web.transform_point3(DVec3::new(0.0, 5.0, 10.0));
+    let n = web.transform_vector3(DVec3::Y);
+    let y = fp.y - (10.0 - fp.z) * n.z / n.y;
+    let (o, dir_x) = (
+        t.transform_point3(DVec3::new(0.0, y, 10.0)),
+        t.transform_vector3(DVec3::X),
+    );
+    let mut in_first = false;
+    let mut checked = 0;
+    for (name, a) in &el {
+        match name.as_str() {
+            "seam" => in_first = attr(a, "index") == "0",
+            "weld" if in_first => {
+                let f = |k| attr(a, k).parse::<f64>().unwrap();
+                let p = DVec3::new(f("x"), f("y"), f("z"));
+                let off = (p - o).reject_from_normalized(dir_x).length();
+                assert!(off < 0.2, "{off}");
+                checked += 1;
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(checked, 21);
+    let rapid = std::fs::read_to_string(d.join("path.mod")).unwrap();
+    assert!(rapid.contains("PROC Seam1_web_root__y()"), "{rapid}");
+    assert!(rapid.contains("PROC Seam2_tacks()"), "{rapid}");
+    assert!(
+        rapid.contains("        Seam1_web_root__y;\n        Seam2_tacks;\n"),
+        "{rapid}"
+    );
+    assert_eq!(rapid.matches("ArcLStart").count(), 2);
+    assert_eq!(rapid.matches("ArcLEnd").count(), 2);
+    assert_eq!(rapid.matches(" ArcL pS1W").count(), 19);
+    assert!(
+        rapid.contains("seam1, weld1, fine, tool0\\WObj:=wobj0;"),
+        "{rapid}"
+    );
+}

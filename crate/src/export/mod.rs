@@ -3,10 +3,14 @@
 //! Both are deterministic: the same inputs give byte-identical files. Coordinates are in the
 //! robot frame, in mm with 4 decimals; quaternions and rotation entries have 6.
 //!
-//! Entry points: [`xml::write`], [`rapid::write`].
+//! Entry points: [`xml::write`], [`rapid::write`]; with a job's seams ([`SeamLabels`]),
+//! [`xml::write_with`] (version 2) and [`rapid::write_with`] (a procedure per seam).
 
 pub mod rapid;
 pub mod xml;
+
+use crate::job::{Config, SeamMode, SeamSpec};
+use crate::seam::TorchAngles;
 
 /// The files a path came from, as written into the XML's `source` element.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -15,6 +19,53 @@ pub struct Sources {
     pub cad: Option<(String, String)>,
     /// Scan file name and SHA-256.
     pub scan: (String, String),
+}
+
+/// A job's seams as the exports name them (a job of clicks has none: its exports stay
+/// version 1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeamLabels {
+    /// Verify or adapt.
+    pub mode: SeamMode,
+    /// The seams in welding order.
+    pub seams: Vec<SeamLabel>,
+}
+
+/// One seam's name and settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeamLabel {
+    /// The seam's name.
+    pub name: String,
+    /// Followed along a CAD edge (else tapped).
+    pub followed: bool,
+    /// Its torch angles.
+    pub torch: TorchAngles,
+}
+
+impl SeamLabels {
+    /// The labels of a job's seams; `None` for a job without seams.
+    pub fn of(seams: &[SeamSpec], config: &Config) -> Option<SeamLabels> {
+        (!seams.is_empty()).then(|| SeamLabels {
+            mode: config.seams.mode,
+            seams: seams
+                .iter()
+                .map(|s| SeamLabel {
+                    name: s.name.trim().to_string(),
+                    followed: s.follow.is_some(),
+                    torch: s.torch,
+                })
+                .collect(),
+        })
+    }
+
+    /// The label of seam `k` (a made-up name past the end).
+    pub fn get(&self, k: usize) -> SeamLabel {
+        self.seams.get(k).cloned().unwrap_or(SeamLabel {
+            name: format!("seam-{}", k + 1),
+            followed: false,
+            torch: TorchAngles::default(),
+        })
+    }
 }
 
 /// `value` with `decimals` decimals, never "-0.000".

@@ -2,11 +2,16 @@
 //! quaternions as the XML) and a procedure that moves `MoveJ` to the first approach, `MoveL`
 //! through the weld points and `MoveL` to the retreat.
 //!
+//! With a job's seams ([`write_with`]): targets in the torch frame (z the torch axis), one
+//! procedure per seam (`MoveJ` to its approach, `MoveL` — or with `rapid.arc`, `ArcLStart` /
+//! `ArcL` / `ArcLEnd` with the config's seam and weld data — through its weld points, `MoveL`
+//! to its retreat) and `WeldPath` calling them in welding order.
+//!
 //! Identifiers derived from file names are sanitised to RAPID's rules (a letter first, then
 //! letters, digits and `_`, at most 32 characters); data names given in the config must already
 //! be valid identifiers or they are sanitised too.
 
-use super::{fixed, Sources};
+use super::{fixed, SeamLabels, Sources};
 use crate::job::RapidConfig;
 use crate::plan::{Outcome, Target};
 
@@ -55,18 +60,14 @@ fn robtarget(name: &str, t: &Target) -> String {
     )
 }
 
-/// The RAPID module text.
-pub fn write(outcome: &Outcome, sources: &Sources, config: &RapidConfig) -> String {
+/// The module's opening lines: name, origin, files, verdict.
+fn preamble(outcome: &Outcome, sources: &Sources) -> String {
     let named = sources
         .cad
         .as_ref()
         .map(|c| c.0.as_str())
         .unwrap_or(&sources.scan.0);
     let module = module_name(named);
-    let tool = identifier(&config.tool, "t");
-    let wobj = identifier(&config.wobj, "w");
-    let speed = identifier(&config.speed, "v");
-    let zone = identifier(&config.zone, "z");
     let comment = |s: &str| super::xml::xml_text(s).replace(['\n', '\r', '\t'], " ");
     let mut out = String::new();
     out.push_str(&format!("MODULE {module}\n"));
@@ -87,6 +88,16 @@ pub fn write(outcome: &Outcome, sources: &Sources, config: &RapidConfig) -> Stri
             fixed(g.overlap, 4)
         ));
     }
+    out
+}
+
+/// The RAPID module text.
+pub fn write(outcome: &Outcome, sources: &Sources, config: &RapidConfig) -> String {
+    let tool = identifier(&config.tool, "t");
+    let wobj = identifier(&config.wobj, "w");
+    let speed = identifier(&config.speed, "v");
+    let zone = identifier(&config.zone, "z");
+    let mut out = preamble(outcome, sources);
     for (i, p) in outcome.points.iter().enumerate() {
         out.push_str(&robtarget(&format!("pApproach{i}"), &p.approach));
         out.push_str(&robtarget(&format!("pWeld{i}"), &p.weld));
@@ -104,6 +115,106 @@ pub fn write(outcome: &Outcome, sources: &Sources, config: &RapidConfig) -> Stri
             out.push_str(&mv("MoveL", format!("pWeld{i}")));
         }
         out.push_str(&mv("MoveL", format!("pRetreat{}", n - 1)));
+    }
+    out.push_str("    ENDPROC\n");
+    out.push_str("ENDMODULE\n");
+    out
+}
+
+/// The RAPID module: a procedure per seam with the job's seams, else [`write`].
+pub fn write_with(
+    outcome: &Outcome,
+    sources: &Sources,
+    config: &RapidConfig,
+    seams: Option<&SeamLabels>,
+) -> String {
+    let Some(labels) = seams else {
+        return write(outcome, sources, config);
+    };
+    let tool = identifier(&config.tool, "t");
+    let wobj = identifier(&config.wobj, "w");
+    let speed = identifier(&config.speed, "v");
+    let zone = identifier(&config.zone, "z");
+    let seamdata = identifier(&config.seamdata, "s");
+    let welddata = identifier(&config.welddata, "w");
+    let count = outcome.points.iter().map(|p| p.seam + 1).max().unwrap_or(0);
+    let mut out = preamble(outcome, sources);
+    let mut procedures = Vec::new();
+    let mut body = String::new();
+    for k in 0..count {
+        let points: Vec<&crate::plan::PathPoint> =
+            outcome.points.iter().filter(|p| p.seam == k).collect();
+        let (Some(first), Some(last)) = (points.first(), points.last()) else {
+            continue;
+        };
+        let label = labels.get(k);
+        let s = k + 1;
+        let torch = |t: &Target, q: [f64; 4]| Target {
+            position: t.position,
+            quaternion: q,
+        };
+        out.push_str(&format!(
+            "    ! Seam {s}: {}\n",
+            super::xml::xml_text(&label.name).replace(['\n', '\r', '\t'], " ")
+        ));
+        out.push_str(&robtarget(
+            &format!("pS{s}Approach"),
+            &torch(&first.approach, first.torch_quaternion),
+        ));
+        for (j, p) in points.iter().enumerate() {
+            out.push_str(&robtarget(
+                &format!("pS{s}W{j}"),
+                &torch(&p.weld, p.torch_quaternion),
+            ));
+        }
+        out.push_str(&robtarget(
+            &format!("pS{s}Retreat"),
+            &torch(&last.retreat, last.torch_quaternion),
+        ));
+        let name = identifier(&format!("Seam{s}_{}", label.name), "S");
+        let tail = format!("{tool}\\WObj:={wobj};");
+        body.push_str(&format!("\n    PROC {name}()\n"));
+        body.push_str(&format!(
+            "        MoveJ pS{s}Approach, {speed}, {zone}, {tail}\n"
+        ));
+        let n = points.len();
+        for j in 0..n {
+            let line = if config.arc {
+                let kind = match j {
+                    0 => "ArcLStart",
+                    _ if j + 1 == n => "ArcLEnd",
+                    _ => "ArcL",
+                };
+                // The arc starts and ends on a fine point.
+                let z = if j == 0 || j + 1 == n {
+                    "fine".to_string()
+                } else {
+                    zone.clone()
+                };
+                let mut line = format!(
+                    "        {kind} pS{s}W{j}, {speed}, {seamdata}, {welddata}, {z}, {tail}\n"
+                );
+                if n == 1 {
+                    line.push_str(&format!(
+                        "        ArcLEnd pS{s}W{j}, {speed}, {seamdata}, {welddata}, fine, {tail}\n"
+                    ));
+                }
+                line
+            } else {
+                format!("        MoveL pS{s}W{j}, {speed}, {zone}, {tail}\n")
+            };
+            body.push_str(&line);
+        }
+        body.push_str(&format!(
+            "        MoveL pS{s}Retreat, {speed}, {zone}, {tail}\n"
+        ));
+        body.push_str("    ENDPROC\n");
+        procedures.push(name);
+    }
+    out.push_str(&body);
+    out.push_str("\n    PROC WeldPath()\n");
+    for name in &procedures {
+        out.push_str(&format!("        {name};\n"));
     }
     out.push_str("    ENDPROC\n");
     out.push_str("ENDMODULE\n");
