@@ -253,6 +253,65 @@ fn subdivide(mesh: &Mesh, n: usize) -> Mesh {
     out
 }
 
+/// The seam stages on the fine CAD and a scan: the finder's build, following the +y bead's
+/// toe (where the bead meets the base plate) over 200 mm at 0.1 mm steps (2,001 points), and
+/// each point found on the scan at the registered pose `t` (two fitted faces).
+fn bench_seams(
+    bench: &mut Bench,
+    cad: &Cad,
+    scan: &Scan,
+    t: &DAffine3,
+    truth: &DAffine3,
+    size: &str,
+) {
+    use weldpath::seam::{fit_real_seam, SeamFinder, SeamSettings};
+    let settings = SeamSettings {
+        step_mm: 0.1,
+        ..SeamSettings::default()
+    };
+    let (stat, _) = bench.time(|| SeamFinder::new(&cad.mesh, &cad.index, settings));
+    bench.record(
+        "seam_finder_fine",
+        &stat,
+        json!({"triangles": cad.mesh.triangles.len(), "note": "weld the vertices by position, list each vertex's triangles"}),
+    );
+    let finder = SeamFinder::new(&cad.mesh, &cad.index, settings);
+    let toe_y = 11.0;
+    let (from, to) = (
+        DVec3::new(-100.0, toe_y + 2.0, 10.0),
+        DVec3::new(100.0, toe_y + 2.0, 10.0),
+    );
+    let (stat, seam) = bench.time(|| finder.follow_edge(from, to, 20.0).expect("the toe"));
+    bench.record(
+        "seam_follow_fine",
+        &stat,
+        json!({"points": seam.points.len(), "length_mm": round(seam.length_mm, 3)}),
+    );
+    let expected: Vec<_> = seam.points.iter().map(|p| p.transformed(t)).collect();
+    let (stat, fits) = bench.time(|| {
+        expected
+            .iter()
+            .map(|e| fit_real_seam(scan.view(), e, 3.0).ok())
+            .collect::<Vec<_>>()
+    });
+    // The truth: the toe line of the real part.
+    let (o, d) = (
+        truth.transform_point3(DVec3::new(0.0, toe_y, 10.0)),
+        truth.transform_vector3(DVec3::X),
+    );
+    let found: Vec<f64> = fits
+        .iter()
+        .flatten()
+        .map(|f| (f.point - o).reject_from_normalized(d).length())
+        .collect();
+    bench.record(
+        &format!("seam_fit_{size}"),
+        &stat,
+        json!({"points": expected.len(), "found": found.len(),
+               "worst_mm": round(found.iter().copied().fold(0.0, f64::max), 4)}),
+    );
+}
+
 fn pose_json(m: &DAffine3) -> Value {
     json!(row_major(&DMat4::from(*m)).to_vec())
 }
@@ -613,6 +672,11 @@ fn main() {
             &stat,
             json!({"points": control.len(), "worst_weld_err_mm": round(worst, 5)}),
         );
+        // Seams (issue 14): 2,000 points of the +y bead's toe followed on the fine CAD, then
+        // found on this scan at the registered pose.
+        if tc.size == "1m" || quick {
+            bench_seams(&mut bench, &cad_fine, &scan, &t, &truth, tc.size);
+        }
         icp_manifest.push(json!({
             "suffix": tc.size, "group": "tjoint", "scan_points": tc.scan_points,
             "source": format!("cases/{}", tc.visible_file), "target": format!("cases/{}", tc.scan_file),

@@ -148,19 +148,20 @@ struct HalfPlane {
     area: f64,
 }
 
-/// Finds seams along the edges of a CAD mesh. Built once per model (welds vertices by
-/// position and lists each vertex's triangles); edges are classified when a search reaches them.
+/// Welded vertices: positions by id, and ids by rounded position.
+type Nodes = (Vec<DVec3>, HashMap<[i64; 3], u32>);
+
+/// Finds seams along the edges of a CAD mesh. Building it costs nothing: vertices are welded
+/// by position (to the finder's tolerance) and edges classified only where a search reaches
+/// them, through the mesh's BVH.
 pub struct SeamFinder<'m> {
     mesh: &'m Mesh,
     index: &'m MeshIndex,
-    /// Each vertex's welded representative.
-    canonical: Vec<u32>,
-    /// Triangles of each welded vertex: `incident[start[v]..start[v + 1]]`.
-    start: Vec<u32>,
-    incident: Vec<u32>,
-    /// Distance within which a face holds an edge, mm.
+    /// Distance within which a face holds an edge, and two vertices are one, mm.
     tolerance_mm: f64,
     settings: SeamSettings,
+    /// The welded vertices met so far: positions, and ids by rounded position.
+    nodes: std::cell::RefCell<Nodes>,
     cache: std::cell::RefCell<HashMap<(u32, u32), Option<EdgeSeam>>>,
 }
 
@@ -219,63 +220,51 @@ impl<'m> SeamFinder<'m> {
         // f32 positions round at about 6e-8 of their size; a face holds an edge within a
         // millionth of the model's size (0.5 µm on a 500 mm part), at least 0.1 µm.
         let tolerance_mm = (diagonal * 1e-6).max(1e-4);
-        let canonical = weld_by_position(&mesh.positions, tolerance_mm);
-        let n = mesh.positions.len();
-        let mut count = vec![0u32; n + 1];
-        for t in &mesh.triangles {
-            for &v in t {
-                if let Some(c) = canonical.get(v as usize) {
-                    count[*c as usize + 1] += 1;
-                }
-            }
-        }
-        for i in 0..n {
-            count[i + 1] += count[i];
-        }
-        let start = count.clone();
-        let mut fill = count;
-        let mut incident = vec![0u32; start[n] as usize];
-        for (ti, t) in mesh.triangles.iter().enumerate() {
-            for &v in t {
-                if let Some(&c) = canonical.get(v as usize) {
-                    incident[fill[c as usize] as usize] = ti as u32;
-                    fill[c as usize] += 1;
-                }
-            }
-        }
         SeamFinder {
             mesh,
             index,
-            canonical,
-            start,
-            incident,
             tolerance_mm,
             settings,
+            nodes: Default::default(),
             cache: Default::default(),
         }
     }
 
+    /// The welded vertex at `p` (the first vertex met in its tolerance cell).
+    fn node(&self, p: Vec3) -> u32 {
+        let key = p
+            .as_dvec3()
+            .to_array()
+            .map(|c| (c / self.tolerance_mm).round() as i64);
+        let mut nodes = self.nodes.borrow_mut();
+        let (positions, ids) = &mut *nodes;
+        *ids.entry(key).or_insert_with(|| {
+            positions.push(p.as_dvec3());
+            (positions.len() - 1) as u32
+        })
+    }
+
     fn position(&self, v: u32) -> DVec3 {
-        self.mesh.positions[v as usize].as_dvec3()
+        self.nodes.borrow().0[v as usize]
     }
 
     fn triangle_of(&self, t: usize) -> Option<[u32; 3]> {
         let tri = self.mesh.triangles.get(t)?;
-        let c = tri.map(|v| self.canonical.get(v as usize).copied());
-        Some([c[0]?, c[1]?, c[2]?])
-    }
-
-    fn incident(&self, v: u32) -> &[u32] {
-        let (a, b) = (self.start[v as usize], self.start[v as usize + 1]);
-        &self.incident[a as usize..b as usize]
+        let corner = |v: u32| self.mesh.positions.get(v as usize).copied();
+        let [a, b, c] = [corner(tri[0])?, corner(tri[1])?, corner(tri[2])?];
+        Some([self.node(a), self.node(b), self.node(c)])
     }
 
     /// The welded vertices joined to `v` by a triangle edge.
     fn neighbours(&self, v: u32) -> Vec<u32> {
+        let p = self.position(v);
+        let r = DVec3::splat(self.tolerance_mm);
         let mut out: Vec<u32> = self
-            .incident(v)
-            .iter()
-            .filter_map(|&t| self.triangle_of(t as usize))
+            .index
+            .triangles_in_box(self.mesh, p - r, p + r)
+            .into_iter()
+            .filter_map(|t| self.triangle_of(t))
+            .filter(|t| t.contains(&v))
             .flat_map(|t| t.into_iter())
             .filter(|&w| w != v)
             .collect();
@@ -577,23 +566,6 @@ impl<'m> SeamFinder<'m> {
         chain.reverse();
         Some(chain)
     }
-}
-
-/// Each vertex's representative: the first vertex within a cell of `tolerance_mm` (rounded
-/// coordinates), as [`Mesh::weld`] merges them.
-fn weld_by_position(positions: &[Vec3], tolerance_mm: f64) -> Vec<u32> {
-    let mut first: HashMap<[i64; 3], u32> = HashMap::with_capacity(positions.len());
-    positions
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let key = p
-                .as_dvec3()
-                .to_array()
-                .map(|c| (c / tolerance_mm).round() as i64);
-            *first.entry(key).or_insert(i as u32)
-        })
-        .collect()
 }
 
 fn closest_on_segment(p: DVec3, a: DVec3, b: DVec3) -> DVec3 {

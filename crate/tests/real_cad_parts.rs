@@ -8,11 +8,9 @@
 //! across edges.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use glam::{DAffine3, DVec3, Vec3};
+use glam::{DAffine3, DVec3};
 use parry3d::query::{Ray, RayCast};
-use parry3d::shape::TriMesh;
 use rand::{Rng, SeedableRng};
-use rand_distr::{Distribution, Normal};
 use weldpath::io::Units;
 use weldpath::job::{Click, Config, View};
 use weldpath::mesh::Mesh;
@@ -31,42 +29,6 @@ const PARTS: [(&str, Units); 4] = [
 /// Range noise of the scanner, mm (one sigma).
 const NOISE_MM: f64 = 0.05;
 
-/// The scanner: a pinhole at `eye` looking at `target`, rays on a grid of `pitch_mm` at the
-/// target's distance; each ray's first hit on `part` (robot frame) plus Gaussian range noise.
-fn ray_cast_scan(
-    part: &TriMesh,
-    eye: DVec3,
-    target: DVec3,
-    extent_mm: f64,
-    pitch_mm: f64,
-    seed: u64,
-) -> Vec<Vec3> {
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let noise = Normal::new(0.0, NOISE_MM).unwrap();
-    let forward = (target - eye).normalize();
-    let right = forward.any_orthonormal_vector();
-    let up = right.cross(forward);
-    let distance = (target - eye).length();
-    let n = (extent_mm / pitch_mm).ceil() as i64;
-    let mut points = Vec::new();
-    for i in -n..=n {
-        for j in -n..=n {
-            let on_plane = target + right * (i as f64 * pitch_mm) + up * (j as f64 * pitch_mm);
-            let dir = (on_plane - eye).normalize();
-            let ray = Ray::new(eye.as_vec3(), dir.as_vec3());
-            if let Some(t) = part.cast_local_ray(&ray, (4.0 * distance) as f32, true) {
-                let t = t as f64 + noise.sample(&mut rng);
-                points.push((eye + dir * t).as_vec3());
-            }
-        }
-    }
-    points
-}
-
-fn trimesh(mesh: &Mesh) -> TriMesh {
-    TriMesh::new(mesh.positions.clone(), mesh.triangles.clone()).unwrap()
-}
-
 struct PartResult {
     weld_errors_mm: Vec<f64>,
     global_rmse_mm: f64,
@@ -84,7 +46,7 @@ fn run_part(name: &str, units: Units, seed: u64) -> Option<PartResult> {
         seed,
     );
     let part = cad.mesh.transformed(&robot_from_cad_true);
-    let part_rays = trimesh(&part);
+    let part_rays = common::trimesh(&part);
     let aabb = part.aabb().unwrap();
     let centre = (aabb.min + aabb.max) * 0.5;
     let size = (aabb.max - aabb.min).length();
@@ -98,7 +60,15 @@ fn run_part(name: &str, units: Units, seed: u64) -> Option<PartResult> {
     );
     let eye = centre + towards_eye * (2.0 * size + 100.0);
     let pitch_mm = (size / 400.0).max(0.3);
-    let points = ray_cast_scan(&part_rays, eye, centre, 0.6 * size, pitch_mm, seed ^ 0x5ca7);
+    let points = common::ray_cast_scan(
+        &part_rays,
+        eye,
+        centre,
+        0.6 * size,
+        pitch_mm,
+        NOISE_MM,
+        seed ^ 0x5ca7,
+    );
     let scan = Scan::from_mesh(Mesh::from_points(points), "scan.ply", String::new());
     // The CAD rendered from the scanner's viewpoint (robot frame) at the nominal placement.
     let view = View {
@@ -113,7 +83,7 @@ fn run_part(name: &str, units: Units, seed: u64) -> Option<PartResult> {
     };
     // Clicks: surface points of the CAD the scanner sees (first hit along its line of sight,
     // facing it within 70 degrees), a seeded choice, in the CAD frame from the eye.
-    let cad_rays = trimesh(&cad.mesh);
+    let cad_rays = common::trimesh(&cad.mesh);
     let eye_in_cad = robot_from_cad_true.inverse().transform_point3(eye);
     let areas: Vec<f64> = cad
         .mesh

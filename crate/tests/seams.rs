@@ -479,3 +479,56 @@ fn the_cli_writes_xml_version_2_and_a_rapid_procedure_per_seam() {
         "{rapid}"
     );
 }
+
+/// The same cases scanned by a second, independently written scanner (parry3d's ray casts,
+/// Gaussian range noise along the ray, a square grid of rays): the leaning web in both modes
+/// and the rigid part.
+#[test]
+fn a_second_scanner_model_gives_the_same_seams() {
+    let t = sample::misplacement(3.0, 5.0, 41);
+    let eye = sample::sample_scanner().eye;
+    for (lean, gap) in [(0.0, 0.0), (6.0, 0.0), (0.0, 1.0)] {
+        let real = TJointParams {
+            web_lean_deg: lean,
+            root_gap: gap,
+            ..bare()
+        };
+        let part = sample::t_joint(&real).transformed(&t);
+        let points = common::ray_cast_scan(
+            &common::trimesh(&part),
+            t.transform_point3(eye),
+            t.transform_point3(DVec3::new(0.0, 15.0, 20.0)),
+            75.0,
+            0.45,
+            0.04,
+            lean as u64 + 50,
+        );
+        let scan = Scan::from_mesh(Mesh::from_points(points), "scan.ply", String::new());
+        let web = real.web_lean();
+        let fp = web.transform_point3(DVec3::new(0.0, 5.0, 10.0));
+        let n = web.transform_vector3(DVec3::Y);
+        let y = fp.y - (10.0 - fp.z) * n.z / n.y;
+        let line = (
+            t.transform_point3(DVec3::new(0.0, y, 10.0)),
+            t.transform_vector3(DVec3::X),
+        );
+        for mode in [SeamMode::Verify, SeamMode::Adapt] {
+            let outcome = plan(&scan, mode);
+            let r = Run { outcome, line };
+            let e = off_line(&r);
+            eprintln!(
+                "parry scan, lean {lean}°, gap {gap} mm, {mode:?}: go {} worst {:.3} mm {:?}",
+                r.outcome.go,
+                worst(&e),
+                r.outcome.sentences()
+            );
+            let deformed = lean != 0.0;
+            if mode == SeamMode::Verify && deformed {
+                assert!(!r.outcome.go);
+            } else {
+                assert!(r.outcome.go, "{:?}", r.outcome.sentences());
+                assert!(worst(&e) < if deformed { 0.2 } else { 0.1 }, "{e:?}");
+            }
+        }
+    }
+}

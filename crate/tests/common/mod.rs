@@ -342,3 +342,46 @@ pub fn expected_weld_points(expected_json: &str) -> Vec<DVec3> {
         })
         .collect()
 }
+
+/// The scanner: a pinhole at `eye` looking at `target`, rays on a grid of `pitch_mm` at the
+/// target's distance; each ray's first hit on `part` (robot frame) plus Gaussian range noise of
+/// `noise_mm` (one sigma). A ray caster on parry3d's, independent of weldpath's simulator and BVH.
+pub fn ray_cast_scan(
+    part: &parry3d::shape::TriMesh,
+    eye: DVec3,
+    target: DVec3,
+    extent_mm: f64,
+    pitch_mm: f64,
+    noise_mm: f64,
+    seed: u64,
+) -> Vec<glam::Vec3> {
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let noise = rand_distr::Normal::new(0.0, noise_mm).unwrap();
+    let forward = (target - eye).normalize();
+    let right = forward.any_orthonormal_vector();
+    let up = right.cross(forward);
+    let distance = (target - eye).length();
+    let n = (extent_mm / pitch_mm).ceil() as i64;
+    let mut points = Vec::new();
+    for i in -n..=n {
+        for j in -n..=n {
+            let on_plane = target + right * (i as f64 * pitch_mm) + up * (j as f64 * pitch_mm);
+            let dir = (on_plane - eye).normalize();
+            let ray = parry3d::query::Ray::new(eye.as_vec3(), dir.as_vec3());
+            if let Some(t) =
+                parry3d::query::RayCast::cast_local_ray(part, &ray, (4.0 * distance) as f32, true)
+            {
+                let t = t as f64 + noise.sample(&mut rng);
+                points.push((eye + dir * t).as_vec3());
+            }
+        }
+    }
+    points
+}
+
+/// A mesh as parry's `TriMesh` (for [`ray_cast_scan`]).
+pub fn trimesh(mesh: &Mesh) -> parry3d::shape::TriMesh {
+    parry3d::shape::TriMesh::new(mesh.positions.clone(), mesh.triangles.clone()).unwrap()
+}
