@@ -136,7 +136,12 @@ impl fmt::Display for Check {
                 "the registration is not repeatable: starting {start_deg} deg and {start_mm} mm away ends up to {spread_mm:.3} mm apart at the weld points (more than the local threshold {threshold_mm:.3} mm); pre-orient the CAD closer to the part or scan more of it"
             ),
             Check::PointNotMoved { index, reason } => {
-                write!(f, "point {index} could not be moved onto the scan: {reason}")
+                // 1-based for people (the list and the CLI count from 1); `index` stays 0-based.
+                write!(
+                    f,
+                    "point {} could not be moved onto the scan: {reason}",
+                    index + 1
+                )
             }
         }
     }
@@ -201,7 +206,7 @@ mod tests {
         };
         assert!(c
             .to_string()
-            .starts_with("point 3 could not be moved onto the scan: its approach ray"));
+            .starts_with("point 4 could not be moved onto the scan: its approach ray"));
     }
 
     #[test]

@@ -490,12 +490,19 @@ fn print_summary(o: &Outcome) {
         let w = p.weld.position;
         match p.deviation_mm {
             Some(d) => say!(
-                "  point {i}: weld ({:.3}, {:.3}, {:.3}) mm, moved {d:.3} mm from the CAD",
+                "  point {}: weld ({:.3}, {:.3}, {:.3}) mm, moved {d:.3} mm from the CAD",
+                i + 1,
                 w.x,
                 w.y,
                 w.z
             ),
-            None => say!("  point {i}: weld ({:.3}, {:.3}, {:.3}) mm", w.x, w.y, w.z),
+            None => say!(
+                "  point {}: weld ({:.3}, {:.3}, {:.3}) mm",
+                i + 1,
+                w.x,
+                w.y,
+                w.z
+            ),
         }
     }
 }

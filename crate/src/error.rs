@@ -30,6 +30,16 @@ fn at(location: &Option<Location>) -> String {
         .unwrap_or_default()
 }
 
+/// "a" or "an" before a format's name as it is read aloud ("an STL file", "a PLY file").
+fn article(what: &str) -> &'static str {
+    match what.as_bytes().first() {
+        Some(b'A' | b'E' | b'F' | b'H' | b'I' | b'L' | b'M' | b'N' | b'O' | b'R' | b'S' | b'X') => {
+            "an"
+        }
+        _ => "a",
+    }
+}
+
 /// Everything that can go wrong with the inputs of a job.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Error {
@@ -43,6 +53,17 @@ pub enum Error {
         /// Where in the file, when known.
         location: Option<Location>,
         /// What is wrong, in plain words.
+        fault: String,
+    },
+    /// The file is not of the format its extension names at all (a text file renamed .stl):
+    /// said as that, not as a damaged file of that format.
+    #[error("this is not {} {what}: {fault} — {file}", article(.what))]
+    NotFormat {
+        /// What the extension says the file is ("STL file", ...).
+        what: &'static str,
+        /// The file's name as the user gave it.
+        file: String,
+        /// What the file starts with instead, in plain words.
         fault: String,
     },
     /// The file's name has no extension weldpath knows.
@@ -75,11 +96,11 @@ pub enum Error {
         fault: String,
     },
     /// A click's ray does not hit the CAD model (or the scan, in online mode).
-    #[error("click {index} does not hit the {target}: tap on the part itself — {file}")]
+    #[error("click {} does not hit the {target}: tap on the part itself — {file}", .index + 1)]
     ClickMissed {
         /// The clicks file's name.
         file: String,
-        /// 0-based index of the click.
+        /// 0-based index of the click (the message counts from 1, as the point list does).
         index: usize,
         /// "CAD model" or "scan".
         target: &'static str,

@@ -354,6 +354,9 @@ mod tests {
         )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("click 0") && e.contains("c.json"), "{e}");
+        assert!(
+            e.contains("click 1 does not hit") && e.contains("c.json"),
+            "{e}"
+        );
     }
 }

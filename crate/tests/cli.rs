@@ -320,7 +320,12 @@ fn bad_inputs_exit_2_naming_the_file() {
         ],
         dir,
     );
-    assert!(stderr(&out).contains("click 1"), "{}", stderr(&out));
+    // The second click misses: "click 2", counted from 1 as the point list counts (issue 13).
+    assert!(
+        stderr(&out).contains("click 2 does not hit"),
+        "{}",
+        stderr(&out)
+    );
     let out = weldpath(
         &[
             "plan",
@@ -336,6 +341,33 @@ fn bad_inputs_exit_2_naming_the_file() {
         dir,
     );
     assert!(stderr(&out).contains("truncated"), "{}", stderr(&out));
+    // Issue 13: a text file renamed .stl is called that, naming the file.
+    std::fs::write(
+        dir.join("notes.stl"),
+        "Weld notes: check the fillet on the +y side before welding, and again after the root pass.\n",
+    )
+    .unwrap();
+    let out = weldpath(
+        &[
+            "plan",
+            "--cad",
+            "notes.stl",
+            "--scan",
+            "scan.ply",
+            "--job",
+            "job.json",
+            "--out",
+            "bad.xml",
+        ],
+        dir,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("this is not an STL file: it starts with text that is neither 'solid' nor a binary header")
+            && stderr(&out).contains("notes.stl"),
+        "{}",
+        stderr(&out)
+    );
     let out = weldpath(&["plan", "--bogus"], dir);
     assert_eq!(out.status.code(), Some(2));
 }

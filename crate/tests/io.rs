@@ -206,6 +206,47 @@ fn stl_truncated_binary_is_an_error() {
     assert!(stl::read(&[0u8; 83], "short.stl").is_err());
 }
 
+/// Issue 13: a text file renamed .stl is "not an STL file", not a truncated binary STL whose
+/// header claims billions of triangles; the CLI and the page get the same message.
+#[test]
+fn issue_13_a_text_file_named_stl_is_not_an_stl_file() {
+    let notes = "Weld notes for the bracket: check the fillet on the +y side before welding.\nSecond line of the notes, long enough to pass the 84-byte header.\n";
+    for (bytes, name) in [
+        (notes.as_bytes(), "notes.stl"),
+        ("short note".as_bytes(), "short.stl"),
+        ("\u{feff}Schweißnaht prüfen: Kehlnaht an der Rippe, Länge 120 mm, a = 4 mm, zweimal gemessen.\n".as_bytes(), "utf8.stl"),
+    ] {
+        let e = stl::read(bytes, name).unwrap_err();
+        assert!(matches!(e, Error::NotFormat { what: "STL file", .. }), "{name}: {e:?}");
+        let text = e.to_string();
+        assert!(
+            text.starts_with("this is not an STL file: it starts with text that is neither 'solid' nor a binary header")
+                && text.ends_with(&format!(" — {name}")),
+            "{text}"
+        );
+        assert!(!text.contains("truncated"), "{text}");
+    }
+    // Through the extension dispatch too (what the CLI and the page call).
+    let e = io::read_cad(notes.as_bytes(), "notes.stl", Units::Mm).unwrap_err();
+    assert!(matches!(e, Error::NotFormat { .. }), "{e:?}");
+    // Still STL faults, not "not STL": ASCII that starts with 'solid', a binary header padded
+    // with NULs, a binary count of 0xFFFFFFFF after a header of spaces.
+    let ascii = stl::read(b"solid bracket\nfacet normal 0 0 1\n", "bracket.stl").unwrap_err();
+    assert!(matches!(ascii, Error::Parse { .. }), "{ascii:?}");
+    let mut cut = stl::write_binary(&common::cube_mm(1.0), "exported by a CAD system");
+    cut.truncate(300);
+    assert!(stl::read(&cut, "cut.stl")
+        .unwrap_err()
+        .to_string()
+        .contains("truncated"));
+    let mut huge = vec![b' '; 100];
+    huge[80..84].copy_from_slice(&u32::MAX.to_le_bytes());
+    assert!(stl::read(&huge, "huge.stl")
+        .unwrap_err()
+        .to_string()
+        .contains("truncated"));
+}
+
 #[test]
 fn stl_real_cad_parts() {
     // (file, triangles, welded vertices, extent, header starts with "solid")

@@ -219,7 +219,11 @@ fn online_mode_picks_on_the_scan() {
         .run_online(&scan, &missed, "clicks.json", &mut NoHooks)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("click 0") && e.contains("clicks.json"), "{e}");
+    // Issue 13: counted from 1, as the point list counts.
+    assert!(
+        e.contains("click 1 does not hit") && e.contains("clicks.json"),
+        "{e}"
+    );
 }
 
 /// Issue 6: a scan that leaves a direction free is refused, naming the direction.

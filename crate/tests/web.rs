@@ -270,7 +270,7 @@ async fn errors_are_js_errors_with_the_core_message() {
     }])
     .unwrap();
     let e = message(session.tag(away).unwrap_err());
-    assert!(e.contains("click 0 does not hit the CAD model"), "{e}");
+    assert!(e.contains("click 1 does not hit the CAD model"), "{e}");
     let on_step = Function::new_with_args("p", "return true;");
     let e = message(
         session

@@ -3,8 +3,9 @@
 //! The encoding is decided by the binary size formula `84 + 50 × count` first: SolidWorks and
 //! others write binary files whose 80-byte header starts with `solid`, so the first word proves
 //! nothing. A file that does not fit the formula, starts with `solid`, contains `facet` or
-//! `endsolid` and no NUL byte is read as ASCII; anything else is binary (and reported truncated
-//! when it is shorter than its triangle count says).
+//! `endsolid` and no NUL byte is read as ASCII; a file whose first 84 bytes are other text is
+//! not STL at all ([`Error::NotFormat`]: a text file renamed .stl); anything else is binary (and
+//! reported truncated when it is shorter than its triangle count says).
 //!
 //! Read leniently, with a [`Warning`]: a binary file whose triangle count is 0 although its
 //! size holds whole facets (the count some exporters leave unwritten) is read by its size; an
@@ -103,6 +104,34 @@ fn looks_ascii(bytes: &[u8]) -> bool {
         && (contains(rest, b"facet") || contains(rest, b"endsolid"))
 }
 
+/// Text that is not STL: the header and triangle count (the first 84 bytes, or the whole of a
+/// shorter file) are text and the file does not start with `solid`. A binary STL's count is
+/// binary: four bytes of text (tab, line breaks, printable ASCII or UTF-8) make a count of at least
+/// 0x0900_0000, 150 million triangles or 7.5 GB, which a file short of its size formula does
+/// not hold.
+fn is_other_text(bytes: &[u8]) -> bool {
+    let text = bytes
+        .strip_prefix(b"\xEF\xBB\xBF".as_slice())
+        .unwrap_or(bytes);
+    let head = &text[..text.len().min(HEADER_BYTES)];
+    let start = head
+        .iter()
+        .position(|b| !b.is_ascii_whitespace())
+        .unwrap_or(head.len());
+    let solid = head.len() - start >= 5 && head[start..start + 5].eq_ignore_ascii_case(b"solid");
+    // UTF-8 up to a character the 84-byte cut may split.
+    let utf8 = match std::str::from_utf8(head) {
+        Ok(_) => true,
+        Err(e) => e.error_len().is_none(),
+    };
+    !head.is_empty()
+        && !solid
+        && utf8
+        && head
+            .iter()
+            .all(|&b| matches!(b, b'\t' | b'\n' | b'\r') || (0x20..0x7f).contains(&b) || b >= 0x80)
+}
+
 fn contains(haystack: &[u8], needle: &[u8]) -> bool {
     haystack.windows(needle.len()).any(|w| w == needle)
 }
@@ -110,6 +139,13 @@ fn contains(haystack: &[u8], needle: &[u8]) -> bool {
 /// The facet records of a binary STL (50 bytes each, as many as the header says), or the error
 /// for a file too short to hold them.
 fn binary_facets<'a>(bytes: &'a [u8], file: &str) -> Result<&'a [u8]> {
+    if is_other_text(bytes) {
+        return Err(Error::NotFormat {
+            what: WHAT,
+            file: file.to_string(),
+            fault: "it starts with text that is neither 'solid' nor a binary header; open the part's STL export (or pick the file with its own extension)".into(),
+        });
+    }
     let Some(count) = claimed_count(bytes) else {
         return Err(Error::parse(
             WHAT,
