@@ -28,8 +28,9 @@ function recordViolations() {
 
 /** Serves dist/ on a free port and opens a page on it. Returns handles and the request log.
  * `app.newPage()` opens another page in the same browser profile (same storage, same service
- * worker): a reload after the tab was closed. */
-export async function openApp( { touch = false, query = '', beforeGoto = null, dir = DIST } = {} ) {
+ * worker): a reload after the tab was closed. `viewport` and `deviceScaleFactor`: the screen
+ * (a tablet: 1280 x 800 or 800 x 1280 at 2). */
+export async function openApp( { touch = false, query = '', beforeGoto = null, dir = DIST, viewport = { width: 1280, height: 800 }, deviceScaleFactor = 1 } = {} ) {
 	if ( ! existsSync( join( DIST, 'index.html' ) ) ) throw new Error( 'dist/ is missing: run `make dist`' );
 	mkdirSync( OUTPUT, { recursive: true } );
 	const { server, url } = await serve( dir, 0 );
@@ -38,7 +39,8 @@ export async function openApp( { touch = false, query = '', beforeGoto = null, d
 		args: [ '--disable-background-networking', '--disable-component-update', '--no-first-run', '--use-angle=swiftshader', '--enable-unsafe-swiftshader' ],
 	} );
 	const context = await browser.newContext( {
-		viewport: { width: 1280, height: 800 },
+		viewport,
+		deviceScaleFactor,
 		hasTouch: touch,
 		isMobile: false,
 		acceptDownloads: true,

@@ -36,7 +36,8 @@ test( '"Move point": a tap moves the selected point, one undo step', async () =>
 	assert.equal( after.length, before.length, 'no point added' );
 	assert.notEqual( after[ 1 ], before[ 1 ] );
 	assert.equal( after[ 0 ], before[ 0 ] );
-	await button( 'Move point' ).click();
+	// Move point moves one point and ends (issue 13).
+	assert.equal( await button( 'Move point' ).getAttribute( 'aria-pressed' ), 'false' );
 	await button( 'Undo' ).click();
 	await page.waitForFunction( ( t ) => document.querySelectorAll( '#points li' )[ 1 ]?.innerText === t, before[ 1 ], { timeout: 30_000 } );
 } );
@@ -75,8 +76,15 @@ test( 'reading a large scan shows its progress', async () => {
 		const text = document.getElementById( 'progress-text' );
 		new MutationObserver( () => window.__readTexts.push( text.textContent ) ).observe( text, { childList: true, characterData: true, subtree: true } );
 	} );
+	// The open scan has a verdict: the page asks before replacing it (issue 13).
+	let asked = null;
+	page.once( 'dialog', ( d ) => {
+		asked = d.message();
+		d.accept();
+	} );
 	await page.getByLabel( 'Scan', { exact: true } ).setInputFiles( { name: 'plane.xyz', mimeType: 'text/plain', buffer } );
 	await page.waitForFunction( () => /plane\.xyz: 250,000 points/.test( document.getElementById( 'scan-info' ).innerText ), null, { timeout: 60_000 } );
 	const texts = await page.evaluate( () => window.__readTexts );
 	assert.ok( texts.some( ( t ) => /Reading plane\.xyz/.test( t ) ), texts.join( ' | ' ) );
+	assert.match( asked, /^Open plane\.xyz as the scan\?/ );
 } );

@@ -148,6 +148,8 @@ test( 'dropped image + calibration + pose open as the scan', async () => {
 	await page.waitForSelector( 'html[data-sample="shown"]' );
 	await page.waitForFunction( () => /scan\.ply/.test( document.getElementById( 'scan-info' ).textContent ) );
 	assert.equal( await page.getByRole( 'button', { name: 'Show stripe image', exact: true } ).isEnabled(), false );
+	// Replacing a scan that has a verdict is asked first (issue 13): yes.
+	page.once( 'dialog', ( d ) => d.accept() );
 	await page.evaluate( async () => {
 		const transfer = new DataTransfer();
 		for ( const name of [ 'scanner-pose.json', 'stripes.png', 'scanner-calibration.json' ] ) {

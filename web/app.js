@@ -11,7 +11,7 @@ import { Viewer } from './viewer.js';
 import { Panels } from './panels.js';
 import { StripePanel } from './stripes.js';
 import { Strings, applyStrings } from './strings.js';
-import { AddPointCommand, ReplacePointCommand, SetPoseCommand, commandFromJSON } from './commands.js';
+import { AddPointCommand, ReplacePointCommand, ReplaceFileCommand, SetPoseCommand, commandFromJSON } from './commands.js';
 import { JobStore, Autosave } from './storage.js';
 import { TabGuard } from './tabs.js';
 import { safeStem } from './names.js';
@@ -19,6 +19,23 @@ import { sortFiles, readFile, patchOf, scanSource, besideOf } from './intake.js'
 
 /** Scan points farther than this from the CAD are shown grey in the distance view, mm. */
 const DEVIATION_CUTOFF_MM = 10;
+
+/** Whether two CAD models the core read are the same part (another file format of it): the
+ * same triangle count and bounding box (to 1e-4 of its diagonal), from the core's figures. */
+function samePart( a, b ) {
+	if ( ! a || ! b || a.triangles !== b.triangles || ! a.aabbMin || ! b.aabbMin ) return false;
+	const corners = [ ...a.aabbMin, ...a.aabbMax ].map( ( v, i ) => v - [ ...b.aabbMin, ...b.aabbMax ][ i ] );
+	const diagonal = Math.hypot( ...a.aabbMax.map( ( v, i ) => v - a.aabbMin[ i ] ) );
+	return corners.every( ( d ) => Math.abs( d ) <= 1e-4 * Math.max( diagonal, 1 ) );
+}
+
+/** The user said no to replacing the open file: nothing was changed. */
+class Declined extends Error {
+	constructor( message ) {
+		super( message );
+		this.declined = true;
+	}
+}
 
 function download( text, name, type ) {
 	const url = URL.createObjectURL( new Blob( [ text ], { type } ) );
@@ -34,14 +51,18 @@ function download( text, name, type ) {
 export class App {
 	constructor() {
 		const model = this.model = new Model();
+		/** Scan points farther than this from the CAD are grey (the legend says so), mm. */
+		this.deviationCutoffMm = DEVIATION_CUTOFF_MM;
 		this.client = new WeldpathClient();
 		this.timings = {};
 		this.tagSequence = 0;
 		this.viewer = new Viewer( document.getElementById( 'viewport' ), model, {
 			onTap: ( ray ) => this.tapped( ray ),
+			onPick: ( index ) => this.picked( index ),
 			onPoseEdited: ( pose ) => model.history.execute( new SetPoseCommand( model, pose ) ),
 		} );
 		this.panels = new Panels( model, this );
+		model.reopen = ( kind, state ) => this.reopen( kind, state );
 		this.stripes = new StripePanel( model );
 		model.signals.clicksChanged.add( () => this.retag() );
 		model.signals.configChanged.add( ( config ) => this.pushConfig( config ) );
@@ -62,7 +83,7 @@ export class App {
 		this.tabs.addEventListener( 'readerOpened', () => model.message( Strings.tabOtherOpened ) );
 		model.refusedEdit = () => model.message( Strings.readOnlyEdit, 'error' );
 		// A file intake.js cannot tell (it is left out): said as an error.
-		this.unknownFile = ( message ) => model.message( message, 'error' );
+		this.unknownFile = ( message ) => model.message( message, 'error', 'files' );
 	}
 
 	/** The job's state record for the autosave. While a restored job waits for a file the
@@ -101,14 +122,19 @@ export class App {
 		else if ( status === 'error' ) this.model.message( Strings.storageError( error?.message ?? String( error ) ), 'error' );
 	}
 
-	/** Runs an action, showing its error to the user (once). */
-	async guard( action ) {
+	/** Runs an action, showing its error to the user (once); `step` names what it does
+	 * ('files', 'points', 'visibility', 'register', 'export'): its error stands until that step
+	 * succeeds (Model.stepDone). */
+	async guard( action, step = null ) {
 		try {
-			return await action();
+			const result = await action();
+			if ( step ) this.model.stepDone( step );
+			return result;
 		} catch ( error ) {
 			this.model.lastError = error.message;
 			if ( error.cancelled ) this.model.message( Strings.cancelled );
-			else this.model.message( error.message, 'error' );
+			else if ( error.declined ) this.model.message( error.message );
+			else this.model.message( error.message, 'error', step );
 			return undefined;
 		}
 	}
@@ -311,7 +337,7 @@ export class App {
 
 	openCad( blob, name ) {
 		if ( this.refused() ) return undefined;
-		return this.guard( () => this.openSet( { cad: { blob, name } } ) );
+		return this.guard( () => this.openSet( { cad: { blob, name } } ), 'files' );
 	}
 
 	/** Several files chosen with the CAD input: a .gltf with the files its buffers and images
@@ -322,7 +348,7 @@ export class App {
 			const others = [ ...set.scans, ...( set.job ? [ set.job ] : [] ) ];
 			for ( const other of others ) this.unknownFile( Strings.notCad( other.name ) );
 			if ( set.cad ) await this.openSet( { cad: set.cad } );
-		} );
+		}, 'files' );
 	}
 
 	/** Files chosen with the Scan input: scan patches, or stripe images with their scanner
@@ -332,12 +358,12 @@ export class App {
 		return this.guard( async () => {
 			const set = await sortFiles( files, { jobs: false, onUnknownFile: this.unknownFile } );
 			if ( set ) await this.openSet( set );
-		} );
+		}, 'files' );
 	}
 
 	openJob( blob, name ) {
 		if ( this.refused() ) return undefined;
-		return this.guard( () => this.openSet( { job: { blob, name } } ) );
+		return this.guard( () => this.openSet( { job: { blob, name } } ), 'files' );
 	}
 
 	/** Dropped files, sorted by extension (STL/OBJ/glTF a CAD model, PLY/XYZ/... scan
@@ -348,7 +374,7 @@ export class App {
 		return this.guard( async () => {
 			const set = await sortFiles( files, { jobs: true, onUnknownFile: this.unknownFile } );
 			if ( set ) await this.openSet( set );
-		} );
+		}, 'files' );
 	}
 
 	/** Opens a job, a CAD model and scan patches (any of them), the job's settings first so the
@@ -356,9 +382,17 @@ export class App {
 	 *
 	 * All or nothing: the core reads every file before the model changes, so a file that cannot
 	 * be read leaves the open job (its files, points, placement, settings, verdict, and the copy
-	 * saved on the device) as it was; the core's own state is put back if a step had changed it. */
-	async openSet( { cad = null, scans = [], job = null } ) {
+	 * saved on the device) as it was; the core's own state is put back if a step had changed it.
+	 *
+	 * No silent loss: a CAD model that is not the open part, while points are open, and a scan
+	 * while a verdict stands, are read aside first and the user is asked (unless `ask` is false,
+	 * or a job comes with its own points); a no changes nothing. The replacement is one undo
+	 * step (ReplaceFileCommand). `restoring` ({clicks, selected}): a file put back by that undo
+	 * or redo, with its points. */
+	async openSet( { cad = null, scans = [], job = null }, { ask = true, restoring = null } = {} ) {
 		const m = this.model;
+		const before = { cad: m.cad, scan: m.scan, clicks: m.clicks, selected: m.selected };
+		let keepPoints = false;
 		const old = { config: m.config };
 		const touched = { config: false, files: false };
 		const onProgress = ( p ) => m.setProgress( p );
@@ -377,7 +411,16 @@ export class App {
 			let cadInfo = null;
 			if ( cad ) {
 				const bytes = await readFile( cad.blob, cad.name, onProgress );
-				cadInfo = await this.client.loadCad( bytes, cad.name, config.units.cad, await besideOf( cad ) );
+				const beside = await besideOf( cad );
+				if ( ask && ! restoring && ! parsed && m.clicks.length ) {
+					// Read aside first: a bad file is said as an error, before anything is asked.
+					const probe = await this.client.probeCad( bytes, cad.name, config.units.cad, beside );
+					keepPoints = Boolean( m.cad ) && ( probe.sha256 === m.cad.sha256 || samePart( probe, m.cad ) );
+					if ( ! keepPoints && ! confirm( Strings.confirmReplaceCad( cad.name, ( m.cad ?? m.scan ).name, m.clicks.length ) ) ) {
+						throw new Declined( Strings.keptJob( cad.name ) );
+					}
+				}
+				cadInfo = await this.client.loadCad( bytes, cad.name, config.units.cad, beside );
 				touched.files = true;
 				cadInfo.source = cad.beside?.length ? { blob: cad.blob, name: cad.name, beside: cad.beside } : { blob: cad.blob, name: cad.name };
 				m.setProgress( null );
@@ -386,8 +429,15 @@ export class App {
 			if ( scans.length ) {
 				const patches = [];
 				for ( const source of scans ) patches.push( await patchOf( source, onProgress ) );
+				// A verdict to lose: the new patches are read aside, then the user is asked.
+				const asking = ask && ! restoring && ! parsed && Boolean( m.scan && m.verdict );
+				if ( asking ) {
+					await this.client.probeScans( patches, config.units.scan );
+					const names = scans.map( ( s ) => s.name ).join( ', ' );
+					if ( ! confirm( Strings.confirmReplaceScan( names ) ) ) throw new Declined( Strings.keptJob( names ) );
+				}
 				// With a verdict to lose, the new patches are read in a scratch session first.
-				const check = Boolean( m.scan && ( m.verdict || m.visibility ) && ! touched.files );
+				const check = ! asking && Boolean( m.scan && ( m.verdict || m.visibility ) && ! touched.files );
 				try {
 					scanInfo = await this.client.replaceScans( patches, config.units.scan, { check } );
 				} catch ( error ) {
@@ -401,10 +451,28 @@ export class App {
 
 			// Every file was read: the job changes now.
 			if ( parsed ) m.setConfig( parsed.config );
-			if ( cadInfo ) this.setCad( cadInfo, { keepPoints: Boolean( parsed ) } );
+			if ( cadInfo ) this.setCad( cadInfo, { keepPoints: Boolean( parsed ) || Boolean( restoring ) || keepPoints } );
 			if ( scanInfo ) {
 				m.setScan( scanInfo );
 				if ( ! m.cad ) this.retag();
+			}
+			if ( restoring ) m.setClicks( restoring.clicks.slice(), restoring.selected );
+			// A file replaced by the user is one undo step (the points as they were with it).
+			const replaced = [];
+			if ( ! parsed && ! restoring && ask ) {
+				const state = ( sources ) => ( { sources, clicks: before.clicks, selected: before.selected } );
+				const now = ( sources ) => ( { sources, clicks: m.clicks.slice(), selected: m.selected } );
+				if ( cadInfo && ( before.cad || before.clicks.length ) && cadInfo.sha256 !== before.cad?.sha256 ) {
+					m.history.record( new ReplaceFileCommand( m, 'cad', state( before.cad ? [ before.cad.source ] : [] ), now( [ cadInfo.source ] ) ) );
+					const old = ( before.cad ?? before.scan )?.name;
+					if ( keepPoints ) replaced.push( Strings.sameCadKept( cadInfo.name, old ) );
+					else if ( before.clicks.length ) replaced.push( Strings.replacedCad( cadInfo.name, old ) );
+					else replaced.push( Strings.replacedFile( cadInfo.name, old ) );
+				}
+				if ( scanInfo && before.scan && scanInfo.sha256 !== before.scan.sha256 ) {
+					m.history.record( new ReplaceFileCommand( m, 'scan', state( before.scan.sources ), now( scanInfo.sources ) ) );
+					replaced.push( Strings.replacedFile( scanInfo.name, before.scan.name ) );
+				}
 			}
 			if ( parsed ) {
 				m.jobSource = { blob: job.blob, name: job.name };
@@ -415,6 +483,7 @@ export class App {
 			const names = [ cadInfo?.name, scanInfo?.name, parsed && job.name ].filter( Boolean );
 			const warnings = [ ...( cadInfo?.warnings ?? [] ), ...( scanInfo?.warnings ?? [] ) ];
 			if ( names.length && warnings.length ) m.message( Strings.loadedWithWarnings( names.join( ', ' ), warnings ), 'warning' );
+			else if ( replaced.length ) m.message( replaced.join( ' ' ) );
 			else if ( names.length ) m.message( Strings.loaded( names.join( ', ' ) ) );
 			this.resumePending( { cadInfo, scanInfo, parsed } );
 		} catch ( error ) {
@@ -449,11 +518,27 @@ export class App {
 		const sameFile = m.cad && m.cad.sha256 === info.sha256;
 		m.setCad( info );
 		if ( ! keepPoints && ! sameFile ) {
+			// Undoable: openSet records the replacement (ReplaceFileCommand) with these points.
 			m.setClicks( [], - 1 );
-			m.history.clear();
 		} else {
 			this.retag();
 		}
+	}
+
+	/** Puts a replaced file back (undo) or again (redo) with its points: `state` is
+	 * {sources, clicks, selected} (no sources: no CAD model). */
+	async reopen( kind, state ) {
+		const m = this.model;
+		await this.guard( async () => {
+			if ( kind === 'cad' && state.sources.length === 0 ) {
+				await this.client.clearCad();
+				m.setCad( null );
+				m.setClicks( state.clicks.slice(), state.selected );
+				return;
+			}
+			const set = kind === 'cad' ? { cad: state.sources[ 0 ] } : { scans: state.sources };
+			await this.openSet( set, { ask: false, restoring: state } );
+		}, 'files' );
 	}
 
 	/** A restored job whose files the device could not keep goes on once the user has opened
@@ -497,8 +582,9 @@ export class App {
 		const ok = await this.guard( async () => {
 			const config = { ...m.config, units: { ...m.config.units, [ kind ]: units } };
 			m.setConfig( await this.client.setConfig( config ) );
-			if ( kind === 'cad' && m.cad ) await this.openSet( { cad: m.cad.source } );
-			if ( kind === 'scan' && m.scan ) await this.openSet( { scans: m.scan.sources } );
+			// The same files in other units: nothing to ask, nothing to undo but the setting.
+			if ( kind === 'cad' && m.cad ) await this.openSet( { cad: m.cad.source }, { ask: false } );
+			if ( kind === 'scan' && m.scan ) await this.openSet( { scans: m.scan.sources }, { ask: false } );
 			return true;
 		} );
 		// The files did not read in those units: the settings go back with them.
@@ -535,7 +621,7 @@ export class App {
 			} catch ( error ) {
 				if ( sequence === this.tagSequence ) {
 					m.setTagged( null );
-					m.message( error.message, 'error' );
+					m.message( error.message, 'error', 'points' );
 				}
 			}
 		} )();
@@ -558,17 +644,33 @@ export class App {
 			return;
 		}
 		const retap = m.tool === 'retap';
-		if ( retap && m.selected < 0 ) return m.message( Strings.selectFirst, 'error' );
+		if ( retap && m.selected < 0 ) return m.message( Strings.selectFirst, 'error', 'points' );
+		const index = m.selected;
 		const clicks = m.clicks.slice();
-		if ( retap ) clicks[ m.selected ] = click;
+		if ( retap ) clicks[ index ] = click;
 		else clicks.push( click );
 		try {
 			await this.client.tag( clicks );
 		} catch ( error ) {
-			m.message( /does not hit/.test( error.message ) ? Strings.tapMissed : error.message, 'error' );
+			m.message( /does not hit/.test( error.message ) ? Strings.tapMissed : error.message, 'error', 'points' );
 			return;
 		}
-		m.history.execute( retap ? new ReplacePointCommand( m, m.selected, click ) : new AddPointCommand( m, click ) );
+		m.history.execute( retap ? new ReplacePointCommand( m, index, click ) : new AddPointCommand( m, click ) );
+		m.stepDone( 'points' );
+		// Move point moves one point, then ends: the next tap cannot move it again.
+		if ( retap ) {
+			m.setTool( 'none' );
+			m.message( Strings.pointMoved( index ) );
+		}
+	}
+
+	/** A tap on a point's marker: that point is selected, whatever the mode (a tap on a marker
+	 * never moves or adds a point). */
+	picked( index ) {
+		const m = this.model;
+		m.select( index );
+		if ( m.tool === 'retap' ) m.message( Strings.retapHint( index ) );
+		else m.message( Strings.pointSelected( index ) );
 	}
 
 	// ---- views ----
@@ -592,7 +694,7 @@ export class App {
 
 	async computeVisibility() {
 		const m = this.model;
-		if ( ! m.cad ) return m.message( Strings.needCad, 'error' );
+		if ( ! m.cad ) return m.message( Strings.needCad, 'error', 'visibility' );
 		await this.guard( async () => {
 			m.setBusy( 'visibility' );
 			try {
@@ -606,18 +708,19 @@ export class App {
 			} finally {
 				m.setBusy( null );
 			}
-		} );
+		}, 'visibility' );
 	}
 
 	async register() {
 		const m = this.model;
-		if ( ! m.scan ) return m.message( Strings.needScan, 'error' );
-		if ( m.clicks.length === 0 ) return m.message( Strings.needPoints, 'error' );
+		if ( ! m.scan ) return m.message( Strings.needScan, 'error', 'register' );
+		if ( m.clicks.length === 0 ) return m.message( Strings.needPoints, 'error', 'register' );
 		if ( m.mode === 'online' ) {
 			return this.guard( async () => {
 				m.setVerdict( await this.client.planOnline( m.clicks ) );
 				m.setResult( await this.client.result() );
-			} );
+				this.panels.showVerdictSection();
+			}, 'register' );
 		}
 		if ( ! m.visibilityIsCurrent( this.visibilityView() ) ) await this.computeVisibility();
 		if ( ! m.visibility ) return;
@@ -630,17 +733,22 @@ export class App {
 				const verdict = await this.client.register( m.clicks, m.pose, ( p ) => m.setProgress( p ) );
 				const ms = performance.now() - t0;
 				this.timings.register = { ms, iterations: verdict.iterations, frames: this.viewer.frames - frames0, fps: ( this.viewer.frames - frames0 ) / ( ms / 1000 ) };
-				m.setProgress( null );
-				m.setVerdict( verdict );
-				m.setResult( await this.client.result() );
+				const result = await this.client.result();
 				const rangeMm = Math.max( 0.2, 2 * m.config.thresholds.global_mm );
 				const values = await this.client.scanDeviations( DEVIATION_CUTOFF_MM );
+				// All at once: the verdict appears with its colours, and the page is idle again.
+				m.setProgress( null );
+				m.setVerdict( verdict );
+				m.setResult( result );
 				m.setDeviations( { values, rangeMm } );
+				m.setBusy( null );
+				// The verdict where the eye is: the banner in the view, and the panel scrolled to it.
+				this.panels.showVerdictSection();
 			} finally {
 				m.setProgress( null );
 				m.setBusy( null );
 			}
-		} );
+		}, 'register' );
 	}
 
 	cancelRegistration() {
@@ -660,7 +768,7 @@ export class App {
 			const name = `${this.baseName()}.xml`;
 			download( await this.client.exportXml(), name, 'application/xml' );
 			this.model.message( Strings.exported( name ) );
-		} );
+		}, 'export' );
 	}
 
 	async exportRapid() {
@@ -668,7 +776,7 @@ export class App {
 			const name = `${this.baseName()}.mod`;
 			download( await this.client.exportRapid(), name, 'text/plain' );
 			this.model.message( Strings.exported( name ) );
-		} );
+		}, 'export' );
 	}
 
 	/** The job the CLI takes with --job: clicks (CAD frame), the current view (robot frame),
@@ -689,7 +797,7 @@ export class App {
 			const name = `${this.baseName()}-job.json`;
 			download( await this.client.makeJob( this.jobObject() ), name, 'application/json' );
 			this.model.message( Strings.exported( name ) );
-		} );
+		}, 'export' );
 	}
 
 	// ---- checks (tests and diagnostics) ----

@@ -179,6 +179,15 @@ export class WeldpathClient extends EventTarget {
 	// ---- files (bytes: an ArrayBuffer, transferred) ----
 	/** `beside`: a .gltf's files opened with it, {name: Uint8Array} (transferred), or undefined. */
 	loadCad( bytes, name, units, beside ) { return this.call( 'loadCad', [ new Uint8Array( bytes ), name, units, beside ?? null ], [ bytes, ...Object.values( beside ?? {} ).map( ( b ) => b.buffer ) ] ); }
+	/** Reads a CAD model in a scratch session (the open one is not touched): {name, sha256,
+	 * triangles, vertices, aabbMin, aabbMax}, or the core's error. The bytes are copied. */
+	probeCad( bytes, name, units, beside ) { return this.call( 'probeCad', [ new Uint8Array( bytes.slice( 0 ) ), name, units, beside ? Object.fromEntries( Object.entries( beside ).map( ( [ k, b ] ) => [ k, b.slice() ] ) ) : null ] ); }
+	/** Reads scan patches (as replaceScans takes them) in a scratch session: true, or the
+	 * core's error. The bytes are copied; the open scan is not touched. */
+	probeScans( patches, units ) {
+		const args = patches.map( ( { bytes, name, stripe, beside } ) => ( { bytes: new Uint8Array( bytes.slice( 0 ) ), name, stripe: stripe ?? null, beside: beside ? Object.fromEntries( Object.entries( beside ).map( ( [ k, b ] ) => [ k, b.slice() ] ) ) : null } ) );
+		return this.call( 'probeScans', [ args, units ] );
+	}
 	clearCad() { return this.call( 'clearCad' ); }
 	addScan( bytes, name, units ) { return this.call( 'addScan', [ new Uint8Array( bytes ), name, units ], [ bytes ] ); }
 	clearScan() { return this.call( 'clearScan' ); }

@@ -228,6 +228,38 @@ export class SetThresholdsCommand extends Command {
 	}
 }
 
+/** The CAD model or the scan replaced by another file (already read when the step is
+ * recorded: History.record). Undo reopens the file before with the points as they were, redo
+ * the file after; both go through the model's `reopen` hook (app.js), which reads the file
+ * again, so they finish later (the page is busy meanwhile). `before` and `after`:
+ * {sources: [{blob, name, ...}], clicks, selected}. Its files are not kept in the saved
+ * history (`transient`): after a reload the history starts after it. */
+export class ReplaceFileCommand extends Command {
+	constructor( model, kind = 'cad', before = null, after = null ) {
+		super( model, 'ReplaceFileCommand', kind === 'cad' ? 'Replace CAD model' : 'Replace scan' );
+		this.kind = kind;
+		this.before = before;
+		this.after = after;
+		this.transient = true;
+	}
+
+	execute() {
+		return this.model.reopen?.( this.kind, this.after );
+	}
+
+	undo() {
+		return this.model.reopen?.( this.kind, this.before );
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), kind: this.kind };
+	}
+
+	fromJSON( json ) {
+		this.kind = json.kind;
+	}
+}
+
 export const Commands = {
 	AddPointCommand, RemovePointCommand, MovePointCommand, ReplacePointCommand, SetPointsCommand, SetPoseCommand,
 	SetThresholdsCommand,

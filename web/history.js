@@ -19,6 +19,16 @@ export class History {
 		return true;
 	}
 
+	/** An edit already made (a file replaced after it was read): kept as one undo step without
+	 * running it again. */
+	record( command ) {
+		if ( this.refused() ) return;
+		this.undos.push( command );
+		this.lastTime = 0;
+		this.redos = [];
+		this.model.signals.historyChanged.dispatch();
+	}
+
 	execute( command ) {
 		if ( this.refused() ) return;
 		const last = this.undos[ this.undos.length - 1 ];
@@ -95,7 +105,14 @@ export class History {
 		this.model.signals.historyChanged.dispatch();
 	}
 
+	/** The steps to keep with the job. A transient step (a replaced file, whose files are not
+	 * kept) cuts each stack: only the steps between it and now are kept, so that no kept step
+	 * refers to a file the reloaded job does not have. */
 	toJSON() {
-		return { undos: this.undos.map( ( c ) => c.toJSON() ), redos: this.redos.map( ( c ) => c.toJSON() ) };
+		const kept = ( stack ) => {
+			const cut = stack.findLastIndex( ( c ) => c.transient );
+			return stack.slice( cut + 1 ).map( ( c ) => c.toJSON() );
+		};
+		return { undos: kept( this.undos ), redos: kept( this.redos ) };
 	}
 }

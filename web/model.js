@@ -45,7 +45,8 @@ export class Model {
 			'cadChanged', 'scanChanged', 'clicksChanged', 'taggedChanged', 'selectionChanged', 'poseChanged',
 			'viewChanged', 'configChanged', 'visibilityChanged', 'progressChanged', 'verdictChanged',
 			'deviationsChanged', 'historyChanged', 'message', 'busyChanged', 'toolChanged', 'compareChanged',
-			'storageChanged', 'restoredChanged', 'resultChanged', 'readOnlyChanged',
+			'storageChanged', 'restoredChanged', 'resultChanged', 'readOnlyChanged', 'layersChanged', 'drawnChanged',
+			'stepChanged',
 		] );
 		this.history = new History( this );
 		this.cad = null; // {name, sha256, triangles, vertices, aabbMin, aabbMax, positions, indices, source}
@@ -75,6 +76,21 @@ export class Model {
 		this.jobSource = null; // the job file last opened: {blob, name}
 		this.restored = null; // a job restored from this device: {verdict: summary | null}
 		this.storage = { status: 'off', unsaved: [], persisted: null }; // the autosave's state
+		// What the 3D view shows (the user can hide each); the visible samples are hidden once a
+		// registration exists (its distance colours are what matters then) and shown again by
+		// the next visibility.
+		this.layers = { scan: true, cad: true, visible: true, points: true, frames: true, welds: true };
+		// The standing error and the step it concerns ('files', 'points', 'visibility',
+		// 'register', 'export', or null for one no step clears): cleared when that step succeeds.
+		this.error = null;
+		// Reopens a file a ReplaceFileCommand undoes or redoes (set by app.js).
+		this.reopen = null;
+	}
+
+	/** Shows or hides a layer of the 3D view. */
+	setLayer( name, shown ) {
+		this.layers = { ...this.layers, [ name ]: shown };
+		this.signals.layersChanged.dispatch( this.layers );
 	}
 
 	/** The job as the autosave keeps it (the files are kept beside it, see storage.js). */
@@ -194,6 +210,7 @@ export class Model {
 
 	setVisibility( visibility ) {
 		this.visibility = visibility;
+		if ( visibility !== null && ! this.layers.visible ) this.setLayer( 'visible', true );
 		if ( visibility !== null ) this.invalidate( 'visibility' );
 		else this.setVerdict( null );
 		this.signals.visibilityChanged.dispatch( visibility );
@@ -217,6 +234,7 @@ export class Model {
 		}
 		if ( verdict === null && this.verdict === null ) return;
 		this.verdict = verdict;
+		if ( verdict?.robotFromCad && this.layers.visible ) this.setLayer( 'visible', false );
 		if ( this.result !== null ) this.setResult( null );
 		if ( this.showBefore ) this.setShowBefore( false );
 		if ( verdict === null ) this.setDeviations( null );
@@ -245,8 +263,19 @@ export class Model {
 		this.signals.toolChanged.dispatch( tool );
 	}
 
-	message( text, kind = 'info' ) {
+	/** Says something to the user; an error names the step it concerns (`step`), so that it
+	 * is cleared when that step succeeds (stepDone). */
+	message( text, kind = 'info', step = null ) {
+		this.error = kind === 'error' ? { text, step } : null;
 		this.signals.message.dispatch( text, kind );
+	}
+
+	/** A step succeeded: its standing error (if any) is taken down. */
+	stepDone( step ) {
+		if ( this.error && this.error.step === step ) {
+			this.error = null;
+			this.signals.message.dispatch( '', 'info' );
+		}
 	}
 
 	/** The restored verdict no longer describes the job (an edit, a new file, a new verdict). */

@@ -6,6 +6,7 @@ import * as THREE from 'three';
 import { Strings } from './strings.js';
 import { RemovePointCommand, MovePointCommand, SetPointsCommand, SetPoseCommand, SetThresholdsCommand } from './commands.js';
 import { IDENTITY } from './model.js';
+import { COLORS } from './viewer.js';
 
 const $ = ( id ) => document.getElementById( id );
 
@@ -29,10 +30,17 @@ export class Panels {
 		this.wireMessages();
 		this.wireDrop();
 		this.wireKeys();
+		this.wireLayers();
 		const s = model.signals;
 		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'verdictChanged', 'historyChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'viewChanged', 'selectionChanged' ] ) {
 			s[ signal ].add( () => this.updateButtons() );
 		}
+		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'verdictChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'selectionChanged', 'readOnlyChanged', 'restoredChanged' ] ) {
+			s[ signal ].add( () => this.showStep() );
+		}
+		s.busyChanged.add( () => this.showFiles() );
+		s.drawnChanged.add( ( drawn ) => this.showLegend( drawn ) );
+		s.layersChanged.add( () => this.showLayers() );
 		s.cadChanged.add( () => this.showFiles() );
 		s.scanChanged.add( () => this.showFiles() );
 		s.taggedChanged.add( () => this.showPoints() );
@@ -43,7 +51,6 @@ export class Panels {
 		s.verdictChanged.add( () => this.showVerdict() );
 		s.progressChanged.add( () => this.showProgress() );
 		s.visibilityChanged.add( () => this.showVisibility() );
-		s.deviationsChanged.add( () => this.showLegend() );
 		s.busyChanged.add( () => this.showProgress() );
 		s.restoredChanged.add( () => this.showVerdict() );
 		s.storageChanged.add( () => this.showStorage() );
@@ -54,6 +61,8 @@ export class Panels {
 		this.showPose();
 		this.showVerdict();
 		this.updateButtons();
+		this.showStep();
+		this.showLayers();
 	}
 
 	wireToolbar() {
@@ -63,7 +72,7 @@ export class Panels {
 		$( 'move-point' ).addEventListener( 'click', () => {
 			if ( m.tool === 'retap' ) return m.setTool( 'none' );
 			m.setTool( 'retap' );
-			m.message( m.selected >= 0 ? Strings.retapHint : Strings.selectFirst );
+			m.message( m.selected >= 0 ? Strings.retapHint( m.selected ) : Strings.selectFirst );
 		} );
 		$( 'show-before' ).addEventListener( 'click', () => m.setShowBefore( ! m.showBefore ) );
 		m.signals.compareChanged.add( ( before ) => $( 'show-before' ).setAttribute( 'aria-pressed', String( before ) ) );
@@ -91,33 +100,69 @@ export class Panels {
 		const m = this.model;
 		const busy = m.busy !== null;
 		const loaded = Boolean( m.cad || m.scan );
-		const set = ( id, enabled ) => {
-			$( id ).disabled = ! enabled;
+		// A disabled button says why in its tooltip (the first reason that holds).
+		const set = ( id, ...reasons ) => {
+			const why = reasons.find( ( r ) => r );
+			$( id ).disabled = Boolean( why );
+			if ( why ) $( id ).title = why;
+			else $( id ).removeAttribute( 'title' );
 		};
-		set( 'add-points', loaded );
-		set( 'move-point', m.clicks.length > 0 && ! busy );
-		set( 'show-before', Boolean( m.verdict && m.verdict.robotFromCad ) && ! busy );
-		set( 'undo', m.history.canUndo() && ! busy );
-		set( 'redo', m.history.canRedo() && ! busy );
-		set( 'fit-view', loaded );
-		set( 'scanner-view', Boolean( m.jobView ) );
-		set( 'move-part', Boolean( m.cad ) && ! busy );
-		set( 'rotate-part', Boolean( m.cad ) && ! busy );
-		set( 'compute-visibility', Boolean( m.cad ) && ! busy );
-		set( 'register', Boolean( m.scan ) && m.clicks.length > 0 && ! busy );
+		const wait = busy && Strings.whyBusy;
+		const files = ! loaded && Strings.whyNeedFiles;
+		const cad = ! m.cad && Strings.whyNeedCad;
+		const points = m.clicks.length === 0 && Strings.whyNeedPoints;
+		const selection = m.selected < 0 && Strings.whyNeedSelection;
 		const go = Boolean( m.verdict && m.verdict.go );
-		set( 'export-xml', go && ! busy );
-		set( 'export-rapid', go && ! busy );
-		set( 'save-job', loaded && ! busy );
-		set( 'open-sample', ! busy );
-		set( 'open-sample-stripes', ! busy );
-		set( 'new-job', ! busy );
-		set( 'delete-point', m.selected >= 0 && ! busy );
-		set( 'point-up', m.selected > 0 && ! busy );
-		set( 'point-down', m.selected >= 0 && m.selected < m.clicks.length - 1 && ! busy );
-		set( 'clear-points', m.clicks.length > 0 && ! busy );
-		set( 'apply-pose', Boolean( m.cad ) && ! busy );
-		set( 'reset-pose', Boolean( m.cad ) && ! busy );
+		const exportWhy = ! go && ( m.verdict ? Strings.whyNoGo : Strings.whyNeedGo );
+		set( 'add-points', files );
+		set( 'move-point', points, wait );
+		set( 'show-before', ! ( m.verdict && m.verdict.robotFromCad ) && Strings.whyNeedRegistration, wait );
+		set( 'undo', ! m.history.canUndo() && Strings.whyNothingToUndo, wait );
+		set( 'redo', ! m.history.canRedo() && Strings.whyNothingToRedo, wait );
+		set( 'fit-view', files );
+		set( 'scanner-view', ! m.jobView && Strings.whyNoScannerView );
+		set( 'move-part', cad, wait );
+		set( 'rotate-part', cad, wait );
+		set( 'compute-visibility', cad, wait );
+		set( 'register', ( ! m.scan || m.clicks.length === 0 ) && Strings.whyNeedScanAndPoints, wait );
+		set( 'export-xml', exportWhy, wait );
+		set( 'export-rapid', exportWhy, wait );
+		set( 'save-job', files, wait );
+		set( 'open-sample', wait );
+		set( 'open-sample-stripes', wait );
+		set( 'new-job', wait );
+		set( 'delete-point', selection, wait );
+		set( 'point-up', selection || ( m.selected === 0 && Strings.whyFirstPoint ), wait );
+		set( 'point-down', selection || ( m.selected >= m.clicks.length - 1 && Strings.whyLastPoint ), wait );
+		set( 'clear-points', points, wait );
+		set( 'apply-pose', cad, wait );
+		set( 'reset-pose', cad, wait );
+	}
+
+	/** What to do next, always in one place (over the 3D view): the mode's instructions while
+	 * one is on, else the step of the journey the job is at ("2 of 5: ..."). */
+	showStep() {
+		const m = this.model;
+		const el = $( 'step' );
+		const online = ! m.cad && Boolean( m.scan );
+		const n = online ? 4 : 5;
+		let text;
+		if ( m.readOnly ) text = Strings.stepReadOnly;
+		else if ( m.busy === 'load' ) text = Strings.stepBusyLoad;
+		else if ( m.busy === 'visibility' ) text = Strings.stepBusyVisibility;
+		else if ( m.busy === 'register' ) text = Strings.stepBusyRegister;
+		else if ( m.tool === 'add' ) text = Strings.stepAdd;
+		else if ( m.tool === 'retap' ) text = Strings.stepRetap( m.selected );
+		else if ( m.tool === 'move' || m.tool === 'rotate' ) text = Strings.stepGizmo;
+		else if ( ! m.cad || ! m.scan ) {
+			text = online && m.clicks.length === 0 ? Strings.step( 2, n, Strings.stepPointsOnline )
+				: online ? Strings.step( 3, n, Strings.stepRegister ) : Strings.step( 1, n, Strings.stepOpen );
+			if ( online && m.verdict ) text = Strings.step( 4, n, Strings.stepExport );
+		} else if ( m.clicks.length === 0 ) text = Strings.step( 2, n, Strings.stepPoints );
+		else if ( m.verdict ) text = m.verdict.go ? Strings.step( 5, n, Strings.stepExport ) : Strings.step( 4, n, Strings.stepNoGo( this.failedNames().join( ', ' ) ) );
+		else if ( ! m.visibility ) text = Strings.step( 3, n, Strings.stepVisibility );
+		else text = Strings.step( 4, n, Strings.stepRegister );
+		el.textContent = text;
 	}
 
 	wireFiles() {
@@ -154,6 +199,23 @@ export class Panels {
 		const m = this.model;
 		$( 'cad-info' ).textContent = m.cad ? Strings.cadInfo( m.cad ) : Strings.noCad;
 		$( 'scan-info' ).textContent = m.scan ? Strings.scanInfo( m.scan ) : Strings.noScan;
+		// The file inputs show what is loaded (not "No file chosen"), also after a file that
+		// failed to open or one the user chose not to open.
+		if ( m.busy !== null ) return;
+		const sources = [
+			[ 'cad-file', m.cad ? [ m.cad.source, ...( m.cad.source?.beside ?? [] ) ] : [] ],
+			[ 'scan-file', m.scan ? m.scan.sources.flatMap( ( s ) => [ s, ...( s.calibration ? [ s.calibration, s.pose ] : [] ), ...( s.beside ?? [] ) ] ) : [] ],
+			[ 'job-file', m.jobSource ? [ m.jobSource ] : [] ],
+		];
+		for ( const [ id, list ] of sources ) {
+			try {
+				const transfer = new DataTransfer();
+				for ( const s of list ) if ( s?.blob && s.name ) transfer.items.add( s.blob instanceof File && s.blob.name === s.name ? s.blob : new File( [ s.blob ], s.name ) );
+				$( id ).files = transfer.files;
+			} catch {
+				// A browser without a settable FileList: the info lines say what is loaded.
+			}
+		}
 	}
 
 	wirePoints() {
@@ -274,11 +336,74 @@ export class Panels {
 		for ( const el of document.querySelectorAll( 'body > header, body > main' ) ) el.inert = m.readOnly;
 	}
 
+	/** The checks of an offline verdict, every one with pass or fail, the failed ones first:
+	 * [{name, value, limit, ok, key}] (key: the core's check name, for the banner). */
+	checkRows( v ) {
+		const t = v.thresholds;
+		const failed = new Set( v.checks.map( ( c ) => c.check ) );
+		const rows = [];
+		if ( failed.has( 'registration' ) ) {
+			rows.push( { name: Strings.checkRegistration, value: Strings.failedMark, limit: '', ok: false } );
+			return rows;
+		}
+		const hasLocal = v.localRmseMm !== null && v.localRmseMm !== undefined;
+		rows.push(
+			{ name: Strings.globalRmse, value: `${fmt( v.globalRmseMm )} mm`, limit: `${Strings.limit} ${fmt( t.global_mm )} mm`, ok: ! failed.has( 'global_rmse' ) },
+			{ name: Strings.localRmse, value: hasLocal ? `${fmt( v.localRmseMm )} mm` : Strings.notMeasured, limit: `${Strings.limit} ${fmt( t.local_mm )} mm`, ok: hasLocal && ! failed.has( 'local_rmse' ) },
+			{ name: Strings.overlap, value: `${fmt( v.overlap * 100, 1 )} %`, limit: `${Strings.minimum} ${fmt( t.min_overlap * 100, 1 )} %`, ok: ! failed.has( 'overlap' ) },
+			{ name: Strings.checkPinned, value: failed.has( 'free_motion' ) ? Strings.notPinned : Strings.pinned, limit: '', ok: ! failed.has( 'free_motion' ) },
+		);
+		const spread = v.spreadMm;
+		rows.push( {
+			name: Strings.checkRepeatable,
+			value: Number.isFinite( spread ) ? `${fmt( spread )} mm` : ( spread === null || spread === undefined ? Strings.notRun : '∞' ),
+			limit: `${Strings.limit} ${fmt( t.local_mm )} mm`,
+			// Not run because the part is not pinned down: it cannot pass.
+			ok: ! failed.has( 'not_repeatable' ) && ! failed.has( 'free_motion' ),
+		} );
+		const notMoved = v.checks.filter( ( c ) => c.check === 'point_not_moved' ).map( ( c ) => c.index );
+		const n = v.points?.length ?? 0;
+		rows.push( { name: Strings.checkMoved, value: notMoved.length ? Strings.failedPoints( notMoved ) : Strings.movedCount( n - notMoved.length, n ), limit: Strings.limitAll, ok: notMoved.length === 0 } );
+		// Failed first, each group in the core's order.
+		return [ ...rows.filter( ( r ) => ! r.ok ), ...rows.filter( ( r ) => r.ok ) ];
+	}
+
+	/** The names of the failed checks of the standing verdict (for the banner and the step). */
+	failedNames() {
+		const v = this.model.verdict;
+		if ( ! v || v.go ) return [];
+		if ( v.mode !== 'offline' ) return v.failed;
+		return this.checkRows( v ).filter( ( r ) => ! r.ok ).map( ( r ) => r.name );
+	}
+
+	/** After Register: the side panel scrolled to the verdict (the banner is in the view). */
+	showVerdictSection() {
+		$( 'verdict-heading' ).scrollIntoView( { block: 'start', behavior: 'instant' } );
+	}
+
+	/** The verdict in the 3D view and the toolbar: the word, its colour, the failed checks. */
+	showBanner() {
+		const v = this.model.verdict;
+		const banner = $( 'verdict-banner' );
+		const badge = $( 'toolbar-verdict' );
+		for ( const el of [ banner, badge ] ) {
+			el.hidden = ! v;
+			el.classList.toggle( 'go', Boolean( v?.go ) );
+			el.classList.toggle( 'nogo', Boolean( v && ! v.go ) );
+		}
+		if ( ! v ) return;
+		const text = v.go ? ( v.mode === 'online' ? Strings.bannerOnline : Strings.go ) : Strings.bannerNoGo( this.failedNames().join( ', ' ) );
+		banner.textContent = text;
+		badge.textContent = v.go ? Strings.go : Strings.noGo;
+		badge.title = text;
+	}
+
 	showVerdict() {
 		const box = $( 'verdict' );
 		const v = this.model.verdict;
 		box.className = 'verdict';
 		box.replaceChildren();
+		this.showBanner();
 		if ( ! v ) {
 			const { restored, cleared } = this.model;
 			if ( cleared ) box.textContent = Strings.resultCleared( cleared );
@@ -294,28 +419,36 @@ export class Panels {
 		// Spaces between the blocks keep the words apart in textContent ("GO the path...").
 		box.append( big, ' ', sentence, ' ' );
 		if ( v.mode === 'offline' ) {
-			const t = v.thresholds;
+			// Every check with pass or fail, the failed ones first, with their values and limits.
 			const table = document.createElement( 'table' );
-			const row = ( name, value, limit, ok ) => {
+			const head = document.createElement( 'tr' );
+			for ( const text of [ Strings.checkCheck, Strings.checkValue, Strings.checkLimit, Strings.checkResult ] ) {
+				const th = document.createElement( 'th' );
+				th.scope = 'col';
+				th.textContent = text;
+				head.append( th );
+			}
+			const thead = document.createElement( 'thead' );
+			thead.append( head );
+			const tbody = document.createElement( 'tbody' );
+			const row = ( name, value, limit, result, className ) => {
 				const tr = document.createElement( 'tr' );
-				const cells = [ name, value, limit, ok ? Strings.passed : Strings.failedMark ];
-				cells.forEach( ( text, i ) => {
+				const th = document.createElement( 'th' );
+				th.scope = 'row';
+				th.textContent = name;
+				tr.append( th );
+				[ value, limit, result ].forEach( ( text, i ) => {
 					const td = document.createElement( 'td' );
 					td.textContent = text;
-					if ( i === 3 ) td.className = ok ? 'pass' : 'fail';
+					if ( i === 2 && className ) td.className = className;
 					tr.append( td );
 				} );
-				table.append( tr );
+				if ( className === 'fail' ) tr.className = 'failed-row';
+				tbody.append( tr );
 			};
-			row( Strings.globalRmse, `${fmt( v.globalRmseMm )} mm`, `${Strings.limit} ${fmt( t.global_mm )}`, v.globalRmseMm <= t.global_mm );
-			if ( v.localRmseMm !== null && v.localRmseMm !== undefined ) row( Strings.localRmse, `${fmt( v.localRmseMm )} mm`, `${Strings.limit} ${fmt( t.local_mm )}`, v.localRmseMm <= t.local_mm );
-			row( Strings.overlap, `${fmt( v.overlap * 100, 1 )} %`, `${Strings.minimum} ${fmt( t.min_overlap * 100, 1 )}`, v.overlap >= t.min_overlap );
-			const tr = document.createElement( 'tr' );
-			tr.innerHTML = '<td></td><td></td><td></td><td></td>';
-			tr.children[ 0 ].textContent = Strings.iterations;
-			tr.children[ 1 ].textContent = String( v.iterations );
-			tr.children[ 2 ].textContent = v.converged ? Strings.converged : Strings.notConverged;
-			table.append( tr );
+			for ( const r of this.checkRows( v ) ) row( r.name, r.value, r.limit, r.ok ? Strings.passed : Strings.failedMark, r.ok ? 'pass' : 'fail' );
+			if ( Number.isFinite( v.iterations ) ) row( Strings.iterations, String( v.iterations ), v.converged ? Strings.converged : Strings.notConverged, '', null );
+			table.append( thead, tbody );
 			box.append( table, ' ' );
 		}
 		if ( v.failed.length ) {
@@ -355,12 +488,68 @@ export class Panels {
 		$( 'progress-text' ).textContent = p ? Strings.progressText( p ) : Strings.registering;
 	}
 
-	showLegend() {
+	/** The legend of what the 3D view draws now (`drawn`: the viewer's keys): the distance
+	 * scale while the scan is coloured by it, and a swatch for everything else on screen. */
+	showLegend( drawn ) {
 		const d = this.model.deviations;
-		$( 'legend' ).hidden = ! d;
-		if ( ! d ) return;
-		$( 'legend-min' ).textContent = `−${d.rangeMm.toFixed( 2 )}`;
-		$( 'legend-max' ).textContent = `+${d.rangeMm.toFixed( 2 )}`;
+		const scale = drawn.has( 'deviations' ) && d;
+		$( 'legend-scale' ).hidden = ! scale;
+		if ( scale ) {
+			$( 'legend-min' ).textContent = `−${d.rangeMm.toFixed( 2 )}`;
+			$( 'legend-max' ).textContent = `+${d.rangeMm.toFixed( 2 )}`;
+		}
+		const hex = ( c ) => `#${c.toString( 16 ).padStart( 6, '0' )}`;
+		const entries = [
+			[ 'scan', COLORS.scan, Strings.legendScan, 'dot' ],
+			[ 'far', COLORS.unknown, Strings.legendScanFar( this.actions.deviationCutoffMm ), 'dot' ],
+			[ 'cad', COLORS.cad, Strings.legendCad, 'box' ],
+			[ 'cadDimmed', COLORS.cad, Strings.legendCadDimmed, 'box dim' ],
+			[ 'visible', COLORS.visible, Strings.legendVisible, 'dot' ],
+			[ 'p1', COLORS.p1, Strings.legendP1, 'ball' ],
+			[ 'p2', COLORS.p2, Strings.legendP2, 'ball' ],
+			[ 'selected', COLORS.selected, Strings.legendSelected, 'ball' ],
+			[ 'path', COLORS.path, Strings.legendPath, 'line' ],
+			[ 'approach', COLORS.approach, Strings.legendApproach, 'line' ],
+			[ 'frames', null, Strings.legendFrames, 'frame' ],
+			[ 'weld', COLORS.weld, Strings.legendWeld, 'ball' ],
+			[ 'failed', COLORS.failed, Strings.legendFailed, 'ball' ],
+		];
+		const list = $( 'legend-items' );
+		list.replaceChildren();
+		for ( const [ key, color, text, shape ] of entries ) {
+			if ( ! drawn.has( key ) ) continue;
+			const li = document.createElement( 'li' );
+			li.dataset.key = key;
+			const swatch = document.createElement( 'span' );
+			swatch.className = `swatch ${shape}`;
+			swatch.setAttribute( 'aria-hidden', 'true' );
+			if ( color !== null ) swatch.style.setProperty( '--swatch', hex( color ) );
+			li.append( swatch, text );
+			list.append( li );
+		}
+		$( 'legend' ).hidden = ! scale && list.children.length === 0;
+	}
+
+	/** The layers of the 3D view as toggle buttons (pressed: shown). */
+	wireLayers() {
+		const m = this.model;
+		const box = $( 'layers' );
+		this.layerButtons = {};
+		for ( const [ key, label ] of [
+			[ 'scan', Strings.layerScan ], [ 'cad', Strings.layerCad ], [ 'visible', Strings.layerVisible ],
+			[ 'points', Strings.layerPoints ], [ 'frames', Strings.layerFrames ], [ 'welds', Strings.layerWelds ],
+		] ) {
+			const button = document.createElement( 'button' );
+			button.type = 'button';
+			button.textContent = label;
+			button.addEventListener( 'click', () => m.setLayer( key, ! m.layers[ key ] ) );
+			box.append( button );
+			this.layerButtons[ key ] = button;
+		}
+	}
+
+	showLayers() {
+		for ( const [ key, button ] of Object.entries( this.layerButtons ) ) button.setAttribute( 'aria-pressed', String( this.model.layers[ key ] ) );
 	}
 
 	wireMessages() {
@@ -369,7 +558,7 @@ export class Panels {
 			el.textContent = text;
 			el.className = `overlay ${kind === 'error' ? 'error' : ''}`;
 			clearTimeout( this.messageTimer );
-			if ( kind !== 'error' ) this.messageTimer = setTimeout( () => {
+			if ( kind !== 'error' && text ) this.messageTimer = setTimeout( () => {
 				el.textContent = '';
 			}, 6000 );
 		} );
@@ -397,19 +586,36 @@ export class Panels {
 		} );
 	}
 
+	/** Keyboard: undo / redo, delete the selected point, Escape leaves any mode, and a letter
+	 * for each main step (the toolbar's aria-keyshortcuts), as its button does when enabled. */
 	wireKeys() {
+		const press = ( id ) => {
+			if ( ! $( id ).disabled ) $( id ).click();
+		};
+		const letters = { a: 'add-points', m: 'move-point', v: 'compute-visibility', r: 'register', f: 'fit-view' };
 		document.addEventListener( 'keydown', ( e ) => {
 			if ( e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement ) return;
+			const m = this.model;
 			const mod = e.ctrlKey || e.metaKey;
-			if ( mod && e.key.toLowerCase() === 'z' ) {
+			const busy = m.busy !== null;
+			if ( e.key === 'Escape' ) {
+				if ( m.tool !== 'none' ) {
+					e.preventDefault();
+					m.setTool( 'none' );
+				}
+			} else if ( mod && e.key.toLowerCase() === 'z' ) {
 				e.preventDefault();
-				if ( e.shiftKey ) this.model.history.redo();
-				else this.model.history.undo();
+				if ( busy ) return;
+				if ( e.shiftKey ) m.history.redo();
+				else m.history.undo();
 			} else if ( mod && e.key.toLowerCase() === 'y' ) {
 				e.preventDefault();
-				this.model.history.redo();
-			} else if ( ( e.key === 'Delete' || e.key === 'Backspace' ) && this.model.selected >= 0 ) {
-				this.model.history.execute( new RemovePointCommand( this.model, this.model.selected ) );
+				if ( ! busy ) m.history.redo();
+			} else if ( ( e.key === 'Delete' || e.key === 'Backspace' ) && m.selected >= 0 && ! busy ) {
+				m.history.execute( new RemovePointCommand( m, m.selected ) );
+			} else if ( ! mod && ! e.altKey && letters[ e.key.toLowerCase() ] && ! ( e.target instanceof HTMLButtonElement && e.key === ' ' ) ) {
+				e.preventDefault();
+				press( letters[ e.key.toLowerCase() ] );
 			}
 		} );
 	}

@@ -8,7 +8,7 @@
 const en = {
 	appName: 'weldpath',
 	toolsLabel: 'Tools',
-	viewportLabel: '3D view: drag to orbit, two fingers to pan and zoom; with Add points on, tap the part to add a weld point',
+	viewportLabel: '3D view: drag to orbit, two fingers to pan and zoom; with Add points on, tap the part to add a weld point. Keys: A add points, M move point, V compute visibility, R register, F fit view, Esc leave a mode',
 
 	// file inputs (accessible names)
 	cadInput: 'CAD model',
@@ -45,8 +45,10 @@ const en = {
 	// file reading
 	reading: ( name, done, total ) => `Reading ${name}: ${( done / 1e6 ).toFixed( 1 )} of ${( total / 1e6 ).toFixed( 1 )} MB`,
 	parsing: ( name, mb ) => `Reading ${name} (${mb.toFixed( 1 )} MB): parsing and indexing…`,
-	retapHint: 'Tap the part where the selected point should go.',
-	selectFirst: 'Select a point first (tap it or pick it in the list), then tap its new place.',
+	retapHint: ( i ) => `Tap the part where point ${i + 1} should go (or tap another point to pick that one).`,
+	selectFirst: 'Tap a point (or pick it in the list) to choose which one to move, then tap its new place.',
+	pointMoved: ( i ) => `Point ${i + 1} moved. Move point is off again.`,
+	pointSelected: ( i ) => `Point ${i + 1} selected.`,
 
 	// points
 	pointsHeading: 'Weld points',
@@ -99,9 +101,24 @@ const en = {
 	globalRmse: 'Global RMSE',
 	localRmse: 'Local RMSE',
 	overlap: 'Overlap',
+	checkRegistration: 'Registration',
+	checkPinned: 'Part pinned down',
+	checkRepeatable: 'Repeatable',
+	checkMoved: 'Points on the scan',
+	checkCheck: 'Check',
+	checkValue: 'Value',
+	checkLimit: 'Limit',
+	checkResult: 'Result',
+	notMeasured: 'not measured',
+	notRun: 'not run',
+	pinned: 'yes',
+	notPinned: 'no',
+	movedCount: ( k, n ) => `${k} of ${n}`,
+	limitAll: 'all',
+	failedPoints: ( list ) => `not moved: point${list.length > 1 ? 's' : ''} ${list.map( ( i ) => i + 1 ).join( ', ' )}`,
 	iterations: 'ICP iterations',
-	limit: 'limit',
-	minimum: 'minimum',
+	limit: '≤',
+	minimum: '≥',
 	passed: 'pass',
 	failedMark: 'fail',
 	converged: 'converged',
@@ -114,8 +131,70 @@ const en = {
 	progressText: ( p ) => `iteration ${p.iteration} of at most ${p.maxIterations}: RMSE ${p.rmseMm.toFixed( 3 )} mm, ${p.inliers.toLocaleString()} pairs`,
 	visibilityText: ( v ) => `${v.gpuSamples.toLocaleString()} visible samples on the GPU, ${( v.agreement * 100 ).toFixed( 2 )} % agreement with the core's rasterizer (${( v.coverage * 100 ).toFixed( 1 )} % of the picture covered)`,
 
-	// legend
+	// legend: what the 3D view draws (only what is on screen is listed)
 	legendTitle: 'Scan to CAD distance (mm)',
+	legendHeading: 'In the view',
+	legendScan: 'scan points',
+	legendScanFar: ( mm ) => `scan points over ${mm} mm from the CAD`,
+	legendCad: 'CAD model',
+	legendCadDimmed: 'CAD model (see-through)',
+	legendVisible: 'visible samples: the CAD the scanner sees',
+	legendP1: 'p1: approach point (torch start)',
+	legendP2: 'p2: weld point on the CAD',
+	legendPath: 'path between the weld points',
+	legendApproach: 'approach line p1 to p2',
+	legendFrames: 'torch frame: x yellow, y red, z green',
+	legendSelected: 'selected point',
+	legendWeld: 'weld point moved onto the scan',
+	legendFailed: 'weld point that could not be moved',
+
+	// layers the user can hide (accessible names; aria-pressed: shown)
+	layersHeading: 'Layers',
+	layerScan: 'Show scan',
+	layerCad: 'Show CAD model',
+	layerVisible: 'Show visible samples',
+	layerPoints: 'Show tapped points',
+	layerFrames: 'Show torch frames',
+	layerWelds: 'Show moved weld points',
+
+	// the step line: what to do next, always in one place
+	step: ( k, n, text ) => `${k} of ${n}: ${text}`,
+	stepOpen: 'open a CAD model and a scan (or press Open sample)',
+	stepPoints: 'turn on "Add points" and tap the weld seam on the part',
+	stepPointsOnline: 'turn on "Add points" and tap the weld seam on the scan',
+	stepVisibility: 'press Compute visibility (from the scanner\'s side: Scanner view first), or Register, which computes it',
+	stepRegister: 'press Register to fit the part to the scan and check the path',
+	stepExport: 'GO: press Export XML or Export RAPID for the robot',
+	stepNoGo: ( what ) => `NO-GO (${what}): correct the placement, the points or the scan, then Register again`,
+	stepAdd: 'Adding points: tap the weld seam on the part; tap a point to select it. Press Add points again or Esc to stop.',
+	stepRetap: ( i ) => i >= 0
+		? `Moving point ${i + 1}: tap its new place on the part, or tap another point to pick that one. Esc cancels.`
+		: 'Move point: tap the point to move, then its new place. Esc cancels.',
+	stepGizmo: 'Placing the part: drag the handles; press the button again or Esc to stop.',
+	stepBusyLoad: 'Reading the files…',
+	stepBusyVisibility: 'Computing visibility…',
+	stepBusyRegister: 'Registering the part to the scan…',
+	stepReadOnly: 'Read-only: this job is being edited in another tab.',
+
+	// why a button is disabled (its tooltip)
+	whyNeedFiles: 'Open a CAD model or a scan first.',
+	whyNeedCad: 'Open a CAD model first.',
+	whyNeedPoints: 'Add a weld point first.',
+	whyNeedScanAndPoints: 'Open a scan and add at least one weld point first.',
+	whyNothingToUndo: 'Nothing to undo.',
+	whyNothingToRedo: 'Nothing to redo.',
+	whyNoScannerView: 'This job has no scanner view: open a job file (its view is the scanner\'s), or orbit to the scanner\'s side.',
+	whyNeedRegistration: 'Register first: the before / after view needs a registration.',
+	whyNeedGo: 'Export needs a GO verdict: register first.',
+	whyNoGo: 'The verdict is NO-GO: a path that failed its checks is not exported.',
+	whyNeedSelection: 'Select a point first (tap it or pick it in the list).',
+	whyFirstPoint: 'This is the first point already.',
+	whyLastPoint: 'This is the last point already.',
+	whyBusy: 'Wait until the current step ends.',
+
+	// the verdict banner (3D view and toolbar)
+	bannerNoGo: ( what ) => `NO-GO: ${what}`,
+	bannerOnline: 'GO (online)',
 
 	// messages
 	loading: 'Loading the sample job…',
@@ -157,6 +236,12 @@ const en = {
 	openSample: 'Open sample',
 	newJob: 'New job',
 	confirmReplace: 'Replace the open job? Its points and placement are not kept (use "Save job" first to keep them).',
+	confirmReplaceCad: ( name, old, n ) => `Open ${name} as the CAD model? The ${n} weld point${n > 1 ? 's' : ''} tapped on ${old} ${n > 1 ? 'are' : 'is'} cleared (Undo brings ${old} back with ${n > 1 ? 'them' : 'it'}).`,
+	confirmReplaceScan: ( name ) => `Open ${name} as the scan? The verdict of the open scan is cleared (Undo brings that scan back; Register again for a verdict).`,
+	keptJob: ( name ) => `${name} was not opened: the open job is as it was.`,
+	replacedCad: ( name, old ) => `Opened ${name}: the points of ${old} were cleared. Undo brings them back.`,
+	replacedFile: ( name, old ) => `Opened ${name} instead of ${old}. Undo brings ${old} back.`,
+	sameCadKept: ( name, old ) => `Opened ${name}: the same part as ${old}, so the points are kept. Undo brings ${old} back.`,
 	newJobDone: 'New job: open a CAD model and a scan.',
 
 	// the core crashed and was restarted

@@ -8,8 +8,9 @@ import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { TransformControls } from 'three/addons/controls/TransformControls.js';
 import { renderDepth } from './depth.js';
 
-// The paper's Fig. 2: p1 blue, p2 green, tool axes x yellow, y red, z green.
-const COLORS = {
+// The paper's Fig. 2: p1 blue, p2 green, tool axes x yellow, y red, z green. The legend
+// (panels.js) shows these colours for what is drawn (`drawn()`).
+export const COLORS = {
 	background: 0x1b1f24,
 	cad: 0xb8c4d0,
 	scan: 0x7fa7c9,
@@ -39,8 +40,8 @@ export class Viewer {
 	/**
 	 * @param {HTMLCanvasElement} canvas
 	 * @param {import('./model.js').Model} model
-	 * @param {{onTap: (ray) => void, onPoseEdited: (pose) => void}} handlers rays in the robot frame;
-	 *   poses column-major
+	 * @param {{onTap: (ray) => void, onPick: (index) => void, onPoseEdited: (pose) => void}} handlers
+	 *   rays in the robot frame; the index of a point whose marker was tapped; poses column-major
 	 */
 	constructor( canvas, model, handlers ) {
 		this.canvas = canvas;
@@ -139,6 +140,7 @@ export class Viewer {
 			if ( ! fromCamera ) this.applyView( view );
 		} );
 		s.toolChanged.add( ( tool ) => this.setTool( tool ) );
+		s.layersChanged.add( () => this.applyLayers() );
 
 		const loop = () => {
 			this.frames ++;
@@ -248,6 +250,7 @@ export class Viewer {
 		}
 		this.updatePlacement();
 		this.updateMarkers();
+		this.applyLayers();
 	}
 
 	setScan( scan ) {
@@ -265,7 +268,7 @@ export class Viewer {
 			this.scene.add( this.scanPoints );
 			this.colorScan( null );
 		}
-		this.requestRender();
+		this.applyLayers();
 	}
 
 	colorScan( deviations ) {
@@ -283,8 +286,7 @@ export class Viewer {
 			for ( let i = 0; i < n; i ++ ) colors.setXYZ( i, c.r, c.g, c.b );
 		}
 		colors.needsUpdate = true;
-		this.setCadDimmed( Boolean( this.visiblePoints ) || Boolean( deviations ) );
-		this.requestRender();
+		this.applyLayers();
 	}
 
 	setCadDimmed( dimmed ) {
@@ -308,8 +310,56 @@ export class Viewer {
 			this.visiblePoints = new THREE.Points( geometry, material );
 			this.cadGroup.add( this.visiblePoints );
 		}
-		this.setCadDimmed( Boolean( this.visiblePoints ) || Boolean( this.model.deviations ) );
+		this.applyLayers();
+	}
+
+	/** Shows the layers the user left on (model.layers); the CAD is see-through while the
+	 * visible samples or the scan's distance colours are shown. Tells the legend. */
+	applyLayers() {
+		const layers = this.model.layers;
+		if ( this.scanPoints ) this.scanPoints.visible = layers.scan;
+		if ( this.cadMesh ) this.cadMesh.visible = layers.cad;
+		if ( this.visiblePoints ) this.visiblePoints.visible = layers.visible;
+		for ( const group of [ this.cadMarkers, this.robotMarkers ] ) {
+			for ( const child of group.children ) child.visible = child.userData.layer === 'frames' ? layers.frames : layers.points;
+		}
+		this.weldMarkers.visible = layers.welds;
+		const seeThrough = ( Boolean( this.visiblePoints ) && layers.visible ) || ( Boolean( this.model.deviations ) && layers.scan );
+		this.setCadDimmed( seeThrough );
 		this.requestRender();
+		this.model.signals.drawnChanged.dispatch( this.drawn() );
+	}
+
+	/** What is on screen, for the legend: the keys of the things drawn and shown. */
+	drawn() {
+		const layers = this.model.layers;
+		const out = new Set();
+		const d = this.model.deviations;
+		if ( this.scanPoints && layers.scan ) {
+			if ( d && d.values.length === this.scanPoints.geometry.getAttribute( 'position' ).count ) {
+				out.add( 'deviations' );
+				if ( d.values.some( ( v ) => ! Number.isFinite( v ) ) ) out.add( 'far' );
+			} else {
+				out.add( 'scan' );
+			}
+		}
+		if ( this.cadMesh && layers.cad ) out.add( this.cadMaterial.transparent ? 'cadDimmed' : 'cad' );
+		if ( this.visiblePoints && layers.visible ) out.add( 'visible' );
+		const tagged = this.model.tagged;
+		if ( tagged && tagged.points.length ) {
+			if ( layers.points ) {
+				out.add( 'p1' ).add( 'p2' ).add( 'approach' );
+				if ( tagged.points.length > 1 ) out.add( 'path' );
+				if ( this.model.selected >= 0 && this.model.selected < tagged.points.length ) out.add( 'selected' );
+			}
+			if ( layers.frames ) out.add( 'frames' );
+		}
+		const verdict = this.model.verdict;
+		if ( layers.welds && verdict && ! this.model.showBefore && verdict.points?.length ) {
+			if ( verdict.points.some( ( p ) => ! p.failure ) ) out.add( 'weld' );
+			if ( verdict.points.some( ( p ) => p.failure ) ) out.add( 'failed' );
+		}
+		return out;
 	}
 
 	updatePlacement() {
@@ -383,11 +433,12 @@ export class Viewer {
 			const axisGeometry = lines( axes, new THREE.LineBasicMaterial( { vertexColors: true, depthTest: false, transparent: true } ) );
 			axisGeometry.geometry.setAttribute( 'color', new THREE.Float32BufferAttribute( axisColors, 3 ) );
 			axisGeometry.renderOrder = 12;
+			axisGeometry.userData.layer = 'frames';
 			group.add( axisGeometry );
 			group.add( lines( approach, new THREE.LineBasicMaterial( { color: COLORS.approach, depthTest: false, transparent: true } ) ) );
 			if ( path.length > 3 ) group.add( lines( path, new THREE.LineBasicMaterial( { color: COLORS.path, depthTest: false, transparent: true } ), THREE.Line ) );
 		}
-		this.requestRender();
+		this.applyLayers();
 	}
 
 	/** The translated weld points of the verdict (robot frame), hidden in the before view. */
@@ -417,7 +468,7 @@ export class Viewer {
 			segments.renderOrder = 12;
 			this.weldMarkers.add( segments );
 		}
-		this.requestRender();
+		this.applyLayers();
 	}
 
 	setTool( tool ) {
@@ -468,12 +519,19 @@ export class Viewer {
 		return this.raycaster.ray;
 	}
 
+	/** A tap: on a point's marker it selects that point, in every mode (never moves or adds);
+	 * elsewhere it adds or moves a point when that mode is on, else it clears the selection. */
 	tap( clientX, clientY ) {
 		const ray = this.rayAt( clientX, clientY );
-		if ( this.model.tool !== 'add' && this.model.tool !== 'retap' ) {
-			this.cadGroup.updateMatrixWorld( true );
-			const hit = this.raycaster.intersectObjects( this.pickables, false )[ 0 ];
-			this.model.select( hit ? hit.object.userData.index : - 1 );
+		const editing = this.model.tool === 'add' || this.model.tool === 'retap';
+		this.cadGroup.updateMatrixWorld( true );
+		const hit = this.model.layers.points ? this.raycaster.intersectObjects( this.pickables, false )[ 0 ] : undefined;
+		if ( hit ) {
+			this.handlers.onPick( hit.object.userData.index );
+			return;
+		}
+		if ( ! editing ) {
+			this.model.select( - 1 );
 			return;
 		}
 		this.handlers.onTap( { origin: ray.origin.toArray(), direction: ray.direction.toArray() } );

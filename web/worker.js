@@ -10,7 +10,8 @@
 //
 // Besides the Session's methods: replaceScans (the scan patches, geometry files or stripe images,
 // replaced as one step, checked first in a scratch session when asked, so a bad file leaves the
-// session as it was) and
+// session as it was), probeCad and probeScans (a file read in a scratch session: what it is,
+// before the page asks whether to replace the open one; the session is not touched) and
 // crashForTest (the recovery test's hook: the next call of the named method panics in wasm, or
 // with 'uncaught' the worker throws an error nothing catches).
 
@@ -127,6 +128,27 @@ async function call( id, method, args ) {
 		const info = await replaceScans( ...args );
 		prepareWhenIdle();
 		return info;
+	}
+	if ( method === 'probeCad' ) {
+		const [ bytes, name, units, beside ] = args;
+		const probe = new Session();
+		try {
+			const info = probe.loadCad( bytes, name, units, await sha256( bytes ), beside ?? undefined );
+			return { name: info.name, sha256: info.sha256, triangles: info.triangles, vertices: info.vertices, aabbMin: info.aabbMin, aabbMax: info.aabbMax };
+		} finally {
+			probe.free();
+		}
+	}
+	if ( method === 'probeScans' ) {
+		const [ patches, units ] = args;
+		const digests = await Promise.all( patches.map( ( patch ) => sha256( patch.bytes ) ) );
+		const probe = new Session();
+		try {
+			patches.forEach( ( patch, k ) => addPatch( probe, patch, units, digests[ k ] ) );
+			return true;
+		} finally {
+			probe.free();
+		}
 	}
 	if ( method === 'loadCad' || method === 'addScan' ) {
 		const [ bytes, name, units, beside ] = args;

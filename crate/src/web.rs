@@ -489,6 +489,9 @@ struct Verdict {
     thresholds: Thresholds,
     iterations: Option<usize>,
     converged: Option<bool>,
+    /// The spread at the weld points of registrations from nearby starts, mm (`None` when that
+    /// check was not run: no starts configured, a free motion, or online mode).
+    spread_mm: Option<f64>,
     /// Registered robot_from_cad, column-major.
     robot_from_cad: Option<Vec<f64>>,
     points: Vec<VerdictPoint>,
@@ -514,6 +517,7 @@ fn verdict(outcome: &Outcome, timer: &Timer) -> Verdict {
         thresholds: outcome.thresholds,
         iterations: outcome.registration.as_ref().map(|r| r.iterations),
         converged: outcome.registration.as_ref().map(|r| r.converged),
+        spread_mm: outcome.spread_mm,
         robot_from_cad: outcome
             .registration
             .as_ref()
