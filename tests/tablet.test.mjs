@@ -255,6 +255,21 @@ for ( const [ orientation, viewport ] of [ [ 'landscape', { width: 1280, height:
 			const legend = await page.locator( '#legend-items li' ).evaluateAll( ( l ) => l.map( ( li ) => li.dataset.key ) );
 			assert.ok( legend.includes( 'failed' ) && legend.includes( 'weld' ), legend.join( ' ' ) );
 			assert.match( await page.locator( '#step' ).innerText(), /^4 of 5: NO-GO \(Points on the scan\)/ );
+			// The view's overlays never cover one another (the message box overlapped the legend),
+			// with a long message up.
+			await page.evaluate( () => window.weldpath.model.message( 'A long message to wrap: '.repeat( 12 ), 'error' ) );
+			const boxes = await page.evaluate( () => [ '#verdict-banner', '#step', '#message', '#legend' ].map( ( s ) => {
+				const el = document.querySelector( s );
+				const r = el.getBoundingClientRect();
+				return el.checkVisibility() && r.width > 0 ? { s, left: r.left, top: r.top, right: r.right, bottom: r.bottom } : null;
+			} ).filter( Boolean ) );
+			assert.equal( boxes.length, 4, `overlays shown: ${boxes.map( ( b ) => b.s )}` );
+			for ( const a of boxes ) for ( const b of boxes ) {
+				if ( a === b ) continue;
+				const apart = a.right <= b.left || b.right <= a.left || a.bottom <= b.top || b.bottom <= a.top;
+				assert.ok( apart, `${a.s} overlaps ${b.s}` );
+			}
+			await page.evaluate( () => window.weldpath.model.message( '' ) );
 			assert.equal( await button( 'Export XML' ).isDisabled(), true );
 			assert.match( await button( 'Export XML' ).getAttribute( 'title' ), /NO-GO/ );
 			await page.waitForTimeout( 300 );

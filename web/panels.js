@@ -348,16 +348,16 @@ export class Panels {
 		}
 		const hasLocal = v.localRmseMm !== null && v.localRmseMm !== undefined;
 		rows.push(
-			{ name: Strings.globalRmse, value: `${fmt( v.globalRmseMm )} mm`, limit: `${Strings.limit} ${fmt( t.global_mm )} mm`, ok: ! failed.has( 'global_rmse' ) },
-			{ name: Strings.localRmse, value: hasLocal ? `${fmt( v.localRmseMm )} mm` : Strings.notMeasured, limit: `${Strings.limit} ${fmt( t.local_mm )} mm`, ok: hasLocal && ! failed.has( 'local_rmse' ) },
-			{ name: Strings.overlap, value: `${fmt( v.overlap * 100, 1 )} %`, limit: `${Strings.minimum} ${fmt( t.min_overlap * 100, 1 )} %`, ok: ! failed.has( 'overlap' ) },
+			{ name: Strings.globalRmse, value: `${fmt( v.globalRmseMm )}\u00a0mm`, limit: `${Strings.limit}\u00a0${fmt( t.global_mm )}\u00a0mm`, ok: ! failed.has( 'global_rmse' ) },
+			{ name: Strings.localRmse, value: hasLocal ? `${fmt( v.localRmseMm )}\u00a0mm` : Strings.notMeasured, limit: `${Strings.limit}\u00a0${fmt( t.local_mm )}\u00a0mm`, ok: hasLocal && ! failed.has( 'local_rmse' ) },
+			{ name: Strings.overlap, value: `${fmt( v.overlap * 100, 1 )}\u00a0%`, limit: `${Strings.minimum}\u00a0${fmt( t.min_overlap * 100, 1 )}\u00a0%`, ok: ! failed.has( 'overlap' ) },
 			{ name: Strings.checkPinned, value: failed.has( 'free_motion' ) ? Strings.notPinned : Strings.pinned, limit: '', ok: ! failed.has( 'free_motion' ) },
 		);
 		const spread = v.spreadMm;
 		rows.push( {
 			name: Strings.checkRepeatable,
-			value: Number.isFinite( spread ) ? `${fmt( spread )} mm` : ( spread === null || spread === undefined ? Strings.notRun : '∞' ),
-			limit: `${Strings.limit} ${fmt( t.local_mm )} mm`,
+			value: Number.isFinite( spread ) ? `${fmt( spread )}\u00a0mm` : ( spread === null || spread === undefined ? Strings.notRun : '∞' ),
+			limit: `${Strings.limit}\u00a0${fmt( t.local_mm )}\u00a0mm`,
 			// Not run because the part is not pinned down: it cannot pass.
 			ok: ! failed.has( 'not_repeatable' ) && ! failed.has( 'free_motion' ),
 		} );

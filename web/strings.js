@@ -191,6 +191,7 @@ const en = {
 	whyFirstPoint: 'This is the first point already.',
 	whyLastPoint: 'This is the last point already.',
 	whyBusy: 'Wait until the current step ends.',
+	whyNoStripes: 'The scan is not a stripe image: open one with its calibration and pose, or press Open sample stripe image.',
 
 	// the verdict banner (3D view and toolbar)
 	bannerNoGo: ( what ) => `NO-GO: ${what}`,

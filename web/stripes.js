@@ -40,6 +40,8 @@ export class StripePanel {
 	scanChanged() {
 		const list = this.detections();
 		$( 'show-stripes' ).disabled = list.length === 0;
+		if ( list.length === 0 ) $( 'show-stripes' ).title = Strings.whyNoStripes;
+		else $( 'show-stripes' ).removeAttribute( 'title' );
 		const select = $( 'stripe-select' );
 		select.replaceChildren( ...list.map( ( d ) => new Option( d.name, d.name ) ) );
 		select.hidden = list.length < 2;
