@@ -337,7 +337,7 @@ export class Panels {
 	}
 
 	/** The checks of an offline verdict, every one with pass or fail, the failed ones first:
-	 * [{name, value, limit, ok, key}] (key: the core's check name, for the banner). */
+	 * [{name, value, limit, ok, words}] (words: the value is words that may wrap, not a figure). */
 	checkRows( v ) {
 		const t = v.thresholds;
 		const failed = new Set( v.checks.map( ( c ) => c.check ) );
@@ -348,22 +348,22 @@ export class Panels {
 		}
 		const hasLocal = v.localRmseMm !== null && v.localRmseMm !== undefined;
 		rows.push(
-			{ name: Strings.globalRmse, value: `${fmt( v.globalRmseMm )}\u00a0mm`, limit: `${Strings.limit}\u00a0${fmt( t.global_mm )}\u00a0mm`, ok: ! failed.has( 'global_rmse' ) },
-			{ name: Strings.localRmse, value: hasLocal ? `${fmt( v.localRmseMm )}\u00a0mm` : Strings.notMeasured, limit: `${Strings.limit}\u00a0${fmt( t.local_mm )}\u00a0mm`, ok: hasLocal && ! failed.has( 'local_rmse' ) },
-			{ name: Strings.overlap, value: `${fmt( v.overlap * 100, 1 )}\u00a0%`, limit: `${Strings.minimum}\u00a0${fmt( t.min_overlap * 100, 1 )}\u00a0%`, ok: ! failed.has( 'overlap' ) },
+			{ name: Strings.globalRmse, value: `${fmt( v.globalRmseMm )} mm`, limit: `${Strings.limit} ${fmt( t.global_mm )} mm`, ok: ! failed.has( 'global_rmse' ) },
+			{ name: Strings.localRmse, value: hasLocal ? `${fmt( v.localRmseMm )} mm` : Strings.notMeasured, limit: `${Strings.limit} ${fmt( t.local_mm )} mm`, ok: hasLocal && ! failed.has( 'local_rmse' ) },
+			{ name: Strings.overlap, value: `${fmt( v.overlap * 100, 1 )} %`, limit: `${Strings.minimum} ${fmt( t.min_overlap * 100, 1 )} %`, ok: ! failed.has( 'overlap' ) },
 			{ name: Strings.checkPinned, value: failed.has( 'free_motion' ) ? Strings.notPinned : Strings.pinned, limit: '', ok: ! failed.has( 'free_motion' ) },
 		);
 		const spread = v.spreadMm;
 		rows.push( {
 			name: Strings.checkRepeatable,
-			value: Number.isFinite( spread ) ? `${fmt( spread )}\u00a0mm` : ( spread === null || spread === undefined ? Strings.notRun : '∞' ),
-			limit: `${Strings.limit}\u00a0${fmt( t.local_mm )}\u00a0mm`,
+			value: Number.isFinite( spread ) ? `${fmt( spread )} mm` : ( spread === null || spread === undefined ? Strings.notRun : '∞' ),
+			limit: `${Strings.limit} ${fmt( t.local_mm )} mm`,
 			// Not run because the part is not pinned down: it cannot pass.
 			ok: ! failed.has( 'not_repeatable' ) && ! failed.has( 'free_motion' ),
 		} );
 		const notMoved = v.checks.filter( ( c ) => c.check === 'point_not_moved' ).map( ( c ) => c.index );
 		const n = v.points?.length ?? 0;
-		rows.push( { name: Strings.checkMoved, value: notMoved.length ? Strings.failedPoints( notMoved ) : Strings.movedCount( n - notMoved.length, n ), limit: Strings.limitAll, ok: notMoved.length === 0 } );
+		rows.push( { name: Strings.checkMoved, value: notMoved.length ? Strings.failedPoints( notMoved ) : Strings.movedCount( n - notMoved.length, n ), limit: Strings.limitAll, ok: notMoved.length === 0, words: true } );
 		// Failed first, each group in the core's order.
 		return [ ...rows.filter( ( r ) => ! r.ok ), ...rows.filter( ( r ) => r.ok ) ];
 	}
@@ -431,7 +431,8 @@ export class Panels {
 			const thead = document.createElement( 'thead' );
 			thead.append( head );
 			const tbody = document.createElement( 'tbody' );
-			const row = ( name, value, limit, result, className ) => {
+			// Figures do not wrap (a number stays with its unit); words may.
+			const row = ( name, value, limit, result, className, { words = false, limitWords = false } = {} ) => {
 				const tr = document.createElement( 'tr' );
 				const th = document.createElement( 'th' );
 				th.scope = 'row';
@@ -441,13 +442,14 @@ export class Panels {
 					const td = document.createElement( 'td' );
 					td.textContent = text;
 					if ( i === 2 && className ) td.className = className;
+					if ( ( i === 0 && ! words ) || ( i === 1 && ! limitWords ) ) td.classList.add( 'figure' );
 					tr.append( td );
 				} );
 				if ( className === 'fail' ) tr.className = 'failed-row';
 				tbody.append( tr );
 			};
-			for ( const r of this.checkRows( v ) ) row( r.name, r.value, r.limit, r.ok ? Strings.passed : Strings.failedMark, r.ok ? 'pass' : 'fail' );
-			if ( Number.isFinite( v.iterations ) ) row( Strings.iterations, String( v.iterations ), v.converged ? Strings.converged : Strings.notConverged, '', null );
+			for ( const r of this.checkRows( v ) ) row( r.name, r.value, r.limit, r.ok ? Strings.passed : Strings.failedMark, r.ok ? 'pass' : 'fail', { words: r.words } );
+			if ( Number.isFinite( v.iterations ) ) row( Strings.iterations, String( v.iterations ), v.converged ? Strings.converged : Strings.notConverged, '', null, { limitWords: true } );
 			table.append( thead, tbody );
 			box.append( table, ' ' );
 		}
