@@ -57,8 +57,15 @@ async function measureTargets( page ) {
 	return { count: all.seen.size, smallest: all.smallest, closest: all.closest };
 }
 
-function measureTargetsHere( page ) {
-	return page.evaluate( () => {
+/** The same without clipping, as the page stands (every visible control's whole box, also the
+ * parts scrolled out of the panel): right after Register nothing is scrolled out above the
+ * verdict, so even this stricter measure holds. */
+function measureTargetsWhole( page ) {
+	return measureTargetsHere( page, false );
+}
+
+function measureTargetsHere( page, clipped = true ) {
+	return page.evaluate( ( clipped ) => {
 		const selector = 'button, input, select, textarea, a[href], [tabindex]:not([tabindex="-1"]), [role=button]';
 		const clip = ( el ) => {
 			let r = el.getBoundingClientRect();
@@ -66,6 +73,7 @@ function measureTargetsHere( page ) {
 			const cut = ( c ) => {
 				box = { left: Math.max( box.left, c.left ), top: Math.max( box.top, c.top ), right: Math.min( box.right, c.right ), bottom: Math.min( box.bottom, c.bottom ) };
 			};
+			if ( ! clipped ) return box;
 			cut( { left: 0, top: 0, right: innerWidth, bottom: innerHeight } );
 			for ( let p = el.parentElement; p; p = p.parentElement ) {
 				const o = getComputedStyle( p );
@@ -95,7 +103,7 @@ function measureTargetsHere( page ) {
 			}
 		}
 		return { names: items.map( ( { el } ) => name( el ) ), smallest, closest };
-	} );
+	}, clipped );
 }
 
 /** The computed font size of every visible element with text of its own, and of every
@@ -215,6 +223,12 @@ for ( const [ orientation, viewport ] of [ [ 'landscape', { width: 1280, height:
 		} );
 
 		test( 'every control on screen is 48 x 48 px or more, 8 px or more from the next; text 15 px or more', async () => {
+			// As after Register (the layer buttons pressed above scrolled the panel down).
+			await app.page.evaluate( () => {
+				document.getElementById( 'side' ).scrollTop = 0;
+			} );
+			const whole = await measureTargetsWhole( app.page );
+			assert.ok( whole.names.length > 40 && whole.smallest.size >= 48 && whole.closest.gap >= 8, JSON.stringify( { ...whole, names: whole.names.length } ) );
 			const targets = await measureTargets( app.page );
 			const fonts = await measureFonts( app.page );
 			figs.targets = targets;

@@ -376,9 +376,10 @@ export class Panels {
 		return this.checkRows( v ).filter( ( r ) => ! r.ok ).map( ( r ) => r.name );
 	}
 
-	/** After Register: the side panel scrolled to the verdict (the banner is in the view). */
+	/** After Register: the side panel shows the verdict, which comes first in it while it
+	 * stands (the banner is in the view). */
 	showVerdictSection() {
-		$( 'verdict-heading' ).scrollIntoView( { block: 'start', behavior: 'instant' } );
+		$( 'side' ).scrollTop = 0;
 	}
 
 	/** The verdict in the 3D view and the toolbar: the word, its colour, the failed checks. */
@@ -404,6 +405,7 @@ export class Panels {
 		box.className = 'verdict';
 		box.replaceChildren();
 		this.showBanner();
+		$( 'side' ).classList.toggle( 'has-verdict', Boolean( v ) );
 		if ( ! v ) {
 			const { restored, cleared } = this.model;
 			if ( cleared ) box.textContent = Strings.resultCleared( cleared );

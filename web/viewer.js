@@ -169,6 +169,8 @@ export class Viewer {
 		this.orbit.target.copy( target );
 		this.orbit.enabled = enabled;
 		this.orbit.screenSpacePanning = true;
+		// With the view focused, the arrow keys pan (OrbitControls' keys).
+		this.orbit.listenToKeyEvents( this.canvas );
 		// The constructor's update() re-derives the position; keep it exact.
 		this.camera.position.copy( position );
 		this.camera.lookAt( target );
