@@ -167,7 +167,7 @@ async function verdictRows( page ) {
 }
 
 for ( const [ orientation, viewport ] of [ [ 'landscape', { width: 1280, height: 800 } ], [ 'portrait', { width: 800, height: 1280 } ] ] ) {
-	describe( `tablet ${orientation} ${viewport.width} x ${viewport.height}`, () => {
+	describe( `issue 13: tablet ${orientation} ${viewport.width} x ${viewport.height}`, () => {
 		let app;
 		const button = ( name ) => app.page.getByRole( 'button', { name, exact: true } );
 		const clicks = () => app.page.evaluate( () => JSON.stringify( window.weldpath.model.clicks ) );

@@ -617,7 +617,7 @@ export class Panels {
 				if ( ! busy ) m.history.redo();
 			} else if ( ( e.key === 'Delete' || e.key === 'Backspace' ) && m.selected >= 0 && ! busy ) {
 				m.history.execute( new RemovePointCommand( m, m.selected ) );
-			} else if ( ! mod && ! e.altKey && letters[ e.key.toLowerCase() ] && ! ( e.target instanceof HTMLButtonElement && e.key === ' ' ) ) {
+			} else if ( ! mod && ! e.altKey && ! e.repeat && letters[ e.key.toLowerCase() ] ) {
 				e.preventDefault();
 				press( letters[ e.key.toLowerCase() ] );
 			}
