@@ -233,8 +233,11 @@ export class Model {
 			this.cleared = null;
 		}
 		if ( verdict === null && this.verdict === null ) return;
+		// A new registration (not the same one checked again under other thresholds) hides the
+		// visible samples; the user may show them again.
+		const fresh = this.verdict === null;
 		this.verdict = verdict;
-		if ( verdict?.robotFromCad && this.layers.visible ) this.setLayer( 'visible', false );
+		if ( fresh && verdict?.robotFromCad && this.layers.visible ) this.setLayer( 'visible', false );
 		if ( this.result !== null ) this.setResult( null );
 		if ( this.showBefore ) this.setShowBefore( false );
 		if ( verdict === null ) this.setDeviations( null );
