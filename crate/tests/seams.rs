@@ -286,11 +286,15 @@ fn a_seam_the_scanner_did_not_see_is_named() {
         .filter(|c| matches!(c, Check::SeamNotSeen { seam: 0, .. }))
         .count();
     assert_eq!(unseen, o.points.len());
-    let s = o.sentences().join("\n");
+    // One sentence for the run of unseen points.
+    let s = o.sentences();
+    let want = format!("seam 1, points 1-{}:", o.points.len());
     assert!(
-        s.contains("seam 1, point 1:") && s.contains("scan the seam"),
-        "{s}"
+        s.iter()
+            .any(|x| x.starts_with(&want) && x.contains("scan the seam")),
+        "{s:?}"
     );
+    assert!(s.len() < o.checks.len(), "{s:?}");
 }
 
 #[test]

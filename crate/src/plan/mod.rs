@@ -264,9 +264,50 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    /// One sentence per failed check, for a person to read.
+    /// One sentence per failed check, for a person to read; a run of points of one seam not
+    /// seen for the same reason is one sentence ("seam 1, points 3-9: …").
     pub fn sentences(&self) -> Vec<String> {
-        self.checks.iter().map(|c| c.to_string()).collect()
+        let mut out: Vec<String> = Vec::new();
+        let mut k = 0;
+        while k < self.checks.len() {
+            let c = &self.checks[k];
+            let mut end = k + 1;
+            if let Check::SeamNotSeen {
+                seam,
+                point,
+                failure,
+                ..
+            } = c
+            {
+                while let Some(Check::SeamNotSeen {
+                    seam: s,
+                    point: p,
+                    failure: f,
+                    ..
+                }) = self.checks.get(end)
+                {
+                    if s != seam || f != failure || *p != point + (end - k) {
+                        break;
+                    }
+                    end += 1;
+                }
+                if end > k + 1 {
+                    let one = format!("seam {}, point {}:", seam + 1, point + 1);
+                    let run = format!(
+                        "seam {}, points {}-{}:",
+                        seam + 1,
+                        point + 1,
+                        point + end - k
+                    );
+                    out.push(c.to_string().replacen(&one, &run, 1));
+                    k = end;
+                    continue;
+                }
+            }
+            out.push(c.to_string());
+            k = end;
+        }
+        out
     }
 
     /// The NO-GO of a registration that could not be carried out.
