@@ -288,10 +288,11 @@ fn bench_seams(
         json!({"points": seam.points.len(), "length_mm": round(seam.length_mm, 3)}),
     );
     let expected: Vec<_> = seam.points.iter().map(|p| p.transformed(t)).collect();
+    let radius_mm = Config::default().seams.fit_radius_mm;
     let (stat, fits) = bench.time(|| {
         expected
             .iter()
-            .map(|e| fit_real_seam(scan.view(), e, 3.0).ok())
+            .map(|e| fit_real_seam(scan.view(), e, radius_mm).ok())
             .collect::<Vec<_>>()
     });
     // The truth: the toe line of the real part.
@@ -307,7 +308,7 @@ fn bench_seams(
     bench.record(
         &format!("seam_fit_{size}"),
         &stat,
-        json!({"points": expected.len(), "found": found.len(),
+        json!({"points": expected.len(), "found": found.len(), "fit_radius_mm": radius_mm,
                "worst_mm": round(found.iter().copied().fold(0.0, f64::max), 4)}),
     );
 }

@@ -709,6 +709,16 @@ pub enum SeamFitFailure {
 /// Fewest scan points a face's fit takes.
 pub const MIN_FACE_SUPPORT: usize = 12;
 
+/// Most scan points of a neighbourhood the seam fit looks at (both faces together).
+const MAX_FIT_POINTS: usize = 3000;
+
+/// Fewest scan points a face's fit takes as a fraction of what the scan's spacing puts on the
+/// face's half of the neighbourhood: a face seen only in a corner of it (at a rib, at the
+/// scan's edge) is not seen well enough to place the seam (measured on the sample's bead toe:
+/// faces with 13-32 points near the rib were 0.18-0.36 mm off, those with 65 or more within
+/// 0.06 mm).
+const MIN_FACE_FRACTION: f64 = 0.15;
+
 /// The real seam near a registered seam point (robot frame): see the module docs. `radius_mm`
 /// is the neighbourhood fitted (a few mm: wider sees more of a leaning face, narrower follows a
 /// curved seam).
@@ -718,7 +728,15 @@ pub fn fit_real_seam(
     radius_mm: f64,
 ) -> std::result::Result<RealSeamPoint, SeamFitFailure> {
     let p = expected.point;
-    let near = scan.index.within(p.as_vec3(), radius_mm as f32);
+    let mut near = scan.index.within(p.as_vec3(), radius_mm as f32);
+    // A dense scan gives thousands of points in the neighbourhood; a plane needs far fewer.
+    // Every k-th is kept (deterministic), and the support expected scales with it.
+    let all = near.len().max(1);
+    if near.len() > MAX_FIT_POINTS {
+        let stride = near.len().div_ceil(MAX_FIT_POINTS);
+        near = near.into_iter().step_by(stride).collect();
+    }
+    let kept = near.len() as f64 / all as f64;
     // Points this close to the other face's plane are left to the corner (fillet radii, mixed
     // normals, spatter).
     let corner_mm = (2.0 * scan.spacing_mm).max(0.5);
@@ -726,6 +744,11 @@ pub fn fit_real_seam(
     // deformed part) and lean from it by 10° across the neighbourhood; the normals keep the
     // other face's points out.
     let band0 = 2.0 + radius_mm * 10f64.to_radians().sin();
+    // The face's half disc less the corner strip, at the scan's spacing.
+    let half_disc =
+        0.5 * std::f64::consts::PI * radius_mm * radius_mm - 2.0 * radius_mm * corner_mm;
+    let sampled = half_disc.max(0.0) / scan.spacing_mm.max(1e-6).powi(2);
+    let min_support = MIN_FACE_SUPPORT.max((MIN_FACE_FRACTION * sampled * kept) as usize);
     let mut planes: [(DVec3, DVec3); 2] = expected.faces.map(|f| (p, f.normal));
     let mut fits = [FaceFit {
         normal: DVec3::ZERO,
@@ -758,7 +781,7 @@ pub fn fit_real_seam(
                         .then_some(q)
                 })
                 .collect();
-            if members.len() < MIN_FACE_SUPPORT {
+            if members.len() < min_support {
                 return Err(SeamFitFailure::Unseen(k));
             }
             // Trimmed plane: fit, drop the points beyond 2.5 RMS, fit again.
