@@ -32,9 +32,9 @@ use wasm_bindgen_futures::{future_to_promise, JsFuture};
 
 use crate::checks::Check;
 use crate::error::{Error, Sequence, Warning};
-use crate::export::{self, Sources};
+use crate::export::{self, SeamLabels, Sources};
 use crate::io::Units;
-use crate::job::{Click, Config, Job, Thresholds, View};
+use crate::job::{Click, Config, Job, SeamSpec, Thresholds, View};
 use crate::plan::{
     self, Cad, GpuDepth, Mode, NoHooks, Outcome, Pipeline, Scan, ScanBuilder, Stage, StageTimer,
     Visible,
@@ -46,6 +46,9 @@ use crate::visibility::DepthBuffer;
 
 /// How the tapped points are named in error messages.
 const TAPS: &str = "the tapped points";
+
+/// How the job's seams are named in error messages.
+const SEAMS: &str = "the seams";
 
 thread_local! {
     static LAST_PANIC: RefCell<Option<String>> = const { RefCell::new(None) };
@@ -193,6 +196,32 @@ struct Planned {
     inputs: ResultInputs,
 }
 
+impl Planned {
+    /// The job's seams as the exports name them (`None` for a job of clicks: version 1).
+    fn labels(&self) -> Option<SeamLabels> {
+        SeamLabels::of(&self.inputs.seams, &self.inputs.config)
+    }
+
+    /// The XML and the RAPID module of this plan (version 2 and a procedure per seam for a
+    /// job of seams).
+    fn files(&self, sources: &Sources, config: &Config) -> (String, String) {
+        let labels = self.labels();
+        (
+            export::xml::write_with(&self.outcome, sources, labels.as_ref()),
+            export::rapid::write_with(&self.outcome, sources, &config.rapid, labels.as_ref()),
+        )
+    }
+}
+
+/// What the page registers: a job of clicks (one tapped seam) or of seams.
+#[derive(Debug, Clone, PartialEq)]
+enum Points {
+    /// Clicks in path order.
+    Clicks(Vec<Click>),
+    /// Seams in welding order.
+    Seams(Vec<SeamSpec>),
+}
+
 /// What a plan was made from: the files by their digests, the settings, the points, the
 /// placement and the view. A result saved on the device ([`Session::result`]) records it, and
 /// [`Session::restore_result`] takes the result back only when the loaded inputs are these.
@@ -211,6 +240,9 @@ struct ResultInputs {
     config: Config,
     /// The clicks as the page gave them.
     clicks: Vec<Click>,
+    /// The seams as the page gave them (a job of seams; empty for a job of clicks).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    seams: Vec<SeamSpec>,
     /// The placement registration started from, column-major as the page gave it (offline).
     robot_from_cad: Option<Vec<f64>>,
     /// The view visibility was computed from (offline).
@@ -228,7 +260,7 @@ impl ResultInputs {
             Some("the scan")
         } else if self.config != other.config {
             Some("the settings")
-        } else if self.clicks != other.clicks {
+        } else if self.clicks != other.clicks || self.seams != other.seams {
             Some("the points")
         } else if self.robot_from_cad != other.robot_from_cad {
             Some("the placement")
@@ -379,12 +411,12 @@ impl State {
             .filter(|r| r.generation == self.generation && r.config == self.config)
     }
 
-    /// The inputs of a plan made now from `clicks` (offline: from `robot_from_cad` and the
+    /// The inputs of a plan made now from `points` (offline: from `robot_from_cad` and the
     /// view of the last visibility).
     fn inputs(
         &self,
         mode: Mode,
-        clicks: &[Click],
+        points: &Points,
         robot_from_cad: Option<&[f64]>,
         view: Option<View>,
     ) -> ResultInputs {
@@ -399,7 +431,14 @@ impl State {
             scan: self.patches.sha256(),
             stripes: self.stripes.clone(),
             config: self.config.clone(),
-            clicks: clicks.to_vec(),
+            clicks: match points {
+                Points::Clicks(c) => c.clone(),
+                Points::Seams(_) => Vec::new(),
+            },
+            seams: match points {
+                Points::Clicks(_) => Vec::new(),
+                Points::Seams(s) => s.clone(),
+            },
             robot_from_cad: robot_from_cad.filter(|_| offline).map(<[f64]>::to_vec),
             view: view.filter(|_| offline),
         }
@@ -449,6 +488,33 @@ impl TaggedPoint {
     }
 }
 
+/// One point of a tagged seam for display (CAD frame): the weld point, its approach point,
+/// the torch frame (x travel, y, z the torch axis into the seam) and, for a followed seam, the
+/// seam's direction and its two faces' normals (reference face first).
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct SeamPointOut {
+    point: [f64; 3],
+    approach: [f64; 3],
+    x_axis: [f64; 3],
+    y_axis: [f64; 3],
+    z_axis: [f64; 3],
+    tangent: Option<[f64; 3]>,
+    faces: Vec<[f64; 3]>,
+}
+
+/// A tagged seam for display.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct TaggedSeam {
+    name: String,
+    /// "followed" or "tapped".
+    kind: &'static str,
+    /// Length along its points, mm.
+    length_mm: f64,
+    points: Vec<SeamPointOut>,
+}
+
 /// Tagged points and the frame they are in.
 #[derive(Serialize)]
 struct Tagged {
@@ -466,6 +532,29 @@ struct VerdictPoint {
     quaternion: [f64; 4],
     deviation_mm: Option<f64>,
     failure: Option<String>,
+    /// The job's seam the point belongs to (0-based, welding order).
+    seam: usize,
+    /// A followed seam's point: its move onto the real seam found on the scan (robot frame,
+    /// mm) and that move's length.
+    correction: Option<[f64; 3]>,
+    correction_mm: Option<f64>,
+    /// The torch frame's z axis (the torch axis, into the seam), robot frame.
+    torch_axis: [f64; 3],
+}
+
+/// The verdict of one seam: GO when no check fails, neither one of its points' nor one of the
+/// whole part's.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct SeamVerdict {
+    index: usize,
+    name: String,
+    go: bool,
+    /// The sentences of the failed checks that name a point of this seam.
+    failed: Vec<String>,
+    points: usize,
+    /// Largest correction onto the real seam, mm (followed seams).
+    max_correction_mm: Option<f64>,
 }
 
 /// The verdict and its figures.
@@ -495,11 +584,55 @@ struct Verdict {
     /// Registered robot_from_cad, column-major.
     robot_from_cad: Option<Vec<f64>>,
     points: Vec<VerdictPoint>,
+    /// Per seam, for a job of seams (empty for a job of clicks).
+    seams: Vec<SeamVerdict>,
     /// Seconds per stage of the chain since the files were loaded (`{tag: s, ...}`).
     timings: std::collections::BTreeMap<&'static str, f64>,
 }
 
-fn verdict(outcome: &Outcome, timer: &Timer) -> Verdict {
+/// The seam a failed check names through one of its points (`None`: a check of the whole part).
+fn check_seam(check: &Check, outcome: &Outcome) -> Option<usize> {
+    match check {
+        Check::SeamNotSeen { seam, .. } | Check::SeamOff { seam, .. } => Some(*seam),
+        Check::PointNotMoved { index, .. } => outcome.points.get(*index).map(|p| p.seam),
+        _ => None,
+    }
+}
+
+fn seam_verdicts(outcome: &Outcome, labels: Option<&SeamLabels>) -> Vec<SeamVerdict> {
+    let Some(labels) = labels else {
+        return Vec::new();
+    };
+    let whole_part_fails = outcome
+        .checks
+        .iter()
+        .any(|c| check_seam(c, outcome).is_none());
+    (0..labels.seams.len())
+        .map(|k| {
+            let failed: Vec<String> = outcome
+                .checks
+                .iter()
+                .filter(|c| check_seam(c, outcome) == Some(k))
+                .map(|c| c.to_string())
+                .collect();
+            let mine = outcome.points.iter().filter(|p| p.seam == k);
+            let max_correction_mm = mine
+                .clone()
+                .filter_map(|p| p.seam_fit.as_ref().map(|f| f.correction.length()))
+                .reduce(f64::max);
+            SeamVerdict {
+                index: k,
+                name: labels.get(k).name,
+                go: failed.is_empty() && !whole_part_fails,
+                failed,
+                points: mine.count(),
+                max_correction_mm,
+            }
+        })
+        .collect()
+}
+
+fn verdict(outcome: &Outcome, timer: &Timer, labels: Option<&SeamLabels>) -> Verdict {
     Verdict {
         go: outcome.go,
         verdict: if outcome.go { "GO" } else { "NO-GO" },
@@ -531,8 +664,20 @@ fn verdict(outcome: &Outcome, timer: &Timer) -> Verdict {
                 quaternion: p.weld.quaternion,
                 deviation_mm: p.deviation_mm,
                 failure: p.failure.map(|f| f.to_string()),
+                seam: p.seam,
+                correction: p.seam_fit.as_ref().map(|f| f.correction.to_array()),
+                correction_mm: p.seam_fit.as_ref().map(|f| f.correction.length()),
+                torch_axis: glam::DQuat::from_xyzw(
+                    p.torch_quaternion[1],
+                    p.torch_quaternion[2],
+                    p.torch_quaternion[3],
+                    p.torch_quaternion[0],
+                )
+                .mul_vec3(DVec3::Z)
+                .to_array(),
             })
             .collect(),
+        seams: seam_verdicts(outcome, labels),
         timings: timer
             .seconds()
             .iter()
@@ -646,7 +791,8 @@ impl Session {
     }
 
     /// Parses a job file's text (`name` is its file name, for messages) and checks every part.
-    /// Returns `{weldpath_job, clicks, view?, initial_pose?, config}`; the settings become the
+    /// Returns `{weldpath_job, clicks?, seams?, view?, initial_pose?, config}` (`seams` as in
+    /// the file: `[{name, clicks | follow, torch}]`); the settings become the
     /// session's.
     #[wasm_bindgen(js_name = parseJob)]
     pub fn parse_job(&self, text: &str, name: &str) -> Result<JsValue, JsValue> {
@@ -656,7 +802,8 @@ impl Session {
         Ok(out)
     }
 
-    /// The job file the CLI takes with `--job`, from `{clicks, view?, initial_pose?, config?}`
+    /// The job file the CLI takes with `--job`, from `{clicks | seams, view?, initial_pose?,
+    /// config?}`
     /// (`initial_pose` row-major, as in the file). Checked like a job file that is read.
     #[wasm_bindgen(js_name = makeJob)]
     pub fn make_job(&self, job: JsValue) -> Result<String, JsValue> {
@@ -865,6 +1012,64 @@ impl Session {
         to_js(&Tagged { frame, points })
     }
 
+    /// Tags a job's seams (`[{name, clicks | follow, torch}]`, as in the job file) on the CAD
+    /// model for display, exactly as [`Session::register`] will: tapped seams by eqs. 1-6,
+    /// followed seams along the CAD's edge between their two taps, each point with the torch
+    /// frame its angles give. Returns `{seams: [{name, kind: "followed" | "tapped", lengthMm,
+    /// points: [{point, approach, xAxis, yAxis, zAxis, tangent, faces}]}]}`, CAD frame (the
+    /// torch frame: z the torch axis into the seam, x along travel; `faces` the normals of the
+    /// followed seam's reference face and second face). Errors name the seam and the fault: a
+    /// tap beside no seam ("no seam found for 'name': ..."), an angle out of range
+    /// (the field named). Nothing in the session changes.
+    #[wasm_bindgen(js_name = tagSeams)]
+    pub fn tag_seams(&self, seams: JsValue) -> Result<JsValue, JsValue> {
+        let seams = parse_seams(seams)?;
+        let s = self.state.borrow();
+        let cad = s.cad()?;
+        to_js(&tagged_seams(&cad, &seams, &s.config)?)
+    }
+
+    /// Follows the CAD's edge between two taps (`start`, `end`: `{origin, direction}` rays,
+    /// CAD frame) for a seam called `name` with the torch's angles `torch`
+    /// (`{work_angle_deg?, travel_angle_deg, roll_deg}`; absent: the defaults). Returns the
+    /// seam as one of [`Session::tag_seams`]'s (its points sampled every `config.seams.step_mm`
+    /// with their faces), or the error ("no seam found for 'name': ..."); nothing in the
+    /// session changes either way.
+    #[wasm_bindgen(js_name = followEdge)]
+    pub fn follow_edge(
+        &self,
+        name: &str,
+        start: JsValue,
+        end: JsValue,
+        torch: JsValue,
+    ) -> Result<JsValue, JsValue> {
+        let ends = parse_clicks(js_sys::Array::of2(&start, &end).into())?;
+        let torch = if torch.is_undefined() || torch.is_null() {
+            crate::seam::TorchAngles::default()
+        } else {
+            serde_wasm_bindgen::from_value(torch).map_err(|e| {
+                js_error(format!(
+                    "the torch angles are unusable: {e} — seam '{name}'"
+                ))
+            })?
+        };
+        let seam = SeamSpec {
+            name: name.to_string(),
+            clicks: Vec::new(),
+            follow: Some([ends[0], ends[1]]),
+            torch,
+        };
+        crate::job::check_seams(std::slice::from_ref(&seam), SEAMS)?;
+        let s = self.state.borrow();
+        let cad = s.cad()?;
+        let mut tagged = tagged_seams(&cad, &[seam], &s.config)?;
+        let one = tagged
+            .seams
+            .pop()
+            .ok_or_else(|| js_error(format!("no seam found for '{name}': no point was sampled")))?;
+        to_js(&one)
+    }
+
     /// The visible CAD surface from a GPU depth buffer (see the module docs for the
     /// conventions) of the CAD placed at `robot_from_cad`, seen through `clip_from_robot` from
     /// `view` (a job's view object; the buffer is `view.width` x `view.height`).
@@ -944,19 +1149,23 @@ impl Session {
 
     /// Registers the visible CAD (from the last visibility) to the scan from `robot_from_cad`
     /// (it must be the placement visibility was computed at), then checks and translates the
-    /// `clicks`. Runs one ICP iteration at a time: after each it calls `on_step(progress)`
+    /// `points`: an array of clicks, or `{seams: [...]}` (a job's seams, as in the job file:
+    /// tagged by [`Pipeline::tag_seams`], each followed point then found on the real seam,
+    /// gated by `config.seams.mode`). Runs one ICP iteration at a time: after each it calls `on_step(progress)`
     /// (`{iteration, maxIterations, rmseMm, inliers, maxDistanceMm, motionMm, robotFromCad}`)
     /// and waits for the value it returns (a promise is awaited); `false` cancels. Resolves to
     /// the verdict (`{go, verdict: "GO" | "NO-GO", failed, checks, globalRmseMm, localRmseMm,
-    /// overlap, thresholds, iterations, robotFromCad, points, timings, ...}`). A registration
-    /// that cannot be carried out rejects with its reason.
+    /// overlap, thresholds, iterations, robotFromCad, points, seams, timings, ...}`; `seams`:
+    /// per seam `{index, name, go, failed, points, maxCorrectionMm}`, `points[i].seam`,
+    /// `correction` and `correctionMm` for the followed points). A registration that cannot be
+    /// carried out rejects with its reason.
     pub fn register(
         &self,
-        clicks: JsValue,
+        points: JsValue,
         robot_from_cad: &[f64],
         on_step: js_sys::Function,
     ) -> Result<Promise, JsValue> {
-        let clicks = parse_clicks(clicks)?;
+        let points = parse_points(points)?;
         let initial = pose(robot_from_cad, "robotFromCad")?;
         let (cad, scan, visible, config, generation, inputs) = {
             let mut s = self.state.borrow_mut();
@@ -966,7 +1175,7 @@ impl Session {
                 .visible
                 .clone()
                 .ok_or(Error::Sequence(Sequence::NoVisibility))?;
-            let inputs = s.inputs(Mode::Offline, &clicks, Some(robot_from_cad), s.visible_view);
+            let inputs = s.inputs(Mode::Offline, &points, Some(robot_from_cad), s.visible_view);
             (cad, scan, visible, s.config.clone(), s.generation, inputs)
         };
         if !visible.robot_from_cad.abs_diff_eq(initial, 1e-9) {
@@ -983,7 +1192,10 @@ impl Session {
                 timer.forget(stage);
             }
             let run = async {
-                let control = pipeline.tag(&cad, &clicks, TAPS, &mut timer)?;
+                let control = match &points {
+                    Points::Clicks(clicks) => pipeline.tag(&cad, clicks, TAPS, &mut timer)?,
+                    Points::Seams(seams) => pipeline.tag_seams(&cad, seams, SEAMS, &mut timer)?,
+                };
                 let mut fit =
                     pipeline.register(&scan, &visible, control, "the job's view", &mut timer)?;
                 while let Some(report) = fit.step(&mut timer)? {
@@ -1013,7 +1225,12 @@ impl Session {
                 {
                     return Err(js_error(failure));
                 }
-                Ok((to_js(&verdict(&outcome, &timer))?, outcome, kept))
+                let labels = SeamLabels::of(&inputs.seams, &inputs.config);
+                Ok((
+                    to_js(&verdict(&outcome, &timer, labels.as_ref()))?,
+                    outcome,
+                    kept,
+                ))
             });
             let mut s = state.borrow_mut();
             s.timer = timer;
@@ -1042,9 +1259,9 @@ impl Session {
         let config = s.config.clone();
         s.timer.forget(Stage::Online);
         let outcome = Pipeline::new(&config).run_online(&scan, &clicks, TAPS, &mut s.timer)?;
-        let out = to_js(&verdict(&outcome, &s.timer))?;
+        let out = to_js(&verdict(&outcome, &s.timer, None))?;
         let generation = s.generation;
-        let inputs = s.inputs(Mode::Online, &clicks, None, None);
+        let inputs = s.inputs(Mode::Online, &Points::Clicks(clicks), None, None);
         s.restored = None;
         s.planned = Some(Planned {
             outcome,
@@ -1080,7 +1297,8 @@ impl Session {
                 o
             }
         };
-        let out = to_js(&verdict(&outcome, &s.timer))?;
+        let labels = SeamLabels::of(&inputs.seams, &inputs.config);
+        let out = to_js(&verdict(&outcome, &s.timer, labels.as_ref()))?;
         s.planned = Some(Planned {
             outcome,
             offline,
@@ -1091,30 +1309,29 @@ impl Session {
     }
 
     /// The verified path as weldpath XML: the same bytes `weldpath plan` writes for the same
-    /// files and job. Errors on NO-GO (the CLI writes nothing then either).
+    /// files and job (version 2, the seams with their settings, for a job of seams). Errors on NO-GO (the CLI writes nothing then either).
     #[wasm_bindgen(js_name = exportXml)]
     pub fn export_xml(&self) -> Result<String, JsValue> {
         let s = self.state.borrow();
         if let Some(r) = s.restored() {
             return restored_export(r).map(|(xml, _)| xml.clone());
         }
-        let outcome = &go_outcome(&s)?.outcome;
-        Ok(export::xml::write(outcome, &s.sources(outcome)?))
+        let planned = go_outcome(&s)?;
+        let sources = s.sources(&planned.outcome)?;
+        Ok(planned.files(&sources, &s.config).0)
     }
 
-    /// The verified path as an ABB RAPID module (the settings' `rapid` names).
+    /// The verified path as an ABB RAPID module (the settings' `rapid` names; a `PROC` per seam
+    /// for a job of seams).
     #[wasm_bindgen(js_name = exportRapid)]
     pub fn export_rapid(&self) -> Result<String, JsValue> {
         let s = self.state.borrow();
         if let Some(r) = s.restored() {
             return restored_export(r).map(|(_, rapid)| rapid.clone());
         }
-        let outcome = &go_outcome(&s)?.outcome;
-        Ok(export::rapid::write(
-            outcome,
-            &s.sources(outcome)?,
-            &s.config.rapid,
-        ))
+        let planned = go_outcome(&s)?;
+        let sources = s.sources(&planned.outcome)?;
+        Ok(planned.files(&sources, &s.config).1)
     }
 
     /// The last plan's full outcome (path, registration, metrics, checks), as plain data.
@@ -1155,13 +1372,12 @@ impl Session {
         let planned = s.planned()?;
         let outcome = &planned.outcome;
         let inputs = serde_json::to_string(&planned.inputs).map_err(js_error)?;
-        let verdict = serde_json::to_string(&verdict(outcome, &s.timer)).map_err(js_error)?;
+        let labels = planned.labels();
+        let verdict = serde_json::to_string(&verdict(outcome, &s.timer, labels.as_ref()))
+            .map_err(js_error)?;
         let (xml, rapid) = if outcome.go {
-            let sources = s.sources(outcome)?;
-            (
-                Some(export::xml::write(outcome, &sources)),
-                Some(export::rapid::write(outcome, &sources, &s.config.rapid)),
-            )
+            let (xml, rapid) = planned.files(&s.sources(outcome)?, &s.config);
+            (Some(xml), Some(rapid))
         } else {
             (None, None)
         };
@@ -1178,7 +1394,8 @@ impl Session {
     }
 
     /// Takes back a result kept on the device ([`Session::result`]'s record) for the loaded
-    /// files and settings and the page's `clicks` and placement `robot_from_cad` (column-major):
+    /// files and settings and the page's `points` (clicks, or `{seams}` as for
+    /// [`Session::register`]) and placement `robot_from_cad` (column-major):
     /// it is checked to be whole (its digest) and to have been made from exactly these inputs
     /// (the view is the one it records: moving the camera afterwards does not change a
     /// result). Then the exports give the recorded files, byte for byte, until a file or the
@@ -1188,7 +1405,7 @@ impl Session {
     pub fn restore_result(
         &self,
         record: JsValue,
-        clicks: JsValue,
+        points: JsValue,
         robot_from_cad: &[f64],
     ) -> Result<JsValue, JsValue> {
         let damaged = |fault: String| -> JsValue { Error::ResultDamaged { fault }.into() };
@@ -1213,14 +1430,14 @@ impl Session {
         }
         let saved: ResultInputs = serde_json::from_str(&record.inputs)
             .map_err(|e| damaged(format!("its inputs do not read: {e}")))?;
-        let clicks = parse_clicks(clicks)?;
+        let points = parse_points(points)?;
         let mut s = self.state.borrow_mut();
         let mode = if saved.mode == "offline" {
             Mode::Offline
         } else {
             Mode::Online
         };
-        let now = s.inputs(mode, &clicks, Some(robot_from_cad), saved.view);
+        let now = s.inputs(mode, &points, Some(robot_from_cad), saved.view);
         let now_mode = if s.cad.is_some() { "offline" } else { "online" };
         let input = if now_mode != saved.mode {
             Some("the mode (with or without a CAD model)")
@@ -1291,6 +1508,53 @@ impl Session {
     }
 }
 
+/// Tagged seams for the page ([`Session::tag_seams`]).
+#[derive(Serialize)]
+struct TaggedSeams {
+    seams: Vec<TaggedSeam>,
+}
+
+/// Tags `seams` on the CAD as registration will ([`Pipeline::tag_seams`]) and groups the
+/// control points by seam for display.
+fn tagged_seams(cad: &Cad, seams: &[SeamSpec], config: &Config) -> Result<TaggedSeams, JsValue> {
+    let control = Pipeline::new(config).tag_seams(cad, seams, SEAMS, &mut NoHooks)?;
+    let mut out: Vec<TaggedSeam> = seams
+        .iter()
+        .map(|s| TaggedSeam {
+            name: s.name.trim().to_string(),
+            kind: if s.follow.is_some() {
+                "followed"
+            } else {
+                "tapped"
+            },
+            length_mm: 0.0,
+            points: Vec::new(),
+        })
+        .collect();
+    for c in &control {
+        let Some(seam) = out.get_mut(c.seam) else {
+            continue;
+        };
+        if let Some(last) = seam.points.last() {
+            seam.length_mm += (c.p2 - DVec3::from_array(last.point)).length();
+        }
+        let torch = plan::torch_from_eq4(&c.frame);
+        seam.points.push(SeamPointOut {
+            point: c.p2.to_array(),
+            approach: c.p1.to_array(),
+            x_axis: torch.x_axis.to_array(),
+            y_axis: torch.y_axis.to_array(),
+            z_axis: torch.z_axis.to_array(),
+            tangent: c.edge.map(|e| e.at.tangent.to_array()),
+            faces: c
+                .edge
+                .map(|e| e.at.faces.iter().map(|f| f.normal.to_array()).collect())
+                .unwrap_or_default(),
+        });
+    }
+    Ok(TaggedSeams { seams: out })
+}
+
 /// A restored result's files, or why there are none (NO-GO).
 fn restored_export(r: &Restored) -> Result<&(String, String), JsValue> {
     r.export.as_ref().map_err(|reasons| {
@@ -1317,6 +1581,36 @@ fn parse_clicks(clicks: JsValue) -> Result<Vec<Click>, JsValue> {
         .map_err(|e| js_error(format!("the clicks are unusable: {e} — {TAPS}")))?;
     crate::job::check_clicks(&clicks, TAPS)?;
     Ok(clicks)
+}
+
+/// The page's points: an array of clicks, or `{seams: [...]}` (seams as in a job file),
+/// checked like a job file's.
+fn parse_points(points: JsValue) -> Result<Points, JsValue> {
+    if js_sys::Array::is_array(&points) {
+        return Ok(Points::Clicks(parse_clicks(points)?));
+    }
+    let seams = Reflect::get(&points, &JsValue::from_str("seams"))
+        .ok()
+        .filter(|v| !v.is_undefined())
+        .ok_or_else(|| js_error(format!("give clicks or {{seams}} — {TAPS}")))?;
+    let seams = parse_seams(seams)?;
+    if seams.is_empty() {
+        return Err(Error::Json {
+            file: SEAMS.into(),
+            location: None,
+            fault: "there are no seams: tap at least one weld point".into(),
+        }
+        .into());
+    }
+    Ok(Points::Seams(seams))
+}
+
+/// Seams as in a job file (`[{name, clicks | follow, torch}]`), checked like a job file's.
+fn parse_seams(seams: JsValue) -> Result<Vec<SeamSpec>, JsValue> {
+    let seams: Vec<SeamSpec> = serde_wasm_bindgen::from_value(seams)
+        .map_err(|e| js_error(format!("the seams are unusable: {e} — {SEAMS}")))?;
+    crate::job::check_seams(&seams, SEAMS)?;
+    Ok(seams)
 }
 
 fn parse_view(view: JsValue) -> Result<View, JsValue> {

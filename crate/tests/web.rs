@@ -28,6 +28,8 @@ wasm_bindgen_test_configure!(run_in_dedicated_worker);
 struct Sample {
     files: HashMap<String, Vec<u8>>,
     job: Job,
+    /// Where the real part is (the simulation's robot_from_cad).
+    robot_from_cad_true: DAffine3,
 }
 
 thread_local! {
@@ -43,6 +45,7 @@ fn sample() -> Rc<Sample> {
             Rc::new(Sample {
                 files,
                 job: job.job,
+                robot_from_cad_true: job.robot_from_cad_true,
             })
         })
         .clone()
@@ -908,4 +911,283 @@ async fn issue12_gltf_with_its_bin_beside_it() {
         w.contains("not padded") && w.ends_with("— unpadded.glb"),
         "{w}"
     );
+}
+
+/// A tap from the sample scanner's eye at `aim` (CAD frame; the CAD at identity in the view).
+fn tap(aim: glam::DVec3) -> weldpath::job::Click {
+    let eye = weldpath::sample::sample_scanner().eye;
+    weldpath::job::Click {
+        origin: eye.to_array(),
+        direction: (aim - eye).normalize().to_array(),
+    }
+}
+
+/// The toe of the sample's +y bead (6 mm legs on the 10 mm web) on the base plate, between
+/// x = -40 and x = 40: taps on the base plate just beside the bead (the seam is the line
+/// y = 11, z = 10 between the plate's top and the bead's 45° face).
+fn root_seam() -> weldpath::job::SeamSpec {
+    weldpath::job::SeamSpec {
+        name: "web root +y".into(),
+        clicks: Vec::new(),
+        follow: Some([
+            tap(glam::DVec3::new(-40.0, 14.0, 10.0)),
+            tap(glam::DVec3::new(40.0, 14.0, 10.0)),
+        ]),
+        torch: weldpath::seam::TorchAngles {
+            work_angle_deg: Some(40.0),
+            travel_angle_deg: 15.0,
+            roll_deg: 0.0,
+        },
+    }
+}
+
+fn seams_js(seams: &[weldpath::job::SeamSpec]) -> JsValue {
+    let out = js_sys::Object::new();
+    Reflect::set(
+        &out,
+        &JsValue::from_str("seams"),
+        &serde_wasm_bindgen::to_value(seams).unwrap(),
+    )
+    .unwrap();
+    out.into()
+}
+
+fn vec3(value: &JsValue) -> glam::DVec3 {
+    let v: [f64; 3] = serde_wasm_bindgen::from_value(value.clone()).unwrap();
+    glam::DVec3::from_array(v)
+}
+
+#[wasm_bindgen_test]
+async fn issue_14_a_job_of_seams_round_trips_through_parse_and_make() {
+    let _t = timed("issue_14_a_job_of_seams_round_trips_through_parse_and_make");
+    let s = sample();
+    let mut job = s.job.clone();
+    let tapped = weldpath::job::SeamSpec {
+        name: "tacks".into(),
+        clicks: job.clicks.clone(),
+        follow: None,
+        torch: weldpath::seam::TorchAngles::default(),
+    };
+    job.clicks.clear();
+    job.seams = vec![root_seam(), tapped];
+    job.config.seams.mode = weldpath::job::SeamMode::Adapt;
+    let mut text = job.to_json();
+    text.push('\n');
+    let session = Session::new();
+    let parsed = session.parse_job(&text, "job.json").unwrap();
+    let seams = js_sys::Array::from(&get(&parsed, "seams"));
+    assert_eq!(seams.length(), 2);
+    assert_eq!(
+        get(&seams.get(0), "name").as_string().unwrap(),
+        "web root +y"
+    );
+    assert_eq!(
+        get(&get(&seams.get(0), "torch"), "work_angle_deg").as_f64(),
+        Some(40.0)
+    );
+    assert_eq!(session.make_job(parsed).unwrap(), text);
+    assert_eq!(Job::from_json(&text, "job.json").unwrap(), job);
+}
+
+#[wasm_bindgen_test]
+async fn issue_14_an_edge_followed_from_two_taps_lies_on_the_seam_line() {
+    let _t = timed("issue_14_an_edge_followed_from_two_taps_lies_on_the_seam_line");
+    let s = sample();
+    let session = loaded(&s);
+    let [start, end] = root_seam().follow.unwrap();
+    let torch = serde_wasm_bindgen::to_value(&root_seam().torch).unwrap();
+    let seam = session
+        .follow_edge(
+            "web root +y",
+            serde_wasm_bindgen::to_value(&start).unwrap(),
+            serde_wasm_bindgen::to_value(&end).unwrap(),
+            torch.clone(),
+        )
+        .unwrap();
+    assert_eq!(get(&seam, "kind").as_string().unwrap(), "followed");
+    assert!((get(&seam, "lengthMm").as_f64().unwrap() - 80.0).abs() < 1e-3);
+    let points = js_sys::Array::from(&get(&seam, "points"));
+    // 80 mm every 5 mm, plus the end.
+    assert_eq!(points.length(), 17);
+    for (k, p) in points.iter().enumerate() {
+        let point = vec3(&get(&p, "point"));
+        let truth = glam::DVec3::new(-40.0 + 5.0 * k as f64, 11.0, 10.0);
+        assert!((point - truth).length() < 1e-3, "point {k}: {point}");
+        // The faces: the base plate's top (the reference face, the larger) and the bead's.
+        let faces = js_sys::Array::from(&get(&p, "faces"));
+        assert!((vec3(&faces.get(0)) - glam::DVec3::Z).length() < 1e-6);
+        let bead = glam::DVec3::new(0.0, 1.0, 1.0).normalize();
+        assert!((vec3(&faces.get(1)) - bead).length() < 1e-6);
+        // The torch axis (z, into the seam): 40° up from the plate, 15° push along +x.
+        let z = vec3(&get(&p, "zAxis"));
+        let (w, t) = (40f64.to_radians(), 15f64.to_radians());
+        let out = glam::DVec3::new(0.0, w.cos(), w.sin());
+        let expected = glam::DVec3::X * t.sin() - out * t.cos();
+        assert!((z - expected).length() < 1e-9, "point {k}: {z}");
+        let approach = vec3(&get(&p, "approach"));
+        assert!((point - approach).normalize().dot(z) > 1.0 - 1e-9);
+    }
+    // The same seam through tagSeams, as registration tags it.
+    let all = session
+        .tag_seams(serde_wasm_bindgen::to_value(&[root_seam()]).unwrap())
+        .unwrap();
+    let all = js_sys::Array::from(&get(&all, "seams"));
+    let again = js_sys::Array::from(&get(&all.get(0), "points"));
+    assert_eq!(again.length(), 17);
+
+    // Both taps on the top of the web: outer edges only, no seam; the session is unchanged.
+    let e = session
+        .follow_edge(
+            "top",
+            serde_wasm_bindgen::to_value(&tap(glam::DVec3::new(-40.0, 0.0, 90.0))).unwrap(),
+            serde_wasm_bindgen::to_value(&tap(glam::DVec3::new(40.0, 0.0, 90.0))).unwrap(),
+            JsValue::UNDEFINED,
+        )
+        .unwrap_err();
+    assert!(message(e).contains("no seam found for 'top'"));
+    // A travel angle out of range is refused naming the seam and the field.
+    let bad = js_sys::JSON::parse(r#"{"travel_angle_deg": 75, "roll_deg": 0}"#).unwrap();
+    let e = session
+        .follow_edge(
+            "web root +y",
+            serde_wasm_bindgen::to_value(&start).unwrap(),
+            serde_wasm_bindgen::to_value(&end).unwrap(),
+            bad,
+        )
+        .unwrap_err();
+    let e = message(e);
+    assert!(
+        e.contains("travel_angle_deg") && e.contains("'web root +y'"),
+        "{e}"
+    );
+    // A work angle beyond the seam's 135° opening, found once the seam is.
+    let mut wide = root_seam();
+    wide.torch.work_angle_deg = Some(150.0);
+    let e = message(
+        session
+            .tag_seams(serde_wasm_bindgen::to_value(&[wide]).unwrap())
+            .unwrap_err(),
+    );
+    assert!(
+        e.contains("work_angle_deg is 150") && e.contains("135°"),
+        "{e}"
+    );
+    let after = session
+        .follow_edge(
+            "web root +y",
+            serde_wasm_bindgen::to_value(&start).unwrap(),
+            serde_wasm_bindgen::to_value(&end).unwrap(),
+            torch,
+        )
+        .unwrap();
+    assert_eq!(js_sys::Array::from(&get(&after, "points")).length(), 17);
+}
+
+#[wasm_bindgen_test]
+async fn issue_14_a_job_of_seams_registers_and_exports_version_2_like_the_core() {
+    let _t = timed("issue_14_a_job_of_seams_registers_and_exports_version_2_like_the_core");
+    let s = sample();
+    let tapped = weldpath::job::SeamSpec {
+        name: "tacks".into(),
+        clicks: s.job.clicks[..2].to_vec(),
+        follow: None,
+        torch: weldpath::seam::TorchAngles::default(),
+    };
+    let seams = vec![root_seam(), tapped];
+    let session = loaded(&s);
+    breathe().await;
+    session
+        .compute_visibility_cpu(view(&s.job), &identity())
+        .unwrap();
+    breathe().await;
+    let on_step = Function::new_with_args("p", "return true;");
+    let promise = session
+        .register(seams_js(&seams), &identity(), on_step)
+        .unwrap();
+    let verdict = JsFuture::from(promise).await.unwrap();
+    assert_eq!(get(&verdict, "verdict").as_string().unwrap(), "GO");
+    let per_seam = js_sys::Array::from(&get(&verdict, "seams"));
+    assert_eq!(per_seam.length(), 2);
+    assert_eq!(
+        get(&per_seam.get(0), "name").as_string().unwrap(),
+        "web root +y"
+    );
+    assert_eq!(get(&per_seam.get(0), "go").as_bool(), Some(true));
+    assert_eq!(get(&per_seam.get(0), "points").as_f64(), Some(17.0));
+    assert_eq!(get(&per_seam.get(1), "points").as_f64(), Some(2.0));
+    // Each followed point on the real seam: the true part's y = 11, z = 10 line.
+    let (p0, dir) = (
+        s.robot_from_cad_true
+            .transform_point3(glam::DVec3::new(0.0, 11.0, 10.0)),
+        s.robot_from_cad_true.transform_vector3(glam::DVec3::X),
+    );
+    let points = js_sys::Array::from(&get(&verdict, "points"));
+    assert_eq!(points.length(), 19);
+    let mut worst: f64 = 0.0;
+    for p in points.iter().take(17) {
+        assert_eq!(get(&p, "seam").as_f64(), Some(0.0));
+        let weld = vec3(&get(&p, "weld"));
+        worst = worst.max((weld - p0).reject_from_normalized(dir).length());
+        let c = get(&p, "correctionMm").as_f64().unwrap();
+        assert!((c - vec3(&get(&p, "correction")).length()).abs() < 1e-9);
+    }
+    console_log!("issue 14: worst followed point {worst:.4} mm off the true seam");
+    assert!(worst < 0.1, "{worst}");
+    assert!(get(&points.get(18), "correctionMm").is_null());
+
+    // The exports: what the core writes for the same job (`weldpath plan` with these seams).
+    let config = &s.job.config;
+    let cad = Cad::from_bytes(&s.files["tjoint.stl"], "tjoint.stl", Units::Mm).unwrap();
+    let scan = Scan::from_bytes(&s.files["scan.ply"], "scan.ply", Units::Mm).unwrap();
+    let view = s.job.view.unwrap();
+    let request = Request {
+        clicks: &[],
+        clicks_file: "job.json",
+        view: &view,
+        view_file: "job.json",
+        initial_robot_from_cad: DAffine3::IDENTITY,
+    };
+    breathe().await;
+    let pipeline = Pipeline::new(config);
+    let control = pipeline
+        .tag_seams(&cad, &seams, "job.json", &mut NoHooks)
+        .unwrap();
+    let outcome = pipeline
+        .run_tagged(&cad, &scan, control, &request, &mut NoHooks)
+        .unwrap();
+    let sources = Sources {
+        cad: Some(("tjoint.stl".into(), cad.sha256.clone())),
+        scan: ("scan.ply".into(), scan.sha256.clone()),
+    };
+    let labels = export::SeamLabels::of(&seams, config);
+    let xml = session.export_xml().unwrap();
+    assert_eq!(
+        xml,
+        export::xml::write_with(&outcome, &sources, labels.as_ref())
+    );
+    assert!(xml.contains(r#"version="2""#));
+    assert!(xml.contains(r#"name="web root +y" kind="followed" count="17" workAngle="40.0000" travelAngle="15.0000""#), "{xml}");
+    let rapid = session.export_rapid().unwrap();
+    assert_eq!(
+        rapid,
+        export::rapid::write_with(&outcome, &sources, &config.rapid, labels.as_ref())
+    );
+    assert!(
+        rapid.contains("PROC Seam1_") && rapid.contains("PROC Seam2_"),
+        "{rapid}"
+    );
+    // Evaluated again, the seams stay: the same files; the record keeps them too.
+    session.reevaluate().unwrap();
+    assert_eq!(session.export_xml().unwrap(), xml);
+    let record = session.result().unwrap();
+    assert_eq!(get(&record, "xml").as_string().unwrap(), xml);
+    // The record reopens with the seams only, not with the clicks.
+    let e = session
+        .restore_result(record.clone(), clicks(&s.job), &identity())
+        .unwrap_err();
+    assert!(message(e).contains("the points"));
+    session
+        .restore_result(record, seams_js(&seams), &identity())
+        .unwrap();
+    assert_eq!(session.export_rapid().unwrap(), rapid);
 }
