@@ -8,7 +8,7 @@
 // SHELL lists every file the app loads; tests/offline.test.mjs fails when the app asks for a
 // file that is not in it. Bump VERSION when the list changes: older caches are deleted.
 
-const VERSION = 5;
+const VERSION = 6;
 const CACHE = `weldpath-shell-v${VERSION}`;
 
 const SHELL = [
@@ -26,6 +26,7 @@ const SHELL = [
 	'./web/model.js',
 	'./web/names.js',
 	'./web/panels.js',
+	'./web/seams.js',
 	'./web/signals.js',
 	'./web/storage.js',
 	'./web/strings.js',

@@ -11,7 +11,8 @@ import { Viewer } from './viewer.js';
 import { Panels } from './panels.js';
 import { StripePanel } from './stripes.js';
 import { Strings, applyStrings } from './strings.js';
-import { AddPointCommand, ReplacePointCommand, ReplaceFileCommand, SetPoseCommand, commandFromJSON } from './commands.js';
+import { AddPointCommand, ReplacePointCommand, ReplaceFileCommand, SetPoseCommand, SetSeamsCommand, commandFromJSON } from './commands.js';
+import { SeamsPanel } from './seams.js';
 import { JobStore, Autosave } from './storage.js';
 import { TabGuard } from './tabs.js';
 import { safeStem } from './names.js';
@@ -62,6 +63,10 @@ export class App {
 			onPoseEdited: ( pose ) => model.history.execute( new SetPoseCommand( model, pose ) ),
 		} );
 		this.panels = new Panels( model, this );
+		this.seamsPanel = new SeamsPanel( model, this );
+		this.seamSequence = 0;
+		model.signals.seamsChanged.add( () => this.retagSeams() );
+		model.signals.cadChanged.add( () => this.retagSeams() );
 		model.reopen = ( kind, state ) => this.reopen( kind, state );
 		this.stripes = new StripePanel( model );
 		model.signals.clicksChanged.add( () => this.retag() );
@@ -201,6 +206,7 @@ export class App {
 		m.jobView = state.jobView ?? null;
 		if ( state.view ) m.setView( state.view );
 		m.setPose( state.pose ?? IDENTITY.slice() );
+		m.setSeams( state.seams ?? [] );
 		m.setClicks( state.clicks ?? [], state.selected ?? - 1 );
 		m.history.fromJSON( state.history, ( json ) => commandFromJSON( m, json ) );
 		m.setRestored( { verdict: state.verdict ?? null } );
@@ -213,7 +219,7 @@ export class App {
 		const m = this.model;
 		if ( ! state.result ) return;
 		try {
-			const verdict = await this.client.restoreResult( state.result, m.clicks, m.pose );
+			const verdict = await this.client.restoreResult( state.result, m.planPoints, m.pose );
 			m.setVerdict( { ...verdict, restored: true } );
 			m.setResult( state.result );
 		} catch ( error ) {
@@ -278,7 +284,7 @@ export class App {
 	/** "Open sample" (the sample job replaces the open one; asked first if it has points). */
 	async openSampleAction( options ) {
 		if ( this.refused() ) return;
-		if ( this.model.clicks.length && ! confirm( Strings.confirmReplace ) ) return;
+		if ( this.model.hasPoints && ! confirm( Strings.confirmReplace ) ) return;
 		await this.openSample( options );
 	}
 
@@ -286,7 +292,7 @@ export class App {
 	async newJob() {
 		const m = this.model;
 		if ( this.refused() ) return;
-		if ( m.clicks.length && ! confirm( Strings.confirmReplace ) ) return;
+		if ( m.hasPoints && ! confirm( Strings.confirmReplace ) ) return;
 		await this.guard( async () => {
 			await this.client.clearCad();
 			await this.client.clearScan();
@@ -298,6 +304,7 @@ export class App {
 			m.setScan( null );
 			m.setTagged( null );
 			m.setPose( IDENTITY.slice() );
+			m.setSeams( [] );
 			m.setClicks( [], - 1 );
 			m.history.clear();
 			m.setView( null );
@@ -571,6 +578,7 @@ export class App {
 		if ( job.view ) m.setView( job.view );
 		else this.fitView();
 		m.setPose( job.initial_pose ? transpose16( job.initial_pose ) : IDENTITY.slice() );
+		m.setSeams( job.seams ?? [] );
 		m.setClicks( job.clicks ?? [], - 1 );
 		m.history.clear();
 	}
@@ -628,6 +636,73 @@ export class App {
 		return this.tagged;
 	}
 
+	/** Tags the seams for display (after every change of them, or of the CAD): their points,
+	 * torch frames and faces, from the core (Session.tagSeams). */
+	retagSeams() {
+		const m = this.model;
+		const sequence = ++ this.seamSequence;
+		this.seamsTaggedDone = ( async () => {
+			if ( ! m.cad || m.seams.length === 0 ) {
+				m.setSeamsTagged( null );
+				return;
+			}
+			try {
+				const tagged = await this.client.tagSeams( m.seams );
+				if ( sequence === this.seamSequence ) m.setSeamsTagged( tagged );
+			} catch ( error ) {
+				if ( sequence === this.seamSequence ) {
+					m.setSeamsTagged( null );
+					m.message( error.message, 'error', 'points' );
+				}
+			}
+		} )();
+		return this.seamsTaggedDone;
+	}
+
+	/** Whether the core accepts `seams` (names, angles, edges): said as an error if not. */
+	async checkSeams( seams ) {
+		const m = this.model;
+		if ( ! m.cad ) {
+			m.message( Strings.seamsNeedCad, 'error', 'points' );
+			return false;
+		}
+		try {
+			await this.client.tagSeams( seams );
+			m.stepDone( 'points' );
+			return true;
+		} catch ( error ) {
+			m.message( error.message, 'error', 'points' );
+			return false;
+		}
+	}
+
+	/** A tap with Follow edge on (CAD frame): the first is the seam's start, the second its
+	 * end; the core follows the edge between them, and the seam is added (one undo step). A
+	 * seam the core does not find is said, and the job stays as it was. */
+	async followTap( click ) {
+		const m = this.model;
+		if ( ! m.seamStart ) {
+			m.setSeamStart( click );
+			m.message( Strings.seamStartTapped );
+			return;
+		}
+		const start = m.seamStart;
+		const name = this.seamsPanel.freshName();
+		const torch = { travel_angle_deg: 10, roll_deg: 0 };
+		let seam;
+		try {
+			seam = await this.client.followEdge( name, start, click, torch );
+		} catch ( error ) {
+			m.setSeamStart( null );
+			m.message( error.message, 'error', 'points' );
+			return;
+		}
+		m.setTool( 'none' );
+		m.history.execute( new SetSeamsCommand( m, [ ...m.seams, { name, follow: [ start, click ], torch } ], 'Add seam' ) );
+		m.stepDone( 'points' );
+		m.message( Strings.seamFollowed( name, seam ) );
+	}
+
 	/** A tap with "Add points" on: the camera ray (robot frame) into the CAD's frame (through
 	 * the inverse of its placement), checked by the core, added as a command. */
 	async tapped( rayInRobot ) {
@@ -642,6 +717,10 @@ export class App {
 			click = rayInRobot;
 		} else {
 			return;
+		}
+		if ( m.tool === 'follow' ) {
+			if ( ! m.cad ) return m.message( Strings.seamsNeedCad, 'error', 'points' );
+			return this.followTap( click );
 		}
 		const retap = m.tool === 'retap';
 		if ( retap && m.selected < 0 ) return m.message( Strings.selectFirst, 'error', 'points' );
@@ -714,8 +793,9 @@ export class App {
 	async register() {
 		const m = this.model;
 		if ( ! m.scan ) return m.message( Strings.needScan, 'error', 'register' );
-		if ( m.clicks.length === 0 ) return m.message( Strings.needPoints, 'error', 'register' );
+		if ( ! m.hasPoints ) return m.message( Strings.needPoints, 'error', 'register' );
 		if ( m.mode === 'online' ) {
+			if ( m.clicks.length === 0 ) return m.message( Strings.seamsOnline, 'error', 'register' );
 			return this.guard( async () => {
 				m.setVerdict( await this.client.planOnline( m.clicks ) );
 				m.setResult( await this.client.result() );
@@ -730,7 +810,7 @@ export class App {
 			const t0 = performance.now();
 			const frames0 = this.viewer.frames;
 			try {
-				const verdict = await this.client.register( m.clicks, m.pose, ( p ) => m.setProgress( p ) );
+				const verdict = await this.client.register( m.planPoints, m.pose, ( p ) => m.setProgress( p ) );
 				const ms = performance.now() - t0;
 				this.timings.register = { ms, iterations: verdict.iterations, frames: this.viewer.frames - frames0, fps: ( this.viewer.frames - frames0 ) / ( ms / 1000 ) };
 				const result = await this.client.result();
@@ -779,13 +859,14 @@ export class App {
 		}, 'export' );
 	}
 
-	/** The job the CLI takes with --job: clicks (CAD frame), the current view (robot frame),
-	 * the current placement before registration (row-major) and the settings. */
+	/** The job the CLI takes with --job: clicks or seams (CAD frame), the current view (robot
+	 * frame), the current placement before registration (row-major) and the settings. */
 	jobObject() {
 		const m = this.model;
+		const seams = m.jobSeams();
 		return {
 			weldpath_job: 1,
-			clicks: m.clicks,
+			...( seams ? { seams } : { clicks: m.clicks } ),
 			view: this.visibilityView(),
 			initial_pose: transpose16( m.pose ),
 			config: m.config,
@@ -814,6 +895,11 @@ export class App {
 		const view = this.visibilityView();
 		const { clipFromRobot } = this.viewer.depthFor( view, this.model.pose );
 		return { three: clipFromRobot, core: await this.client.clipFromRobot( view ) };
+	}
+
+	/** Where a point of the CAD frame is on screen (client pixels), the part as displayed. */
+	screenOfCad( point ) {
+		return this.viewer.screenOf( point );
 	}
 
 	/** Where the weld point p2 of point `i` is on screen (client pixels). */

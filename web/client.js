@@ -205,6 +205,10 @@ export class WeldpathClient extends EventTarget {
 	// ---- steps ----
 	/** Tags clicks for display: {frame: 'cad' | 'robot', points: [{p1, p2, xAxis, yAxis, zAxis}]}. */
 	tag( clicks ) { return this.call( 'tag', [ clicks ] ); }
+	/** The job's seams tagged for display (Session.tagSeams); rejects naming the seam. */
+	tagSeams( seams ) { return this.call( 'tagSeams', [ seams ] ); }
+	/** The seam along the CAD's edge between two taps (Session.followEdge). */
+	followEdge( name, start, end, torch ) { return this.call( 'followEdge', [ name, start, end, torch ] ); }
 	/** Visibility from a GPU depth buffer (Float32Array, row 0 at the bottom; transferred) of
 	 * the CAD at robotFromCad seen from view through clipFromRobot: {samples, gpuSamples,
 	 * agreement, coverage, points}. */
@@ -222,7 +226,7 @@ export class WeldpathClient extends EventTarget {
 
 	/** Registers and checks; onProgress(progress) after each ICP iteration. Rejects with
 	 * error.cancelled after cancel(). Resolves to the verdict. */
-	register( clicks, robotFromCad, onProgress ) { return this.call( 'register', [ clicks, Array.from( robotFromCad ) ], [], onProgress ); }
+	register( points, robotFromCad, onProgress ) { return this.call( 'register', [ points, Array.from( robotFromCad ) ], [], onProgress ); }
 	/** Cancels the registration under way (at its next step). */
 	cancel() {
 		if ( this.registration !== null ) this.worker.postMessage( { id: this.registration, cancel: true } );

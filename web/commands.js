@@ -260,9 +260,43 @@ export class ReplaceFileCommand extends Command {
 	}
 }
 
+/** Replaces the job's seams (add, rename, delete, reorder, torch angles: one undo step each;
+ * `name` says which). With `clicks`, the tapped points too (a seam made of them). */
+export class SetSeamsCommand extends Command {
+	constructor( model, seams = [], name = 'Edit seams', clicks = null ) {
+		super( model, 'SetSeamsCommand', name );
+		this.seams = seams;
+		this.old = model.seams.slice();
+		this.clicks = clicks;
+		this.oldClicks = clicks ? model.clicks.slice() : null;
+	}
+
+	execute() {
+		this.model.setSeams( this.seams.slice() );
+		if ( this.clicks ) this.model.setClicks( this.clicks.slice(), this.clicks.length - 1 );
+	}
+
+	undo() {
+		this.model.setSeams( this.old.slice() );
+		if ( this.oldClicks ) this.model.setClicks( this.oldClicks.slice(), this.oldClicks.length - 1 );
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), seams: this.seams, old: this.old, clicks: this.clicks, oldClicks: this.oldClicks };
+	}
+
+	fromJSON( json ) {
+		this.name = json.name ?? this.name;
+		this.seams = json.seams;
+		this.old = json.old;
+		this.clicks = json.clicks ?? null;
+		this.oldClicks = json.oldClicks ?? null;
+	}
+}
+
 export const Commands = {
 	AddPointCommand, RemovePointCommand, MovePointCommand, ReplacePointCommand, SetPointsCommand, SetPoseCommand,
-	SetThresholdsCommand,
+	SetThresholdsCommand, SetSeamsCommand,
 };
 
 /** A command from its JSON (for a stored history). */

@@ -46,13 +46,22 @@ export class Model {
 			'viewChanged', 'configChanged', 'visibilityChanged', 'progressChanged', 'verdictChanged',
 			'deviationsChanged', 'historyChanged', 'message', 'busyChanged', 'toolChanged', 'compareChanged',
 			'storageChanged', 'restoredChanged', 'resultChanged', 'readOnlyChanged', 'layersChanged', 'drawnChanged',
-			'stepChanged',
+			'stepChanged', 'seamsChanged', 'seamsTaggedChanged',
 		] );
 		this.history = new History( this );
 		this.cad = null; // {name, sha256, triangles, vertices, aabbMin, aabbMax, positions, indices, source}
 		this.scan = null; // {name, sha256, points, patches, positions, sources: [{blob, name}]}
 		this.clicks = [];
 		this.tagged = null; // {frame: 'cad' | 'robot', points: [{p1, p2, xAxis, yAxis, zAxis}]}
+		// The job's seams in welding order, as the job file has them: [{name, follow: [click,
+		// click] | clicks: [click...], torch: {work_angle_deg?, travel_angle_deg, roll_deg}}].
+		// The tapped points (clicks) are one more tapped seam, welded last, when there are seams.
+		this.seams = [];
+		// The seams as the core tagged them (Session.tagSeams): {seams: [{name, kind, lengthMm,
+		// points: [{point, approach, xAxis, yAxis, zAxis, tangent, faces}]}]}, CAD frame.
+		this.seamsTagged = null;
+		// Follow edge: the start tap while the end is awaited (tool 'follow').
+		this.seamStart = null;
 		this.selected = - 1;
 		this.pose = IDENTITY.slice();
 		this.view = null; // a job's view: {eye, target, up, fov_y_deg, width, height, near, far}
@@ -98,6 +107,7 @@ export class Model {
 		return {
 			config: this.config,
 			clicks: this.clicks,
+			seams: this.seams,
 			selected: this.selected,
 			pose: this.pose,
 			view: this.view,
@@ -170,6 +180,47 @@ export class Model {
 		this.invalidate( 'points' );
 		this.signals.clicksChanged.dispatch( clicks );
 		this.signals.selectionChanged.dispatch( this.selected );
+	}
+
+	/** The job's seams (an edit of the path: the verdict is stale). */
+	setSeams( seams ) {
+		this.seams = seams;
+		this.forgetRestored();
+		this.invalidate( 'points' );
+		this.signals.seamsChanged.dispatch( seams );
+	}
+
+	setSeamsTagged( tagged ) {
+		this.seamsTagged = tagged;
+		this.signals.seamsTaggedChanged.dispatch( tagged );
+	}
+
+	/** Follow edge: the start tap (null: none yet); the step line follows it. */
+	setSeamStart( click ) {
+		this.seamStart = click;
+		this.signals.toolChanged.dispatch( this.tool );
+	}
+
+	/** The seams the core plans (register, job file): the job's seams, then its tapped points
+	 * as one more tapped seam; null for a job of clicks only (one tapped seam, as before). */
+	jobSeams() {
+		if ( this.seams.length === 0 ) return null;
+		if ( this.clicks.length === 0 ) return this.seams;
+		const names = new Set( this.seams.map( ( s ) => s.name.trim() ) );
+		let name = 'tapped points';
+		for ( let k = 2; names.has( name ); k ++ ) name = `tapped points ${k}`;
+		return [ ...this.seams, { name, clicks: this.clicks, torch: { travel_angle_deg: 10, roll_deg: 0 } } ];
+	}
+
+	/** What register and restoreResult take: `{seams}` or the clicks. */
+	get planPoints() {
+		const seams = this.jobSeams();
+		return seams ? { seams } : this.clicks;
+	}
+
+	/** Whether the job has anything to weld. */
+	get hasPoints() {
+		return this.clicks.length > 0 || this.seams.length > 0;
 	}
 
 	setTagged( tagged ) {
@@ -263,6 +314,7 @@ export class Model {
 
 	setTool( tool ) {
 		this.tool = tool;
+		this.seamStart = null;
 		this.signals.toolChanged.dispatch( tool );
 	}
 

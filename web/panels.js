@@ -32,10 +32,10 @@ export class Panels {
 		this.wireKeys();
 		this.wireLayers();
 		const s = model.signals;
-		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'verdictChanged', 'historyChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'viewChanged', 'selectionChanged' ] ) {
+		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'seamsChanged', 'verdictChanged', 'historyChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'viewChanged', 'selectionChanged' ] ) {
 			s[ signal ].add( () => this.updateButtons() );
 		}
-		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'verdictChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'selectionChanged', 'readOnlyChanged', 'restoredChanged' ] ) {
+		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'seamsChanged', 'verdictChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'selectionChanged', 'readOnlyChanged', 'restoredChanged' ] ) {
 			s[ signal ].add( () => this.showStep() );
 		}
 		s.busyChanged.add( () => this.showFiles() );
@@ -124,7 +124,7 @@ export class Panels {
 		set( 'move-part', cad, wait );
 		set( 'rotate-part', cad, wait );
 		set( 'compute-visibility', cad, wait );
-		set( 'register', ( ! m.scan || m.clicks.length === 0 ) && Strings.whyNeedScanAndPoints, wait );
+		set( 'register', ( ! m.scan || ! m.hasPoints ) && Strings.whyNeedScanAndPoints, wait );
 		set( 'export-xml', exportWhy, wait );
 		set( 'export-rapid', exportWhy, wait );
 		set( 'save-job', files, wait );
@@ -153,12 +153,13 @@ export class Panels {
 		else if ( m.busy === 'register' ) text = Strings.stepBusyRegister;
 		else if ( m.tool === 'add' ) text = Strings.stepAdd;
 		else if ( m.tool === 'retap' ) text = Strings.stepRetap( m.selected );
+		else if ( m.tool === 'follow' ) text = m.seamStart ? Strings.stepFollowEnd : Strings.stepFollowStart;
 		else if ( m.tool === 'move' || m.tool === 'rotate' ) text = Strings.stepGizmo;
 		else if ( ! m.cad || ! m.scan ) {
 			text = online && m.clicks.length === 0 ? Strings.step( 2, n, Strings.stepPointsOnline )
 				: online ? Strings.step( 3, n, Strings.stepRegister ) : Strings.step( 1, n, Strings.stepOpen );
 			if ( online && m.verdict ) text = Strings.step( 4, n, Strings.stepExport );
-		} else if ( m.clicks.length === 0 ) text = Strings.step( 2, n, Strings.stepPoints );
+		} else if ( ! m.hasPoints ) text = Strings.step( 2, n, Strings.stepPoints );
 		else if ( m.verdict ) text = m.verdict.go ? Strings.step( 5, n, Strings.stepExport ) : Strings.step( 4, n, Strings.stepNoGo( this.failedNames().join( ', ' ) ) );
 		else if ( ! m.visibility ) text = Strings.step( 3, n, Strings.stepVisibility );
 		else text = Strings.step( 4, n, Strings.stepRegister );
@@ -515,6 +516,9 @@ export class Panels {
 			[ 'path', COLORS.path, Strings.legendPath, 'line' ],
 			[ 'approach', COLORS.approach, Strings.legendApproach, 'line' ],
 			[ 'frames', null, Strings.legendFrames, 'frame' ],
+			[ 'seam', COLORS.seam, Strings.legendSeam, 'line' ],
+			[ 'torch', COLORS.torch, Strings.legendTorch, 'ball' ],
+			[ 'correction', null, Strings.legendCorrection( this.actions.viewer?.correctionRangeMm() ?? 0.5 ), 'gradient' ],
 			[ 'weld', COLORS.weld, Strings.legendWeld, 'ball' ],
 			[ 'failed', COLORS.failed, Strings.legendFailed, 'ball' ],
 		];

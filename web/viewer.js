@@ -26,7 +26,17 @@ export const COLORS = {
 	weld: 0x00e5ff,
 	failed: 0xff2d2d,
 	unknown: 0x555b63,
+	torch: 0xffc400,
+	seam: 0xff3df5,
 };
+
+/** The colour of a seam point's correction onto the real seam: green at 0 mm, yellow halfway,
+ * red at `maxMm` and beyond (the legend's gradient). */
+export function correctionColor( mm, maxMm, out ) {
+	const t = Math.max( 0, Math.min( 1, mm / maxMm ) );
+	if ( t < 0.5 ) return out.setRGB( 0.1 + 1.8 * t * 0.9, 0.76 + t * 0.1, 0.35 * ( 1 - 2 * t ) );
+	return out.setRGB( 1, 0.82 * ( 1 - ( t - 0.5 ) * 1.65 ), 0 );
+}
 
 /** The diverging colour of a signed distance: blue (behind) - white (on) - red (in front). */
 export function deviationColor( d, rangeMm, out ) {
@@ -75,6 +85,9 @@ export class Viewer {
 		this.scanPoints = null;
 		this.cadMarkers = new THREE.Group();
 		this.cadGroup.add( this.cadMarkers );
+		// Issue 14: each seam's line and a torch (a cone along the tool's z) at each of its points.
+		this.seamMarkers = new THREE.Group();
+		this.cadGroup.add( this.seamMarkers );
 		this.robotMarkers = new THREE.Group();
 		this.scene.add( this.robotMarkers );
 		// The paper's Fig. 5: each weld point moved onto the scan, with its approach line.
@@ -123,6 +136,7 @@ export class Viewer {
 		s.cadChanged.add( ( cad ) => this.setCad( cad ) );
 		s.scanChanged.add( ( scan ) => this.setScan( scan ) );
 		s.taggedChanged.add( () => this.updateMarkers() );
+		s.seamsTaggedChanged.add( () => this.updateSeamMarkers() );
 		s.selectionChanged.add( () => this.updateMarkers() );
 		s.poseChanged.add( () => this.updatePlacement() );
 		s.progressChanged.add( () => this.updatePlacement() );
@@ -322,6 +336,7 @@ export class Viewer {
 		if ( this.scanPoints ) this.scanPoints.visible = layers.scan;
 		if ( this.cadMesh ) this.cadMesh.visible = layers.cad;
 		if ( this.visiblePoints ) this.visiblePoints.visible = layers.visible;
+		for ( const child of this.seamMarkers.children ) child.visible = child.userData.layer === 'frames' ? layers.frames : layers.points;
 		for ( const group of [ this.cadMarkers, this.robotMarkers ] ) {
 			for ( const child of group.children ) child.visible = child.userData.layer === 'frames' ? layers.frames : layers.points;
 		}
@@ -356,9 +371,15 @@ export class Viewer {
 			}
 			if ( layers.frames ) out.add( 'frames' );
 		}
+		const seams = this.model.seamsTagged?.seams ?? [];
+		if ( seams.some( ( t ) => t.points.length ) ) {
+			if ( layers.points ) out.add( 'seam' );
+			if ( layers.frames ) out.add( 'torch' );
+		}
 		const verdict = this.model.verdict;
 		if ( layers.welds && verdict && ! this.model.showBefore && verdict.points?.length ) {
-			if ( verdict.points.some( ( p ) => ! p.failure ) ) out.add( 'weld' );
+			if ( verdict.points.some( ( p ) => p.correctionMm !== null && p.correctionMm !== undefined ) ) out.add( 'correction' );
+			if ( verdict.points.some( ( p ) => ! p.failure && ( p.correctionMm === null || p.correctionMm === undefined ) ) ) out.add( 'weld' );
 			if ( verdict.points.some( ( p ) => p.failure ) ) out.add( 'failed' );
 		}
 		return out;
@@ -443,6 +464,56 @@ export class Viewer {
 		this.applyLayers();
 	}
 
+	/** The seams the core tagged (CAD frame): a line through each seam's points and a torch
+	 * glyph at each point, a cone whose tip is on the point and whose axis is the tool's z
+	 * (from the torch into the seam): redrawn whenever the seams or their angles change. */
+	updateSeamMarkers() {
+		for ( const child of [ ...this.seamMarkers.children ] ) {
+			this.seamMarkers.remove( child );
+			child.geometry?.dispose();
+		}
+		const seams = this.model.seamsTagged?.seams ?? [];
+		if ( seams.length ) {
+			const size = this.scale();
+			const length = size * 0.035;
+			const cone = new THREE.ConeGeometry( length * 0.18, length, 14 );
+			const torch = new THREE.MeshBasicMaterial( { color: COLORS.torch, depthTest: false, transparent: true, opacity: 0.85 } );
+			const lineMaterial = new THREE.LineBasicMaterial( { color: COLORS.seam, depthTest: false, transparent: true } );
+			const up = new THREE.Vector3( 0, 1, 0 );
+			for ( const seam of seams ) {
+				const path = [];
+				for ( const p of seam.points ) {
+					const z = new THREE.Vector3().fromArray( p.zAxis );
+					const mesh = new THREE.Mesh( cone, torch );
+					// ConeGeometry's tip is at +y * length / 2: turned onto z, moved back along it.
+					mesh.quaternion.setFromUnitVectors( up, z );
+					mesh.position.fromArray( p.point ).addScaledVector( z, - length / 2 );
+					mesh.renderOrder = 14;
+					mesh.userData.layer = 'frames';
+					this.seamMarkers.add( mesh );
+					path.push( ...p.point );
+				}
+				if ( path.length >= 6 ) {
+					const g = new THREE.BufferGeometry();
+					g.setAttribute( 'position', new THREE.Float32BufferAttribute( path, 3 ) );
+					const line = new THREE.Line( g, lineMaterial );
+					line.renderOrder = 13;
+					line.userData.layer = 'points';
+					this.seamMarkers.add( line );
+				}
+			}
+		}
+		this.applyLayers();
+	}
+
+	/** The largest correction the legend's colour scale spans, mm: the settings' limit in
+	 * adapt mode, else twice the local threshold (and at least what the verdict shows). */
+	correctionRangeMm() {
+		const c = this.model.config;
+		const limit = c?.seams?.mode === 'adapt' ? c.seams.max_correction_mm : 2 * ( c?.thresholds?.local_mm ?? 0.25 );
+		return Math.max( 0.05, limit ?? 0.5 );
+	}
+
 	/** The translated weld points of the verdict (robot frame), hidden in the before view. */
 	updateWeldMarkers() {
 		for ( const child of [ ...this.weldMarkers.children ] ) {
@@ -456,8 +527,14 @@ export class Viewer {
 			const material = new THREE.MeshBasicMaterial( { color: COLORS.weld, depthTest: false, transparent: true } );
 			const failed = new THREE.MeshBasicMaterial( { color: COLORS.failed, depthTest: false, transparent: true } );
 			const lines = [];
+			const range = this.correctionRangeMm();
 			for ( const p of verdict.points ) {
-				const s = new THREE.Mesh( sphere, p.failure ? failed : material );
+				let pointMaterial = p.failure ? failed : material;
+				// A followed seam's point found on the real seam: coloured by its correction.
+				if ( ! p.failure && p.correctionMm !== null && p.correctionMm !== undefined ) {
+					pointMaterial = new THREE.MeshBasicMaterial( { color: correctionColor( p.correctionMm, range, new THREE.Color() ), depthTest: false, transparent: true } );
+				}
+				const s = new THREE.Mesh( sphere, pointMaterial );
 				s.position.fromArray( p.weld );
 				s.scale.setScalar( radius );
 				s.renderOrder = 13;
@@ -487,7 +564,7 @@ export class Viewer {
 			this.transform.enabled = false;
 			this.gizmo.visible = false;
 		}
-		this.canvas.style.cursor = tool === 'add' || tool === 'retap' ? 'crosshair' : '';
+		this.canvas.style.cursor = tool === 'add' || tool === 'retap' || tool === 'follow' ? 'crosshair' : '';
 		this.requestRender();
 	}
 
@@ -525,7 +602,7 @@ export class Viewer {
 	 * elsewhere it adds or moves a point when that mode is on, else it clears the selection. */
 	tap( clientX, clientY ) {
 		const ray = this.rayAt( clientX, clientY );
-		const editing = this.model.tool === 'add' || this.model.tool === 'retap';
+		const editing = this.model.tool === 'add' || this.model.tool === 'retap' || this.model.tool === 'follow';
 		this.cadGroup.updateMatrixWorld( true );
 		const hit = this.model.layers.points ? this.raycaster.intersectObjects( this.pickables, false )[ 0 ] : undefined;
 		if ( hit ) {
