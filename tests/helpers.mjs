@@ -17,6 +17,7 @@ export const SAMPLE = join( DIST, 'sample' );
 export const OUTPUT = join( ROOT, 'test-output' );
 export const CLI = join( ROOT, 'target', 'release', 'weldpath' );
 export const CHROMIUM = process.env.CHROMIUM ?? '/usr/bin/chromium';
+const AXE = join( ROOT, 'node_modules', 'axe-core', 'axe.min.js' );
 
 // Runs in every page before its scripts: keeps the page's CSP violations for cspViolations().
 function recordViolations() {
@@ -197,4 +198,114 @@ export function parseXml( xml ) {
 		path: path ? attrs( path[ 1 ] ) : null,
 		points: ( xml.match( /<point\b/g ) ?? [] ).length,
 	};
+}
+
+// The tablet rules (issue 13), shared by the suites that check them.
+
+/** Interactive elements on screen (boxes clipped by the window and their scroll containers):
+ * the smallest size, the smallest gap between two of them, and the offenders; measured with the
+ * side panel scrolled from its top to its end, one screen at a time (then back where it was). */
+export async function measureTargets( page ) {
+	const positions = await page.evaluate( () => {
+		const side = document.getElementById( 'side' );
+		const out = [];
+		for ( let y = 0; y < side.scrollHeight; y += Math.max( 100, side.clientHeight - 60 ) ) out.push( y );
+		return { list: out, was: side.scrollTop };
+	} );
+	const all = { seen: new Set(), smallest: { size: Infinity }, closest: { gap: Infinity } };
+	for ( const y of positions.list ) {
+		await page.evaluate( ( top ) => {
+			document.getElementById( 'side' ).scrollTop = top;
+		}, y );
+		const one = await measureTargetsHere( page );
+		one.names.forEach( ( n ) => all.seen.add( n ) );
+		if ( one.smallest.size < all.smallest.size ) all.smallest = one.smallest;
+		if ( one.closest.gap < all.closest.gap ) all.closest = one.closest;
+	}
+	await page.evaluate( ( top ) => {
+		document.getElementById( 'side' ).scrollTop = top;
+	}, positions.was );
+	return { count: all.seen.size, smallest: all.smallest, closest: all.closest };
+}
+
+/** The same without clipping, as the page stands (every visible control's whole box, also the
+ * parts scrolled out of the panel): right after Register nothing is scrolled out above the
+ * verdict, so even this stricter measure holds. */
+export function measureTargetsWhole( page ) {
+	return measureTargetsHere( page, false );
+}
+
+export function measureTargetsHere( page, clipped = true ) {
+	return page.evaluate( ( clipped ) => {
+		const selector = 'button, input, select, textarea, a[href], [tabindex]:not([tabindex="-1"]), [role=button]';
+		const clip = ( el ) => {
+			let r = el.getBoundingClientRect();
+			let box = { left: r.left, top: r.top, right: r.right, bottom: r.bottom };
+			const cut = ( c ) => {
+				box = { left: Math.max( box.left, c.left ), top: Math.max( box.top, c.top ), right: Math.min( box.right, c.right ), bottom: Math.min( box.bottom, c.bottom ) };
+			};
+			if ( ! clipped ) return box;
+			cut( { left: 0, top: 0, right: innerWidth, bottom: innerHeight } );
+			for ( let p = el.parentElement; p; p = p.parentElement ) {
+				const o = getComputedStyle( p );
+				if ( /(auto|scroll|hidden)/.test( o.overflowY + o.overflowX ) ) cut( p.getBoundingClientRect() );
+			}
+			return box;
+		};
+		const items = [ ...document.querySelectorAll( selector ) ]
+			.filter( ( el ) => el.checkVisibility( { visibilityProperty: true } ) && ! el.closest( '[inert]' ) )
+			.map( ( el ) => ( { el, rect: el.getBoundingClientRect(), box: clip( el ) } ) )
+			.filter( ( { box } ) => box.right - box.left > 0 && box.bottom - box.top > 0 );
+		const name = ( el ) => el.id || el.getAttribute( 'aria-label' ) || el.textContent.trim().slice( 0, 30 ) || el.tagName;
+		let smallest = { size: Infinity };
+		for ( const { el, rect } of items ) {
+			const size = Math.min( rect.width, rect.height );
+			if ( size < smallest.size ) smallest = { size, name: name( el ), width: rect.width, height: rect.height };
+		}
+		let closest = { gap: Infinity };
+		for ( let i = 0; i < items.length; i ++ ) {
+			for ( let j = i + 1; j < items.length; j ++ ) {
+				const a = items[ i ].box;
+				const b = items[ j ].box;
+				const dx = Math.max( 0, b.left - a.right, a.left - b.right );
+				const dy = Math.max( 0, b.top - a.bottom, a.top - b.bottom );
+				const gap = Math.max( dx, dy );
+				if ( gap < closest.gap ) closest = { gap, a: name( items[ i ].el ), b: name( items[ j ].el ) };
+			}
+		}
+		return { names: items.map( ( { el } ) => name( el ) ), smallest, closest };
+	}, clipped );
+}
+
+/** The computed font size of every visible element with text of its own, and of every
+ * control: the smallest, and the verdict's figures (its table cells and the banner). */
+export function measureFonts( page ) {
+	return page.evaluate( () => {
+		const all = [ ...document.querySelectorAll( 'body *' ) ].filter( ( el ) => el.checkVisibility( { visibilityProperty: true } ) );
+		const texty = all.filter( ( el ) => [ ...el.childNodes ].some( ( n ) => n.nodeType === Node.TEXT_NODE && n.textContent.trim() ) || el.matches( 'button, input, select, textarea' ) );
+		let smallest = { size: Infinity };
+		for ( const el of texty ) {
+			const size = parseFloat( getComputedStyle( el ).fontSize );
+			if ( size < smallest.size ) smallest = { size, what: `${el.tagName.toLowerCase()}#${el.id} "${el.textContent.trim().slice( 0, 40 )}"` };
+		}
+		const figures = [ ...document.querySelectorAll( '#verdict tbody td, #verdict-banner, #verdict .big' ) ].filter( ( el ) => el.checkVisibility() && el.textContent.trim() );
+		const verdictFigures = Math.min( ...figures.map( ( el ) => parseFloat( getComputedStyle( el ).fontSize ) ) );
+		return { count: texty.length, smallest, verdictFigures, figureCount: figures.length };
+	} );
+}
+
+/** axe-core in the page (injected from node_modules): the serious and critical violations,
+ * and the lowest text contrast it measured. */
+export async function runAxe( page ) {
+	// Evaluated through the DevTools protocol: the page's Content-Security-Policy (scripts of its
+	// own origin only) stays on, and axe-core needs no copy in dist/.
+	await page.evaluate( readFileSync( AXE, 'utf8' ) );
+	return page.evaluate( async () => {
+		const results = await window.axe.run( document, { resultTypes: [ 'violations', 'passes' ] } );
+		const bad = results.violations.filter( ( v ) => v.impact === 'serious' || v.impact === 'critical' )
+			.map( ( v ) => `${v.id} (${v.impact}): ${v.nodes.slice( 0, 3 ).map( ( n ) => n.target.join( ' ' ) ).join( ', ' )}` );
+		const ratios = results.passes.filter( ( p ) => p.id === 'color-contrast' ).flatMap( ( p ) => p.nodes )
+			.flatMap( ( n ) => n.any.map( ( c ) => c.data?.contrastRatio ) ).filter( Number.isFinite );
+		return { bad, minContrast: Math.min( ...ratios ), contrastNodes: ratios.length, violations: results.violations.map( ( v ) => `${v.id}:${v.impact}` ) };
+	} );
 }

@@ -6,14 +6,19 @@
 // changes nothing; Register is GO with a verdict per seam; the XML is version 2 with the seam
 // and its points, the RAPID module has a PROC per seam, and `weldpath plan` with the saved job
 // writes the same XML byte for byte. The Seams panel is kept as test-output/seams-panel.png.
+// With a seam in the panel the tablet rules hold (48 px targets 8 px apart, 15 px text,
+// axe-core clean); after a reload the seams and the verdict are back with the same bytes; Seam
+// from points, reorder and delete are one undo step each.
 
 import { test, before, after, afterEach } from 'node:test';
 import assert from 'node:assert/strict';
 import { writeFileSync } from 'node:fs';
 import { join } from 'node:path';
-import { openApp, waitForSample, download, runCli, waitForVerdict, SAMPLE, OUTPUT, assertClean } from './helpers.mjs';
+import { openApp, waitForSample, download, runCli, waitForVerdict, closePage, measureTargets, measureTargetsWhole, measureFonts, runAxe, SAMPLE, OUTPUT, assertClean } from './helpers.mjs';
 
 let app;
+/** The files exported after GO, for the reload. */
+let exported = null;
 
 before( async () => {
 	app = await openApp( { touch: true, viewport: { width: 1280, height: 800 } } );
@@ -168,9 +173,71 @@ test( 'issue 14: Register is GO per seam; XML version 2 with the seam, RAPID wit
 	const cli = runCli( { cad: join( SAMPLE, 'tjoint.stl' ), scans: [ join( SAMPLE, 'scan.ply' ) ], job: jobPath } );
 	assert.equal( xml.text, cli.xml, 'the CLI with the saved job writes the browser\'s XML' );
 	assert.equal( rapid.text, cli.rapid );
+	exported = { xml: xml.text, rapid: rapid.text };
 
 	await page.locator( '#seams-section' ).scrollIntoViewIfNeeded();
 	await page.waitForTimeout( 300 );
 	await page.locator( '#seams-section' ).screenshot( { path: join( OUTPUT, 'seams-panel.png' ) } );
 	await page.screenshot( { path: join( OUTPUT, 'seams-go.png' ) } );
+} );
+
+test( 'issue 14: with a seam in the panel every control is 48 x 48 px, 8 px apart, text 15 px; axe-core clean', async () => {
+	const page = app.page;
+	// The whole page's boxes, unclipped, as the panel stands after Register (scrolled to its
+	// top: nothing scrolled out above); then screen by screen, clipped, the panel scrolled.
+	await page.evaluate( () => {
+		document.getElementById( 'side' ).scrollTop = 0;
+	} );
+	const whole = await measureTargetsWhole( page );
+	for ( const name of [ 'follow-edge', 'seam-from-points', 'Name of seam 1', WORK, TRAVEL, 'Roll of seam 1, degrees', 'Move seam 1 up', 'Move seam 1 down', 'Delete seam 1' ] ) {
+		assert.ok( whole.names.includes( name ), `${name} measured` );
+	}
+	assert.ok( whole.smallest.size >= 48 && whole.closest.gap >= 8, JSON.stringify( { ...whole, names: whole.names.length } ) );
+	const targets = await measureTargets( page );
+	const fonts = await measureFonts( page );
+	console.log( `# seams: ${targets.count} controls on screen, smallest ${JSON.stringify( targets.smallest )}, closest ${JSON.stringify( targets.closest )}; smallest font ${JSON.stringify( fonts.smallest )}` );
+	assert.ok( targets.smallest.size >= 48, JSON.stringify( targets.smallest ) );
+	assert.ok( targets.closest.gap >= 8, JSON.stringify( targets.closest ) );
+	assert.ok( fonts.smallest.size >= 15, JSON.stringify( fonts.smallest ) );
+	const axe = await runAxe( page );
+	console.log( `# seams: axe-core violations ${JSON.stringify( axe.violations )}; lowest text contrast ${axe.minContrast}` );
+	assert.deepEqual( axe.bad, [] );
+	assert.ok( axe.minContrast >= 4.5, `contrast ${axe.minContrast}` );
+} );
+
+test( 'issue 14: after a reload the seams and the verdict are back, and the exports are the same bytes', async () => {
+	let page = app.page;
+	await page.evaluate( () => window.weldpath.autosave.idle() );
+	await closePage( app, page );
+	page = await app.newPage();
+	await page.waitForSelector( 'html[data-restored="yes"]', { timeout: 120_000 } );
+	await page.waitForFunction( () => window.weldpath.model.verdict?.restored === true, null, { timeout: 30_000 } );
+	assert.deepEqual( await page.evaluate( () => window.weldpath.model.seams.map( ( s ) => [ s.name, s.torch.work_angle_deg, s.torch.travel_angle_deg ] ) ), [ [ 'bead toe +y', 40, 15 ] ] );
+	await page.waitForFunction( () => window.weldpath.model.seamsTagged?.seams?.length === 1, null, { timeout: 30_000 } );
+	assert.ok( exported, 'the exports of the GO test' );
+	assert.equal( ( await download( page, 'Export XML' ) ).text, exported.xml );
+	assert.equal( ( await download( page, 'Export RAPID' ) ).text, exported.rapid );
+} );
+
+test( 'issue 14: Seam from points, reorder and delete are one undo step each', async () => {
+	const page = app.page;
+	const names = () => page.evaluate( () => window.weldpath.model.seams.map( ( s ) => s.name ) );
+	const clicks = () => page.evaluate( () => window.weldpath.model.clicks.length );
+	const until = ( expected ) => page.waitForFunction( ( e ) => JSON.stringify( window.weldpath.model.seams.map( ( s ) => s.name ) ) === e, JSON.stringify( expected ), { timeout: 10_000 } );
+	await button( 'Seam from points' ).click();
+	await until( [ 'bead toe +y', 'seam 2' ] );
+	assert.equal( await clicks(), 0 );
+	assert.equal( await page.evaluate( () => window.weldpath.model.seams[ 1 ].clicks.length ), 5 );
+	await button( 'Move seam 2 up' ).click();
+	await until( [ 'seam 2', 'bead toe +y' ] );
+	await button( 'Delete seam 1' ).click();
+	await until( [ 'bead toe +y' ] );
+	await button( 'Undo' ).click();
+	await until( [ 'seam 2', 'bead toe +y' ] );
+	await button( 'Undo' ).click();
+	await until( [ 'bead toe +y', 'seam 2' ] );
+	await button( 'Undo' ).click();
+	await until( [ 'bead toe +y' ] );
+	assert.equal( await clicks(), 5 );
+	assert.deepEqual( await names(), [ 'bead toe +y' ] );
 } );
