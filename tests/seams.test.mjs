@@ -8,13 +8,14 @@
 // writes the same XML byte for byte. The Seams panel is kept as test-output/seams-panel.png.
 // With a seam in the panel the tablet rules hold (48 px targets 8 px apart, 15 px text,
 // axe-core clean); after a reload the seams and the verdict are back with the same bytes; Seam
-// from points, reorder and delete are one undo step each.
+// from points, reorder and delete are one undo step each; another part replacing the CAD asks,
+// clears the seams with the points, and Undo brings them back.
 
 import { test, before, after, afterEach } from 'node:test';
 import assert from 'node:assert/strict';
 import { writeFileSync } from 'node:fs';
 import { join } from 'node:path';
-import { openApp, waitForSample, download, runCli, waitForVerdict, closePage, measureTargets, measureTargetsWhole, measureFonts, runAxe, SAMPLE, OUTPUT, assertClean } from './helpers.mjs';
+import { openApp, waitForSample, download, runCli, waitForVerdict, closePage, measureTargets, measureTargetsWhole, measureFonts, runAxe, ROOT, SAMPLE, OUTPUT, assertClean } from './helpers.mjs';
 
 let app;
 /** The files exported after GO, for the reload. */
@@ -240,4 +241,22 @@ test( 'issue 14: Seam from points, reorder and delete are one undo step each', a
 	await until( [ 'bead toe +y' ] );
 	assert.equal( await clicks(), 5 );
 	assert.deepEqual( await names(), [ 'bead toe +y' ] );
+} );
+
+test( 'issue 14: another CAD model asks, clears the seams with the points; Undo brings them back', async () => {
+	const page = app.page;
+	const before = await page.evaluate( () => JSON.stringify( { seams: window.weldpath.model.seams, clicks: window.weldpath.model.clicks } ) );
+	let asked = null;
+	page.once( 'dialog', ( d ) => {
+		asked = d.message();
+		d.accept();
+	} );
+	await page.getByLabel( 'CAD model', { exact: true } ).setInputFiles( join( ROOT, 'crate', 'tests', 'cases', 'no-go', 'tjoint-lean.stl' ) );
+	await page.locator( '#cad-info' ).filter( { hasText: /tjoint-lean\.stl/ } ).waitFor( { timeout: 30_000 } );
+	assert.match( asked, /The 5 weld points tapped and 1 seam on tjoint\.stl are cleared/ );
+	assert.equal( await page.locator( '#seams li' ).count(), 0 );
+	await button( 'Undo' ).click();
+	await page.locator( '#cad-info' ).filter( { hasText: /^tjoint\.stl/ } ).waitFor( { timeout: 30_000 } );
+	await page.waitForFunction( ( b ) => JSON.stringify( { seams: window.weldpath.model.seams, clicks: window.weldpath.model.clicks } ) === b, before, { timeout: 30_000 } );
+	await page.waitForFunction( () => window.weldpath.model.seamsTagged?.seams?.length === 1, null, { timeout: 30_000 } );
 } );

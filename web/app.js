@@ -398,7 +398,7 @@ export class App {
 	 * or redo, with its points. */
 	async openSet( { cad = null, scans = [], job = null }, { ask = true, restoring = null } = {} ) {
 		const m = this.model;
-		const before = { cad: m.cad, scan: m.scan, clicks: m.clicks, selected: m.selected };
+		const before = { cad: m.cad, scan: m.scan, clicks: m.clicks, seams: m.seams, selected: m.selected };
 		let keepPoints = false;
 		const old = { config: m.config };
 		const touched = { config: false, files: false };
@@ -419,11 +419,11 @@ export class App {
 			if ( cad ) {
 				const bytes = await readFile( cad.blob, cad.name, onProgress );
 				const beside = await besideOf( cad );
-				if ( ask && ! restoring && ! parsed && m.clicks.length ) {
+				if ( ask && ! restoring && ! parsed && m.hasPoints ) {
 					// Read aside first: a bad file is said as an error, before anything is asked.
 					const probe = await this.client.probeCad( bytes, cad.name, config.units.cad, beside );
 					keepPoints = Boolean( m.cad ) && ( probe.sha256 === m.cad.sha256 || samePart( probe, m.cad ) );
-					if ( ! keepPoints && ! confirm( Strings.confirmReplaceCad( cad.name, ( m.cad ?? m.scan ).name, m.clicks.length ) ) ) {
+					if ( ! keepPoints && ! confirm( Strings.confirmReplaceCad( cad.name, ( m.cad ?? m.scan ).name, m.clicks.length, m.seams.length ) ) ) {
 						throw new Declined( Strings.keptJob( cad.name ) );
 					}
 				}
@@ -463,17 +463,20 @@ export class App {
 				m.setScan( scanInfo );
 				if ( ! m.cad ) this.retag();
 			}
-			if ( restoring ) m.setClicks( restoring.clicks.slice(), restoring.selected );
+			if ( restoring ) {
+				m.setSeams( ( restoring.seams ?? [] ).slice() );
+				m.setClicks( restoring.clicks.slice(), restoring.selected );
+			}
 			// A file replaced by the user is one undo step (the points as they were with it).
 			const replaced = [];
 			if ( ! parsed && ! restoring && ask ) {
-				const state = ( sources ) => ( { sources, clicks: before.clicks, selected: before.selected } );
-				const now = ( sources ) => ( { sources, clicks: m.clicks.slice(), selected: m.selected } );
-				if ( cadInfo && ( before.cad || before.clicks.length ) && cadInfo.sha256 !== before.cad?.sha256 ) {
+				const state = ( sources ) => ( { sources, clicks: before.clicks, seams: before.seams, selected: before.selected } );
+				const now = ( sources ) => ( { sources, clicks: m.clicks.slice(), seams: m.seams.slice(), selected: m.selected } );
+				if ( cadInfo && ( before.cad || before.clicks.length || before.seams.length ) && cadInfo.sha256 !== before.cad?.sha256 ) {
 					m.history.record( new ReplaceFileCommand( m, 'cad', state( before.cad ? [ before.cad.source ] : [] ), now( [ cadInfo.source ] ) ) );
 					const old = ( before.cad ?? before.scan )?.name;
 					if ( keepPoints ) replaced.push( Strings.sameCadKept( cadInfo.name, old ) );
-					else if ( before.clicks.length ) replaced.push( Strings.replacedCad( cadInfo.name, old ) );
+					else if ( before.clicks.length || before.seams.length ) replaced.push( Strings.replacedCad( cadInfo.name, old ) );
 					else replaced.push( Strings.replacedFile( cadInfo.name, old ) );
 				}
 				if ( scanInfo && before.scan && scanInfo.sha256 !== before.scan.sha256 ) {
@@ -525,7 +528,9 @@ export class App {
 		const sameFile = m.cad && m.cad.sha256 === info.sha256;
 		m.setCad( info );
 		if ( ! keepPoints && ! sameFile ) {
-			// Undoable: openSet records the replacement (ReplaceFileCommand) with these points.
+			// Undoable: openSet records the replacement (ReplaceFileCommand) with these points
+			// and seams (a followed seam's taps are on the part it was followed on).
+			m.setSeams( [] );
 			m.setClicks( [], - 1 );
 		} else {
 			this.retag();
@@ -533,13 +538,14 @@ export class App {
 	}
 
 	/** Puts a replaced file back (undo) or again (redo) with its points: `state` is
-	 * {sources, clicks, selected} (no sources: no CAD model). */
+	 * {sources, clicks, seams, selected} (no sources: no CAD model). */
 	async reopen( kind, state ) {
 		const m = this.model;
 		await this.guard( async () => {
 			if ( kind === 'cad' && state.sources.length === 0 ) {
 				await this.client.clearCad();
 				m.setCad( null );
+				m.setSeams( ( state.seams ?? [] ).slice() );
 				m.setClicks( state.clicks.slice(), state.selected );
 				return;
 			}
@@ -795,7 +801,8 @@ export class App {
 		if ( ! m.scan ) return m.message( Strings.needScan, 'error', 'register' );
 		if ( ! m.hasPoints ) return m.message( Strings.needPoints, 'error', 'register' );
 		if ( m.mode === 'online' ) {
-			if ( m.clicks.length === 0 ) return m.message( Strings.seamsOnline, 'error', 'register' );
+			// Seams follow the CAD's edges and carry its faces: without it they are refused, not dropped.
+			if ( m.seams.length ) return m.message( Strings.seamsOnline, 'error', 'register' );
 			return this.guard( async () => {
 				m.setVerdict( await this.client.planOnline( m.clicks ) );
 				m.setResult( await this.client.result() );

@@ -232,7 +232,7 @@ export class SetThresholdsCommand extends Command {
  * recorded: History.record). Undo reopens the file before with the points as they were, redo
  * the file after; both go through the model's `reopen` hook (app.js), which reads the file
  * again, so they finish later (the page is busy meanwhile). `before` and `after`:
- * {sources: [{blob, name, ...}], clicks, selected}. Its files are not kept in the saved
+ * {sources: [{blob, name, ...}], clicks, seams, selected}. Its files are not kept in the saved
  * history (`transient`): after a reload the history starts after it. */
 export class ReplaceFileCommand extends Command {
 	constructor( model, kind = 'cad', before = null, after = null ) {

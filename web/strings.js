@@ -205,7 +205,7 @@ const en = {
 	seamFollowed: ( name, t ) => `Seam '${name}' follows the edge: ${t.points.length} points over ${t.lengthMm.toFixed( 1 )} mm.`,
 	seamFromPointsDone: ( name, n ) => `Seam '${name}' made of the ${n} tapped points.`,
 	seamsNeedCad: 'Following an edge needs the CAD model: open one first.',
-	seamsOnline: 'Seams need the CAD model: without it, only the weld points are planned.',
+	seamsOnline: 'Seams need the CAD model: open it, or delete the seams to plan the tapped points on the scan.',
 	legendTorch: 'torch along the tool\'s z at each seam point',
 	legendSeam: 'seam on the CAD',
 	legendCorrection: ( mm ) => `real seam point, coloured by its correction: green 0 mm to red ${mm.toFixed( 2 )} mm or more`,
@@ -271,7 +271,11 @@ const en = {
 	openSample: 'Open sample',
 	newJob: 'New job',
 	confirmReplace: 'Replace the open job? Its points and placement are not kept (use "Save job" first to keep them).',
-	confirmReplaceCad: ( name, old, n ) => `Open ${name} as the CAD model? The ${n} weld point${n > 1 ? 's' : ''} tapped on ${old} ${n > 1 ? 'are' : 'is'} cleared (Undo brings ${old} back with ${n > 1 ? 'them' : 'it'}).`,
+	confirmReplaceCad: ( name, old, n, seams = 0 ) => {
+		const what = [ n ? `${n} weld point${n > 1 ? 's' : ''} tapped` : '', seams ? `${seams} seam${seams > 1 ? 's' : ''}` : '' ].filter( Boolean ).join( ' and ' );
+		const many = n + seams > 1;
+		return `Open ${name} as the CAD model? The ${what} on ${old} ${many ? 'are' : 'is'} cleared (Undo brings ${old} back with ${many ? 'them' : 'it'}).`;
+	},
 	confirmReplaceScan: ( name ) => `Open ${name} as the scan? The verdict of the open scan is cleared (Undo brings that scan back; Register again for a verdict).`,
 	keptJob: ( name ) => `${name} was not opened: the open job is as it was.`,
 	replacedCad: ( name, old ) => `Opened ${name}: the points of ${old} were cleared. Undo brings them back.`,

@@ -17,7 +17,8 @@
 //!
 //! Entry points: [`Session::load_cad`], [`Session::add_scan`], [`Session::add_stripe_scan`]
 //! (a stripe image of the structured-light scanner), [`Session::set_config`],
-//! [`Session::tag`], [`Session::compute_visibility`], [`Session::visibility_agreement`],
+//! [`Session::tag`], [`Session::tag_seams`], [`Session::follow_edge`] (a job's seams, issue 14),
+//! [`Session::compute_visibility`], [`Session::visibility_agreement`],
 //! [`Session::register`], [`Session::plan_online`], [`Session::export_xml`],
 //! [`Session::export_rapid`], [`Session::make_job`].
 
