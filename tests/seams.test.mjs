@@ -1,6 +1,7 @@
 // Seams in the browser (issue 14), by touch on a 1280 x 800 screen: on the sample job, Follow
-// edge with two taps on the base plate just beside the +y bead (x = -40 and x = 40, CAD frame,
-// put on screen through the page's own projection) follows the bead's toe (the line y = 11,
+// edge refuses two taps that no seam joins (the top of the web), naming the seam, and changes
+// nothing; two taps on the base plate just beside the +y bead (x = -40 and x = 40, CAD frame,
+// put on screen through the page's own projection) follow the bead's toe (the line y = 11,
 // z = 10 between the plate and the bead's 45° face); the work and travel angles turn the torch
 // glyphs live, each edit undoable, a travel angle out of range is refused naming the field and
 // changes nothing; Register is GO with a verdict per seam; the XML is version 2 with the seam
@@ -83,6 +84,18 @@ test( 'issue 14: Follow edge by two taps follows the bead toe; the angles turn t
 	const page = app.page;
 	await button( 'Follow edge' ).click();
 	assert.equal( await button( 'Follow edge' ).getAttribute( 'aria-pressed' ), 'true' );
+	assert.match( await page.locator( '#step' ).innerText(), /tap the start of the seam/ );
+	// Two taps on the top of the web: its edges are outer ones, no seam joins them. Refused
+	// with the core's reason, and the job stays as it was.
+	const history = await page.evaluate( () => window.weldpath.model.history.undos.length );
+	for ( const x of [ - 40, 40 ] ) {
+		const [ tx, ty ] = await screenOf( page, [ x, 0, 90 ] );
+		await page.touchscreen.tap( tx, ty );
+		await page.waitForTimeout( 150 );
+	}
+	await page.getByRole( 'alert' ).filter( { hasText: /no seam found for 'seam 1'/ } ).waitFor( { timeout: 10_000 } );
+	assert.equal( await page.locator( '#seams li' ).count(), 0 );
+	assert.equal( await page.evaluate( () => window.weldpath.model.history.undos.length ), history );
 	assert.match( await page.locator( '#step' ).innerText(), /tap the start of the seam/ );
 	const [ ax, ay ] = await screenOf( page, [ - 40, 14, 10 ] );
 	await page.touchscreen.tap( ax, ay );
