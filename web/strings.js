@@ -207,7 +207,7 @@ const en = {
 	seamsNeedCad: 'Following an edge needs the CAD model: open one first.',
 	seamsOnline: 'Seams need the CAD model: open it, or delete the seams to plan the tapped points on the scan.',
 	legendTorch: 'torch along the tool\'s z at each seam point',
-	legendSeam: 'seam on the CAD',
+	legendSeam: 'seam line: on the CAD, and after Register the real seam on the scan',
 	legendCorrection: ( mm ) => `real seam point, coloured by its correction: green 0 mm to red ${mm.toFixed( 2 )} mm or more`,
 
 	// why a button is disabled (its tooltip)

@@ -546,6 +546,22 @@ export class Viewer {
 			const segments = new THREE.LineSegments( g, new THREE.LineBasicMaterial( { color: COLORS.weld, depthTest: false, transparent: true } ) );
 			segments.renderOrder = 12;
 			this.weldMarkers.add( segments );
+			// The real seam found on the scan: a line through each followed seam's points.
+			const real = new Map();
+			for ( const p of verdict.points ) {
+				if ( p.failure || p.correctionMm === null || p.correctionMm === undefined ) continue;
+				if ( ! real.has( p.seam ) ) real.set( p.seam, [] );
+				real.get( p.seam ).push( ...p.weld );
+			}
+			const seamMaterial = new THREE.LineBasicMaterial( { color: COLORS.seam, depthTest: false, transparent: true } );
+			for ( const path of real.values() ) {
+				if ( path.length < 6 ) continue;
+				const rg = new THREE.BufferGeometry();
+				rg.setAttribute( 'position', new THREE.Float32BufferAttribute( path, 3 ) );
+				const line = new THREE.Line( rg, seamMaterial );
+				line.renderOrder = 12;
+				this.weldMarkers.add( line );
+			}
 		}
 		this.applyLayers();
 	}

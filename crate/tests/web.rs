@@ -1191,3 +1191,65 @@ async fn issue_14_a_job_of_seams_registers_and_exports_version_2_like_the_core()
         .unwrap();
     assert_eq!(session.export_rapid().unwrap(), rapid);
 }
+
+#[wasm_bindgen_test]
+async fn issue_14_the_verdict_per_seam_names_the_seam_the_scanner_did_not_see() {
+    let _t = timed("issue_14_the_verdict_per_seam_names_the_seam_the_scanner_did_not_see");
+    let s = sample();
+    // The -y bead's toe, tapped from the -y side: the sample scanner looks from +y and never
+    // sees it.
+    let from_minus_y = |x: f64| {
+        let origin = glam::DVec3::new(x, -300.0, 300.0);
+        let aim = glam::DVec3::new(x, -14.0, 10.0);
+        weldpath::job::Click {
+            origin: origin.to_array(),
+            direction: (aim - origin).normalize().to_array(),
+        }
+    };
+    let hidden = weldpath::job::SeamSpec {
+        name: "bead toe -y".into(),
+        clicks: Vec::new(),
+        follow: Some([from_minus_y(-40.0), from_minus_y(40.0)]),
+        torch: weldpath::seam::TorchAngles::default(),
+    };
+    let seams = vec![root_seam(), hidden];
+    let session = loaded(&s);
+    breathe().await;
+    session
+        .compute_visibility_cpu(view(&s.job), &identity())
+        .unwrap();
+    breathe().await;
+    let on_step = Function::new_with_args("p", "return true;");
+    let promise = session
+        .register(seams_js(&seams), &identity(), on_step)
+        .unwrap();
+    let verdict = JsFuture::from(promise).await.unwrap();
+    assert_eq!(get(&verdict, "verdict").as_string().unwrap(), "NO-GO");
+    let per_seam = js_sys::Array::from(&get(&verdict, "seams"));
+    let failed = |k: u32| -> Vec<String> {
+        serde_wasm_bindgen::from_value(get(&per_seam.get(k), "failed")).unwrap()
+    };
+    // The hidden seam: NO-GO, every one of its points named with what to scan.
+    assert_eq!(get(&per_seam.get(1), "go").as_bool(), Some(false));
+    let hidden_failed = failed(1);
+    assert_eq!(hidden_failed.len(), 17, "{hidden_failed:?}");
+    for (k, f) in hidden_failed.iter().enumerate() {
+        assert!(
+            f.starts_with(&format!("seam 2, point {}:", k + 1)) && f.contains("scan the seam"),
+            "{f}"
+        );
+    }
+    assert!(get(&per_seam.get(1), "maxCorrectionMm").is_null());
+    // The seen seam has no failure of its own; it is GO unless a check of the whole part fails.
+    assert!(failed(0).is_empty(), "{:?}", failed(0));
+    let checks = js_sys::Array::from(&get(&verdict, "checks"));
+    let whole_part = checks.iter().any(|c| {
+        !matches!(
+            get(&c, "check").as_string().as_deref(),
+            Some("seam_not_seen" | "seam_off" | "point_not_moved")
+        )
+    });
+    assert_eq!(get(&per_seam.get(0), "go").as_bool(), Some(!whole_part));
+    let e = message(session.export_xml().unwrap_err());
+    assert!(e.contains("seam 2, point 1:"), "{e}");
+}
