@@ -155,6 +155,9 @@ test( 'after a reload the verdict is back with the job (issue 12), which is the 
 	assert.equal( await button( 'Export XML' ).isEnabled(), true, 'export without registering again' );
 	assert.equal( ( await download( page, 'Export XML' ) ).text, xml );
 	await button( 'Register' ).click();
+	// The restored GO stands until visibility is computed again: wait for the new verdict, not
+	// that one (waitForVerdict alone could read the panel while it is being cleared).
+	await page.waitForFunction( () => window.weldpath.model.verdict !== null && ! window.weldpath.model.verdict.restored, null, { timeout: 180_000 } );
 	assert.match( await waitForVerdict( page ), /^GO\b/ );
 	assert.equal( ( await download( page, 'Export XML' ) ).text, xml );
 } );
