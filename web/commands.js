@@ -232,7 +232,7 @@ export class SetThresholdsCommand extends Command {
  * recorded: History.record). Undo reopens the file before with the points as they were, redo
  * the file after; both go through the model's `reopen` hook (app.js), which reads the file
  * again, so they finish later (the page is busy meanwhile). `before` and `after`:
- * {sources: [{blob, name, ...}], clicks, selected}. Its files are not kept in the saved
+ * {sources: [{blob, name, ...}], clicks, seams, selected}. Its files are not kept in the saved
  * history (`transient`): after a reload the history starts after it. */
 export class ReplaceFileCommand extends Command {
 	constructor( model, kind = 'cad', before = null, after = null ) {
@@ -260,9 +260,43 @@ export class ReplaceFileCommand extends Command {
 	}
 }
 
+/** Replaces the job's seams (add, rename, delete, reorder, torch angles: one undo step each;
+ * `name` says which). With `clicks`, the tapped points too (a seam made of them). */
+export class SetSeamsCommand extends Command {
+	constructor( model, seams = [], name = 'Edit seams', clicks = null ) {
+		super( model, 'SetSeamsCommand', name );
+		this.seams = seams;
+		this.old = model.seams.slice();
+		this.clicks = clicks;
+		this.oldClicks = clicks ? model.clicks.slice() : null;
+	}
+
+	execute() {
+		this.model.setSeams( this.seams.slice() );
+		if ( this.clicks ) this.model.setClicks( this.clicks.slice(), this.clicks.length - 1 );
+	}
+
+	undo() {
+		this.model.setSeams( this.old.slice() );
+		if ( this.oldClicks ) this.model.setClicks( this.oldClicks.slice(), this.oldClicks.length - 1 );
+	}
+
+	toJSON() {
+		return { ...super.toJSON(), seams: this.seams, old: this.old, clicks: this.clicks, oldClicks: this.oldClicks };
+	}
+
+	fromJSON( json ) {
+		this.name = json.name ?? this.name;
+		this.seams = json.seams;
+		this.old = json.old;
+		this.clicks = json.clicks ?? null;
+		this.oldClicks = json.oldClicks ?? null;
+	}
+}
+
 export const Commands = {
 	AddPointCommand, RemovePointCommand, MovePointCommand, ReplacePointCommand, SetPointsCommand, SetPoseCommand,
-	SetThresholdsCommand,
+	SetThresholdsCommand, SetSeamsCommand,
 };
 
 /** A command from its JSON (for a stored history). */

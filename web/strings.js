@@ -176,6 +176,40 @@ const en = {
 	stepBusyRegister: 'Registering the part to the scan…',
 	stepReadOnly: 'Read-only: this job is being edited in another tab.',
 
+	// seams (issue 14): the Seams panel
+	seamsHeading: 'Seams',
+	followEdge: 'Follow edge',
+	seamFromPoints: 'Seam from points',
+	noSeams: 'No seams: the weld points are the path. Press Follow edge and tap a seam\'s start and end on the CAD, or tap points and press Seam from points.',
+	seamsWithPoints: ( n ) => `The ${n} weld point${n === 1 ? '' : 's'} of the list are welded last, as a tapped seam.`,
+	seamName: ( k ) => `Name of seam ${k + 1}`,
+	seamUp: ( k ) => `Move seam ${k + 1} up`,
+	seamDown: ( k ) => `Move seam ${k + 1} down`,
+	seamDelete: ( k ) => `Delete seam ${k + 1}`,
+	seamUpText: 'Up',
+	seamDownText: 'Down',
+	seamDeleteText: 'Delete',
+	seamWork: 'Work °',
+	seamTravel: 'Travel °',
+	seamRoll: 'Roll °',
+	seamWorkName: ( k ) => `Work angle of seam ${k + 1}, degrees (empty: the bisector)`,
+	seamTravelName: ( k ) => `Travel angle of seam ${k + 1}, degrees (positive push, negative drag)`,
+	seamRollName: ( k ) => `Roll of seam ${k + 1}, degrees`,
+	seamBisector: 'bisector',
+	seamInfo: ( t ) => t ? `${t.kind === 'followed' ? 'followed edge' : 'tapped'}: ${t.points.length} points, ${t.lengthMm.toFixed( 1 )} mm` : 'not tagged',
+	seamVerdict: ( v ) => v.go ? `GO${v.maxCorrectionMm !== null && v.maxCorrectionMm !== undefined ? `: moved at most ${v.maxCorrectionMm.toFixed( 3 )} mm onto the real seam` : ''}` : `NO-GO${v.failed.length ? `: ${v.failed.join( '; ' )}` : ': the part\'s checks failed'}`,
+	seamDefaultName: ( k ) => `seam ${k}`,
+	stepFollowStart: 'Follow edge: tap the start of the seam on the CAD (where its two faces meet). Esc cancels.',
+	stepFollowEnd: 'Follow edge: now tap the end of the seam. Esc cancels.',
+	seamStartTapped: 'Start tapped: now tap the end of the seam.',
+	seamFollowed: ( name, t ) => `Seam '${name}' follows the edge: ${t.points.length} points over ${t.lengthMm.toFixed( 1 )} mm.`,
+	seamFromPointsDone: ( name, n ) => `Seam '${name}' made of the ${n} tapped points.`,
+	seamsNeedCad: 'Following an edge needs the CAD model: open one first.',
+	seamsOnline: 'Seams need the CAD model: open it, or delete the seams to plan the tapped points on the scan.',
+	legendTorch: 'torch along the tool\'s z at each seam point',
+	legendSeam: 'seam line: on the CAD, and after Register the real seam on the scan',
+	legendCorrection: ( mm ) => `real seam point, coloured by its correction: green 0 mm to red ${mm.toFixed( 2 )} mm or more`,
+
 	// why a button is disabled (its tooltip)
 	whyNeedFiles: 'Open a CAD model or a scan first.',
 	whyNeedCad: 'Open a CAD model first.',
@@ -237,7 +271,11 @@ const en = {
 	openSample: 'Open sample',
 	newJob: 'New job',
 	confirmReplace: 'Replace the open job? Its points and placement are not kept (use "Save job" first to keep them).',
-	confirmReplaceCad: ( name, old, n ) => `Open ${name} as the CAD model? The ${n} weld point${n > 1 ? 's' : ''} tapped on ${old} ${n > 1 ? 'are' : 'is'} cleared (Undo brings ${old} back with ${n > 1 ? 'them' : 'it'}).`,
+	confirmReplaceCad: ( name, old, n, seams = 0 ) => {
+		const what = [ n ? `${n} weld point${n > 1 ? 's' : ''} tapped` : '', seams ? `${seams} seam${seams > 1 ? 's' : ''}` : '' ].filter( Boolean ).join( ' and ' );
+		const many = n + seams > 1;
+		return `Open ${name} as the CAD model? The ${what} on ${old} ${many ? 'are' : 'is'} cleared (Undo brings ${old} back with ${many ? 'them' : 'it'}).`;
+	},
 	confirmReplaceScan: ( name ) => `Open ${name} as the scan? The verdict of the open scan is cleared (Undo brings that scan back; Register again for a verdict).`,
 	keptJob: ( name ) => `${name} was not opened: the open job is as it was.`,
 	replacedCad: ( name, old ) => `Opened ${name}: the points of ${old} were cleared. Undo brings them back.`,
