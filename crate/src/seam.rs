@@ -728,7 +728,16 @@ pub fn fit_real_seam(
     radius_mm: f64,
 ) -> std::result::Result<RealSeamPoint, SeamFitFailure> {
     let p = expected.point;
-    let mut near = scan.index.within(p.as_vec3(), radius_mm as f32);
+    // In the k-d tree's order (deterministic for a scan): sorting thousands of indices per
+    // point would cost more than the fit.
+    // On a dense scan the neighbourhood shrinks to hold about MAX_FIT_POINTS (down to half the
+    // radius): as many points fit the planes as well, and the query costs with its points.
+    let dense_mm = (MAX_FIT_POINTS as f64 * scan.spacing_mm.powi(2) / std::f64::consts::PI).sqrt();
+    let radius_mm = radius_mm.min(dense_mm.max(0.5 * radius_mm));
+    let mut near: Vec<usize> = scan
+        .index
+        .within_unordered(p.as_vec3(), radius_mm as f32)
+        .collect();
     // A dense scan gives thousands of points in the neighbourhood; a plane needs far fewer.
     // Every k-th is kept (deterministic), and the support expected scales with it.
     let all = near.len().max(1);
