@@ -139,6 +139,41 @@ pub(super) fn by_column(peaks: Vec<Peak>, w: usize) -> (Vec<Peak>, Vec<u32>) {
     (sorted, start)
 }
 
+/// A centre whose fitted width is under this fraction of its column neighbours' (the
+/// narrower of the two next to it, within 1.5 spacings) is a stripe's tail cut by a
+/// silhouette: its centre is biased towards the edge.
+const NARROW_FRACTION: f32 = 0.75;
+
+/// Marks as not whole the centres much narrower than their column neighbours
+/// ([`NARROW_FRACTION`]). `start` is each column's first centre ([`by_column`]).
+pub(super) fn mark_narrow(peaks: &mut [Peak], start: &[u32], spacing_px: f64) {
+    let w = start.len().saturating_sub(1);
+    let mut narrow = Vec::new();
+    for c in 0..w {
+        let (lo, hi) = (start[c] as usize, start[c + 1] as usize);
+        for i in lo..hi {
+            let p = &peaks[i];
+            let near = |j: usize| {
+                let q = &peaks[j];
+                ((q.row - p.row).abs() <= 1.5 * spacing_px).then_some(q.sigma)
+            };
+            let above = (i > lo).then(|| near(i - 1)).flatten();
+            let below = (i + 1 < hi).then(|| near(i + 1)).flatten();
+            let reference = match (above, below) {
+                (Some(a), Some(b)) => a.min(b),
+                (Some(x), None) | (None, Some(x)) => x,
+                (None, None) => continue,
+            };
+            if p.sigma < NARROW_FRACTION * reference {
+                narrow.push(i);
+            }
+        }
+    }
+    for i in narrow {
+        peaks[i].whole = false;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -213,5 +248,30 @@ mod tests {
         assert_eq!(start, vec![0, 1, 3, 3]);
         let rows: Vec<(u32, f64)> = sorted.iter().map(|p| (p.column, p.row)).collect();
         assert_eq!(rows, vec![(0, 5.0), (1, 3.0), (1, 9.0)]);
+    }
+
+    #[test]
+    fn a_centre_much_narrower_than_its_neighbours_is_not_whole() {
+        // Issue 12: the tail of a stripe cut by a silhouette is narrow and gives no point.
+        let peak = |row, sigma| Peak {
+            column: 0,
+            row,
+            amplitude: 0.5,
+            sigma,
+            whole: true,
+        };
+        let mut peaks = vec![
+            peak(10.0, 0.9),
+            peak(16.0, 0.6),
+            peak(22.0, 0.9),
+            peak(28.0, 0.8),
+        ];
+        mark_narrow(&mut peaks, &[0, 4], 6.0);
+        let whole: Vec<bool> = peaks.iter().map(|p| p.whole).collect();
+        assert_eq!(whole, vec![true, false, true, true]);
+        // Neighbours farther than 1.5 spacings say nothing.
+        let mut peaks = vec![peak(10.0, 0.9), peak(30.0, 0.6)];
+        mark_narrow(&mut peaks, &[0, 2], 6.0);
+        assert!(peaks.iter().all(|p| p.whole));
     }
 }

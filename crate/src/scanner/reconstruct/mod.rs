@@ -10,16 +10,19 @@
 //!    parabola's curvature gives the stripe's width. The pixels two rows away must keep at
 //!    least half of what that Gaussian predicts there, or the centre gives no point (a stripe
 //!    cut by a silhouette, a shadow's edge or a sharp fold is off by up to a pixel); it still
-//!    counts in the order of the stripes of its column.
+//!    counts in the order of the stripes of its column. So does a centre under 3/4 of the
+//!    width of its column neighbours: the tail of a stripe cut by a silhouette (issue 12).
 //! 2. **Segments** (`segments.rs`). Centres in neighbouring columns are linked when each is the other's
 //!    nearest, their rows differ by at most [`Detection::max_step_px`] and the step departs at
 //!    most [`Detection::max_bend_px`] from the stripe's own trend over the last two columns (a
 //!    stripe is continuous across a fold of the surface; it jumps at an occlusion). A link
 //!    that bends more than [`Detection::max_join_bend_px`] or changes height by more than
 //!    [`Detection::max_join_brightness`] is *weak*: a fold, or a stripe of a far surface
-//!    appearing just where one of a near surface ends. Segments are the chains of strong
-//!    links; a chain counts when it and the chains weakly linked to it have at least
-//!    [`Detection::min_segment_px`] centres.
+//!    appearing just where one of a near surface ends. A strong link is cut where the
+//!    stripe's width steps while a neighbour in the column jumps or ends: a depth edge, where a
+//!    stripe of one surface meets one of another end to end (issue 12). Segments are the
+//!    chains of strong links; a chain counts when it and the chains weakly linked to it have
+//!    at least [`Detection::min_segment_px`] centres.
 //! 3. **Adjacency** (`adjacency.rs`). Within a column, successive centres on one continuous surface are
 //!    successive stripes (index down by one per centre downwards). A gap counts only when it is
 //!    regular: within [`Detection::max_gap_ratio`] of the gap just above or below it, or
@@ -79,12 +82,12 @@ use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 
 use adjacency::{stack_columns, weak_edges};
-use centres::{by_column, detect};
+use centres::{by_column, detect, mark_narrow};
 use indices::index_segments;
 pub use indices::Unindexed;
 pub(crate) use points::mesh_stripes;
 use points::{disputed, mesh_grid, points, Points};
-use segments::{link_columns, segments_of};
+use segments::{cut_at_depth_edges, link_columns, segments_of};
 use verify::unindex_contradicted;
 
 /// "None" in the `u32` indices of this module.
@@ -232,6 +235,9 @@ pub struct Stats {
     pub centres: usize,
     /// Segments (chains of strong links; see the module's step 2).
     pub segments: usize,
+    /// Strong links cut where a stripe crosses a depth edge (step 2: its width steps where a
+    /// neighbour in the column jumps).
+    pub depth_edge_cuts: usize,
     /// Segments recognised as the reference stripe.
     pub reference_segments: usize,
     /// Segments with an index.
@@ -424,13 +430,16 @@ pub fn reconstruct(
         Pixels::Gray16(p) => detect(p, w, h, 1.0 / 65535.0, contrast, radius),
         Pixels::Float(p) => detect(p, w, h, 1.0, contrast, radius),
     };
-    let (peaks, column_start) = by_column(peaks, w);
-    let (links, weak) = link_columns(&peaks, &column_start, w, det);
+    let (mut peaks, column_start) = by_column(peaks, w);
+    mark_narrow(&mut peaks, &column_start, spacing);
+    let (mut links, weak) = link_columns(&peaks, &column_start, w, det);
+    let depth_edge_cuts = cut_at_depth_edges(&peaks, &column_start, &mut links, det);
     let (peak_segment, mut segments) = segments_of(&peaks, &column_start, &links, &weak, w, det);
     let mut adjacency = stack_columns(&peaks, &column_start, &peak_segment, segments.len(), w, det);
     let mut stats = Stats {
         centres: peaks.len(),
         segments: segments.len(),
+        depth_edge_cuts,
         ..Stats::default()
     };
     for (s, r) in segments.iter_mut().zip(&adjacency.reference) {

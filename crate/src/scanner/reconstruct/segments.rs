@@ -86,6 +86,102 @@ pub(super) fn link_columns(
     (next, weak)
 }
 
+/// A stripe whose width (the mean of three centres on either side of a link) changes by more
+/// than this ratio from one column to the next, where a neighbour in the column jumps,
+/// crosses a depth edge (see [`cut_at_depth_edges`]).
+const WIDTH_STEP: f64 = 1.3;
+
+/// Centres on either side of a link whose widths are averaged for [`WIDTH_STEP`].
+const WIDTH_CENTRES: usize = 3;
+
+/// Step 2 continued: cuts the strong links where a stripe crosses a depth edge (issue 12). A
+/// stripe of one surface may meet a stripe of another, farther one end to end at nearly the
+/// same row (the block's silhouette over the table, a pocket's rim): one chain, two stripe
+/// indices. There the stripe's width steps (the two surfaces face the projector differently:
+/// the mean width of [`WIDTH_CENTRES`] centres either side changes by more than
+/// [`WIDTH_STEP`], the link being where it changes most), and a neighbour in the column jumps
+/// by more than [`Detection::max_step_px`] or ends within a column of the link. At a fold of
+/// one surface the neighbours run on. Returns the links cut.
+pub(super) fn cut_at_depth_edges(
+    peaks: &[Peak],
+    start: &[u32],
+    next: &mut [u32],
+    det: &Detection,
+) -> usize {
+    let mut prev = vec![NONE; next.len()];
+    for (i, &j) in next.iter().enumerate() {
+        if j != NONE {
+            prev[j as usize] = i as u32;
+        }
+    }
+    // The mean width of the centres from `i` on along `towards`.
+    let mean = |towards: &[u32], i: usize| {
+        let (mut sum, mut k, mut j) = (0.0f64, 0, i as u32);
+        while j != NONE && k < WIDTH_CENTRES {
+            sum += peaks[j as usize].sigma as f64;
+            k += 1;
+            j = towards[j as usize];
+        }
+        (k == WIDTH_CENTRES).then(|| sum / k as f64)
+    };
+    let ratio: Vec<f64> = (0..next.len())
+        .map(|a| {
+            let b = next[a];
+            if b == NONE {
+                return 0.0;
+            }
+            match (mean(&prev, a), mean(next, b as usize)) {
+                (Some(x), Some(y)) if x > 0.0 && y > 0.0 => x.max(y) / x.min(y),
+                _ => 0.0,
+            }
+        })
+        .collect();
+    let in_column = |i: usize, c: u32| {
+        let c = c as usize;
+        (start[c] as usize..start[c + 1] as usize).contains(&i)
+    };
+    // Across the link x -> y, the centre above (or below: `side` -1 or +1) jumps or ends.
+    let neighbour_jumps = |x: usize, y: usize, side: isize| {
+        let (cx, cy) = (peaks[x].column, peaks[y].column);
+        let u = x.checked_add_signed(side).filter(|&u| in_column(u, cx));
+        let v = y.checked_add_signed(side).filter(|&v| in_column(v, cy));
+        match (u, v) {
+            (Some(u), Some(v)) => (peaks[v].row - peaks[u].row).abs() > det.max_step_px,
+            (Some(_), None) | (None, Some(_)) => true,
+            (None, None) => false,
+        }
+    };
+    let mut cut = Vec::new();
+    for a in 0..next.len() {
+        let r = ratio[a];
+        if r <= WIDTH_STEP {
+            continue;
+        }
+        let (p, b) = (prev[a], next[a] as usize);
+        let before = if p != NONE { ratio[p as usize] } else { 0.0 };
+        if r < before || r <= ratio[b] {
+            continue;
+        }
+        let mut links = vec![(a, b)];
+        if p != NONE {
+            links.push((p as usize, a));
+        }
+        if next[b] != NONE {
+            links.push((b, next[b] as usize));
+        }
+        let edge = links
+            .iter()
+            .any(|&(x, y)| neighbour_jumps(x, y, -1) || neighbour_jumps(x, y, 1));
+        if edge {
+            cut.push(a);
+        }
+    }
+    for &a in &cut {
+        next[a] = NONE;
+    }
+    cut.len()
+}
+
 /// The length of the strong chain of every centre, and each centre's predecessor.
 fn chains(next: &[u32]) -> (Vec<u32>, Vec<u32>) {
     let n = next.len();
@@ -234,5 +330,46 @@ mod tests {
         assert_eq!(spans, vec![(0, 9, 10), (0, 4, 5), (5, 9, 5)]);
         assert_eq!(&segment[12..18], &[0, 1, NONE, 0, 2, NONE]);
         assert!(segment.iter().skip(2).step_by(3).all(|&s| s == NONE));
+    }
+
+    /// Twelve columns, three stripes: up to column 5 rows 10, 20, 30 of width 0.9; from column
+    /// 6 the middle one runs on at row 20 but 1.4 wide, and the others `jump` rows away.
+    fn depth_edge(jump: f64) -> (Vec<Peak>, Vec<u32>) {
+        let mut peaks = Vec::new();
+        for c in 0..12u32 {
+            let after = c >= 6;
+            let sigma = if after { 1.4 } else { 0.9 };
+            let shift = if after { jump } else { 0.0 };
+            for row in [10.0 - shift, 20.0, 30.0 + shift] {
+                peaks.push(Peak {
+                    column: c,
+                    row,
+                    amplitude: 0.5,
+                    sigma,
+                    whole: true,
+                });
+            }
+        }
+        by_column(peaks, 12)
+    }
+
+    #[test]
+    fn a_stripe_running_on_across_a_depth_edge_is_cut_there() {
+        // Issue 12: the neighbours jump 4 px at column 6 and the middle stripe's width steps
+        // there: a stripe of another surface met end to end. Only that link (column 5, centre
+        // 16, to column 6) is cut.
+        let det = Detection::default();
+        let (peaks, start) = depth_edge(4.0);
+        let (mut next, _) = link_columns(&peaks, &start, 12, &det);
+        assert_eq!(next[16], 19);
+        assert_eq!(cut_at_depth_edges(&peaks, &start, &mut next, &det), 1);
+        assert_eq!(next[16], NONE);
+        assert_eq!(next[13], 16);
+        assert_eq!(next[19], 22);
+        // A fold: the widths step the same way but the neighbours run on; nothing is cut.
+        let (peaks, start) = depth_edge(0.0);
+        let (mut next, _) = link_columns(&peaks, &start, 12, &det);
+        assert_eq!(cut_at_depth_edges(&peaks, &start, &mut next, &det), 0);
+        assert!(next.iter().filter(|&&n| n != NONE).count() == 33);
     }
 }
