@@ -619,6 +619,28 @@ fn a_run_contradicted_by_an_edge_is_left_unindexed() {
     assert!(f.far <= 130, "{f:?}");
 }
 
+/// Issue 12: on the same block on the table, the remaining wrong points (122 beyond 1 mm, up to
+/// 3.8 mm) were whole segments running end to end from a stripe of the block onto another
+/// stripe of the table behind (a depth edge crossing the stripes at the row a stripe goes on)
+/// and the narrow tails of stripes cut by the block's silhouette. The links where the
+/// stripe's width steps while a neighbour jumps are cut, the narrow tails give no point: 14
+/// points beyond 1 mm are left, RMS 0.077 -> 0.049 mm, coverage 98.3 -> 98.8 %.
+#[test]
+fn a_stripe_running_on_across_a_depth_edge_is_cut_there() {
+    let c = scanner::sample_calibration();
+    let Some(mesh) = scene(40.0, &[("featuretype.STL", 0.0, 0.0, 20.0)]) else {
+        return;
+    };
+    let sim = scanner::simulate(&mesh, &c, &DAffine3::IDENTITY, &ImageModel::realistic(), 7);
+    let rec = scanner::reconstruct(&sim.image, &c, &DAffine3::IDENTITY, "x.png").unwrap();
+    let f = figures(&mesh, &Surface::new(&mesh), &c, &rec);
+    assert!(rec.stats.depth_edge_cuts > 0, "{:?}", rec.stats);
+    assert!(f.far <= 20, "{f:?}");
+    assert!(f.max_mm <= 3.0, "{f:?}");
+    assert!(f.rms_mm <= 0.055, "{f:?}");
+    assert!(f.coverage >= 0.985, "{f:?}");
+}
+
 /// Issue 12, bad input: an image whose stripes cannot be tied to the reference says where and
 /// why. An angled block on a table at 25 degrees, turned 20: the reference candidates of the
 /// one group imply different numbers and no clean cut separates them.
