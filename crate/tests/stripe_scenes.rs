@@ -587,7 +587,13 @@ fn a_block_on_a_table_gives_the_table_and_the_block() {
             "{model:?}: {f:?}, {block_points} of {block_truth} on the block; {score:?}; {:?}",
             rec.stats
         );
-        assert!(rec.stats.split_links > 0, "{:?}", rec.stats);
+        // The wrong link was a stripe running on from the block onto the table: now cut at
+        // the depth edge (step 2) before the groups are built, or else split (step 4).
+        assert!(
+            rec.stats.split_links + rec.stats.depth_edge_cuts > 0,
+            "{:?}",
+            rec.stats
+        );
         assert_eq!(score.wrong_segments, 0, "{score:?}");
         assert!(f.coverage >= 0.98, "{f:?}");
         assert!(block_truth > 5_000, "{block_truth}");
@@ -603,7 +609,8 @@ fn a_block_on_a_table_gives_the_table_and_the_block() {
 /// a run of segments was tied to the reference through two stripes stacked across two hidden
 /// ones and came out two stripes off, 2 to 4 mm from the surface; a weak link contradicts its
 /// indices, and the run is now left unindexed (RMS 0.096 mm before, under 0.08 now; the
-/// coverage stays).
+/// coverage stays). Since the depth-edge cut of step 2 that run is split off before the
+/// groups are built (a weak link no longer contradicts it), so either counts.
 #[test]
 fn a_run_contradicted_by_an_edge_is_left_unindexed() {
     let c = scanner::sample_calibration();
@@ -613,7 +620,11 @@ fn a_run_contradicted_by_an_edge_is_left_unindexed() {
     let sim = scanner::simulate(&mesh, &c, &DAffine3::IDENTITY, &ImageModel::realistic(), 7);
     let f = check("block on the table", &mesh, &c, &sim.image);
     let rec = scanner::reconstruct(&sim.image, &c, &DAffine3::IDENTITY, "x.png").unwrap();
-    assert!(rec.stats.contradicted_segments > 0, "{:?}", rec.stats);
+    assert!(
+        rec.stats.contradicted_segments + rec.stats.depth_edge_cuts > 0,
+        "{:?}",
+        rec.stats
+    );
     assert!(f.rms_mm <= 0.08, "{f:?}");
     assert!(f.coverage >= 0.98, "{f:?}");
     assert!(f.far <= 130, "{f:?}");
@@ -642,16 +653,18 @@ fn a_stripe_running_on_across_a_depth_edge_is_cut_there() {
 }
 
 /// Issue 12, bad input: an image whose stripes cannot be tied to the reference says where and
-/// why. An angled block on a table at 25 degrees, turned 20: the reference candidates of the
-/// one group imply different numbers and no clean cut separates them.
+/// why. The block on the steep table (55 degrees) in the simulator's realistic image: the
+/// reference candidates of the one group imply different numbers and no clean cut separates
+/// them. (The angled block on a table at 25 degrees, this test's case before, is now indexed:
+/// see the next test.)
 #[test]
 fn stripes_that_cannot_be_tied_to_the_reference_name_their_region_and_why() {
     let c = scanner::sample_calibration();
     let pose = DAffine3::IDENTITY;
-    let Some(mesh) = scene(25.0, &[("angle_block.STL", 0.0, 0.0, 20.0)]) else {
+    let Some(mesh) = scene(55.0, &[("featuretype.STL", 10.0, -20.0, 0.0)]) else {
         return;
     };
-    let sim = scanner::simulate(&mesh, &c, &pose, &ImageModel::ideal(), 3);
+    let sim = scanner::simulate(&mesh, &c, &pose, &ImageModel::realistic(), 8);
     let rec = scanner::reconstruct(&sim.image, &c, &pose, "cell-2/shot.png").unwrap();
     let region = rec.stats.largest_unindexed.expect("a group left unindexed");
     assert_eq!(region.why, scanner::Unindexed::DisagreeingReferences);
@@ -671,4 +684,30 @@ fn stripes_that_cannot_be_tied_to_the_reference_name_their_region_and_why() {
             && e.ends_with("cell-2/shot.png"),
         "{e}"
     );
+}
+
+/// Issue 12: an angled block on a table at 25 degrees, turned 20 (the simulator's ideal image)
+/// was one group whose reference candidates disagreed and was left unindexed whole. A stripe
+/// ran on from the block onto the table at a depth edge; cut there, everything is indexed
+/// right.
+#[test]
+fn an_angled_block_on_a_table_is_indexed_once_the_depth_edge_is_cut() {
+    let c = scanner::sample_calibration();
+    let pose = DAffine3::IDENTITY;
+    let Some(mesh) = scene(25.0, &[("angle_block.STL", 0.0, 0.0, 20.0)]) else {
+        return;
+    };
+    let sim = scanner::simulate(&mesh, &c, &pose, &ImageModel::ideal(), 3);
+    let rec = scanner::reconstruct(&sim.image, &c, &pose, "x.png").unwrap();
+    let f = figures(&mesh, &Surface::new(&mesh), &c, &rec);
+    assert!(rec.stats.depth_edge_cuts > 0, "{:?}", rec.stats);
+    assert_eq!(
+        rec.stats.groups_with_disagreeing_references, 0,
+        "{:?}",
+        rec.stats
+    );
+    assert!(f.reachable > 100_000, "{f:?}");
+    assert!(f.coverage >= 0.99, "{f:?}");
+    assert!(f.max_mm <= 0.5, "{f:?}");
+    assert!(f.rms_mm <= 0.01, "{f:?}");
 }
