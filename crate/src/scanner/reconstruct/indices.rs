@@ -190,35 +190,51 @@ fn tree_side(
 /// apart. In rounds, strongest agreement first, each group joining at most once per round (its
 /// votes change when it grows), until nothing changes.
 fn merge_unanimous(sets: &mut OffsetSets, weak: &[Edge], min_votes: u64) {
-    use std::collections::HashMap;
+    // The edges still between two groups (an edge within one group stays within it), and
+    // this round's ballots: (root a, root b, offset label(b) - label(a), weight) with a < b.
+    let mut active: Vec<Edge> = weak.to_vec();
+    let mut ballots: Vec<(u32, u32, i32, u64)> = Vec::with_capacity(active.len());
     for _ in 0..MAX_ROUNDS {
-        // (root a, root b) with a < b -> offset label(b) - label(a) -> weight.
-        let mut votes: HashMap<(u32, u32), HashMap<i32, u64>> = HashMap::new();
-        for e in weak {
+        ballots.clear();
+        active.retain(|e| {
             let (ra, pa) = sets.find(e.a);
             let (rb, pb) = sets.find(e.b);
             if ra == rb {
-                continue;
+                return false;
             }
             let delta = pa + e.offset - pb;
-            let (key, delta) = if ra < rb {
-                ((ra, rb), delta)
+            ballots.push(if ra < rb {
+                (ra, rb, delta, e.support as u64)
             } else {
-                ((rb, ra), -delta)
-            };
-            *votes.entry(key).or_default().entry(delta).or_default() += e.support as u64;
+                (rb, ra, -delta, e.support as u64)
+            });
+            true
+        });
+        ballots.sort_unstable();
+        // Per pair of groups: the offset with the most weight (the smaller offset on a tie).
+        let mut decided: Vec<(u64, u32, u32, i32)> = Vec::new();
+        let mut k = 0;
+        while k < ballots.len() {
+            let (a, b) = (ballots[k].0, ballots[k].1);
+            let (mut total, mut best, mut best_delta) = (0u64, 0u64, 0i32);
+            while k < ballots.len() && (ballots[k].0, ballots[k].1) == (a, b) {
+                let delta = ballots[k].2;
+                let mut weight = 0u64;
+                while k < ballots.len()
+                    && (ballots[k].0, ballots[k].1, ballots[k].2) == (a, b, delta)
+                {
+                    weight += ballots[k].3;
+                    k += 1;
+                }
+                total += weight;
+                if weight > best {
+                    (best, best_delta) = (weight, delta);
+                }
+            }
+            if best as f64 >= UNANIMITY * total as f64 && best >= min_votes {
+                decided.push((best, a, b, best_delta));
+            }
         }
-        let mut decided: Vec<(u64, u32, u32, i32)> = votes
-            .into_iter()
-            .filter_map(|((a, b), ballot)| {
-                let total: u64 = ballot.values().sum();
-                let (&delta, &best) = ballot
-                    .iter()
-                    .max_by(|x, y| x.1.cmp(y.1).then(y.0.cmp(x.0)))?;
-                (best as f64 >= UNANIMITY * total as f64 && best >= min_votes)
-                    .then_some((best, a, b, delta))
-            })
-            .collect();
         if decided.is_empty() {
             return;
         }

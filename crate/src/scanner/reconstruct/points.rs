@@ -131,14 +131,19 @@ pub(crate) fn mesh_grid(
     };
     let factor = calibration.detection.max_edge_stripes * calibration.w_mm / calibration.dp_mm;
     let short = |corners: &[u32]| {
-        let points: Vec<DVec3> = corners.iter().map(|&v| items[v as usize].2).collect();
+        let mut points = [DVec3::ZERO; 4];
+        for (p, &v) in points.iter_mut().zip(corners) {
+            *p = items[v as usize].2;
+        }
+        let points = &points[..corners.len().min(4)];
         let depth = points
             .iter()
             .map(|p| calibration.dp_mm - p.x)
             .fold(0.0_f64, f64::max);
-        let limit = factor * depth;
-        (0..points.len())
-            .all(|i| (i + 1..points.len()).all(|j| (points[i] - points[j]).length() <= limit))
+        let limit_squared = (factor * depth).powi(2);
+        (0..points.len()).all(|i| {
+            (i + 1..points.len()).all(|j| (points[i] - points[j]).length_squared() <= limit_squared)
+        })
     };
     let mut triangles = Vec::new();
     for n in 0..rows.saturating_sub(1) {
