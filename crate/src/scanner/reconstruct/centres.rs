@@ -144,8 +144,15 @@ pub(super) fn by_column(peaks: Vec<Peak>, w: usize) -> (Vec<Peak>, Vec<u32>) {
 /// silhouette: its centre is biased towards the edge.
 const NARROW_FRACTION: f32 = 0.75;
 
+/// A centre under this fraction of its column neighbours' height and under
+/// [`FAINT_NARROW_FRACTION`] of their width is a stripe's tail cut by a silhouette too.
+const FAINT_FRACTION: f32 = 0.5;
+
+/// See [`FAINT_FRACTION`].
+const FAINT_NARROW_FRACTION: f32 = 0.85;
+
 /// Marks as not whole the centres much narrower than their column neighbours
-/// ([`NARROW_FRACTION`]). `start` is each column's first centre ([`by_column`]).
+/// ([`NARROW_FRACTION`]), or fainter and narrower ([`FAINT_FRACTION`]). `start` is each column's first centre ([`by_column`]).
 pub(super) fn mark_narrow(peaks: &mut [Peak], start: &[u32], spacing_px: f64) {
     let w = start.len().saturating_sub(1);
     let mut narrow = Vec::new();
@@ -155,16 +162,18 @@ pub(super) fn mark_narrow(peaks: &mut [Peak], start: &[u32], spacing_px: f64) {
             let p = &peaks[i];
             let near = |j: usize| {
                 let q = &peaks[j];
-                ((q.row - p.row).abs() <= 1.5 * spacing_px).then_some(q.sigma)
+                ((q.row - p.row).abs() <= 1.5 * spacing_px).then_some((q.sigma, q.amplitude))
             };
             let above = (i > lo).then(|| near(i - 1)).flatten();
             let below = (i + 1 < hi).then(|| near(i + 1)).flatten();
-            let reference = match (above, below) {
-                (Some(a), Some(b)) => a.min(b),
+            let (reference, bright) = match (above, below) {
+                (Some(a), Some(b)) => (a.0.min(b.0), a.1.min(b.1)),
                 (Some(x), None) | (None, Some(x)) => x,
                 (None, None) => continue,
             };
-            if p.sigma < NARROW_FRACTION * reference {
+            let faint = p.amplitude < FAINT_FRACTION * bright
+                && p.sigma < FAINT_NARROW_FRACTION * reference;
+            if p.sigma < NARROW_FRACTION * reference || faint {
                 narrow.push(i);
             }
         }
@@ -269,6 +278,11 @@ mod tests {
         mark_narrow(&mut peaks, &[0, 4], 6.0);
         let whole: Vec<bool> = peaks.iter().map(|p| p.whole).collect();
         assert_eq!(whole, vec![true, false, true, true]);
+        // Under half as bright and under 0.85 of the width: a tail too.
+        let mut peaks = vec![peak(10.0, 0.9), peak(16.0, 0.72), peak(22.0, 0.9)];
+        peaks[1].amplitude = 0.2;
+        mark_narrow(&mut peaks, &[0, 3], 6.0);
+        assert!(!peaks[1].whole && peaks[0].whole && peaks[2].whole);
         // Neighbours farther than 1.5 spacings say nothing.
         let mut peaks = vec![peak(10.0, 0.9), peak(30.0, 0.6)];
         mark_narrow(&mut peaks, &[0, 2], 6.0);

@@ -11,7 +11,8 @@
 //!    least half of what that Gaussian predicts there, or the centre gives no point (a stripe
 //!    cut by a silhouette, a shadow's edge or a sharp fold is off by up to a pixel); it still
 //!    counts in the order of the stripes of its column. So does a centre under 3/4 of the
-//!    width of its column neighbours: the tail of a stripe cut by a silhouette (issue 12).
+//!    width of its column neighbours, or under half their height and 0.85 of their width:
+//!    the tail of a stripe cut by a silhouette (issue 12).
 //! 2. **Segments** (`segments.rs`). Centres in neighbouring columns are linked when each is the other's
 //!    nearest, their rows differ by at most [`Detection::max_step_px`] and the step departs at
 //!    most [`Detection::max_bend_px`] from the stripe's own trend over the last two columns (a
