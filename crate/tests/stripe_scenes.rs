@@ -481,16 +481,16 @@ fn assert_targets(label: &str, f: &Figures) {
 /// Issue 12's targets on every scene, both image models (the module's docs). NOT MET YET, so
 /// ignored: run it with `WELDPATH_SHARED_DATA=... cargo test --release -p weldpath --test
 /// stripe_scenes -- --ignored --nocapture targets` (`SCENE=steep` for one scene). What fails
-/// (2026-12-18): runs of segments tied to the reference through a stack of two stripes
-/// across a hidden one (a pocket's rim, a block's top edge over the table: an offset of two
-/// taken for one) are indexed one off, 1.5 to 5 mm from the surface, up to a few hundred
-/// points an image (step 4b now leaves out those contradicted by an edge: the block on the
-/// table, simulator, 162 -> 122 points beyond 1 mm, RMS 0.096 -> 0.077 mm; the rest are tied
-/// by nothing that contradicts them);
-/// on the steep table with the simulator's noisy image the one group's reference candidates
-/// disagree and no cut between them is clean, so nothing is indexed; the second model's
-/// raised-cosine profile and textured albedo break stripes into more, shorter segments, and
-/// coverage falls to 52 to 94 %.
+/// (2026-12-18, round 3; points beyond 1 mm / RMS mm / coverage, simulator | second model):
+/// block on the table 13 / 0.048 / 98.8 % | 5 / 0.105 / 94.0 %; steep 0 / - / 0 % (the one
+/// group's reference candidates disagree, no clean cut) | 2 / 0.062 / 50.0 %; three parts
+/// 0 / 0.077 / 0.9 % (disagreeing candidates) | 156 / 0.148 / 92.2 % (a region behind the
+/// angle block indexed three off through stacks across two hidden stripes, most of its
+/// points within 1 mm of some surface by chance); riser on the holed plate 1 / 0.043 / 99.3 %
+/// | 0 / - / 0 % (disagreeing candidates). The points left beyond 1 mm on the simulator's
+/// images are short segments at silhouettes: tails of stripes cut by an edge, and a run one
+/// off. The depth-edge cut (round 3) took the block on the table from 122 to 13 (simulator)
+/// and 164 to 5 (second model).
 #[test]
 #[ignore]
 fn parts_on_a_table_meet_the_targets_in_both_image_models() {
@@ -634,8 +634,8 @@ fn a_run_contradicted_by_an_edge_is_left_unindexed() {
 /// 3.8 mm) were whole segments running end to end from a stripe of the block onto another
 /// stripe of the table behind (a depth edge crossing the stripes at the row a stripe goes on)
 /// and the narrow tails of stripes cut by the block's silhouette. The links where the
-/// stripe's width steps while a neighbour jumps are cut, the narrow tails give no point: 14
-/// points beyond 1 mm are left, RMS 0.077 -> 0.049 mm, coverage 98.3 -> 98.8 %.
+/// stripe's width steps while a neighbour jumps are cut, the narrow tails give no point: 13
+/// points beyond 1 mm are left, RMS 0.077 -> 0.048 mm, coverage 98.3 -> 98.8 %.
 #[test]
 fn a_stripe_running_on_across_a_depth_edge_is_cut_there() {
     let c = scanner::sample_calibration();
