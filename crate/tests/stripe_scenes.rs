@@ -481,16 +481,16 @@ fn assert_targets(label: &str, f: &Figures) {
 /// Issue 12's targets on every scene, both image models (the module's docs). NOT MET YET, so
 /// ignored: run it with `WELDPATH_SHARED_DATA=... cargo test --release -p weldpath --test
 /// stripe_scenes -- --ignored --nocapture targets` (`SCENE=steep` for one scene). What fails
-/// (2026-12-18): runs of segments tied to the reference through a stack of two stripes
-/// across a hidden one (a pocket's rim, a block's top edge over the table: an offset of two
-/// taken for one) are indexed one off, 1.5 to 5 mm from the surface, up to a few hundred
-/// points an image (step 4b now leaves out those contradicted by an edge: the block on the
-/// table, simulator, 162 -> 122 points beyond 1 mm, RMS 0.096 -> 0.077 mm; the rest are tied
-/// by nothing that contradicts them);
-/// on the steep table with the simulator's noisy image the one group's reference candidates
-/// disagree and no cut between them is clean, so nothing is indexed; the second model's
-/// raised-cosine profile and textured albedo break stripes into more, shorter segments, and
-/// coverage falls to 52 to 94 %.
+/// (2026-12-18, round 3; points beyond 1 mm / RMS mm / coverage, simulator | second model):
+/// block on the table 13 / 0.048 / 98.8 % | 5 / 0.105 / 94.0 %; steep 0 / - / 0 % (the one
+/// group's reference candidates disagree, no clean cut) | 2 / 0.062 / 50.0 %; three parts
+/// 0 / 0.077 / 0.9 % (disagreeing candidates) | 156 / 0.148 / 92.2 % (a region behind the
+/// angle block indexed three off through stacks across two hidden stripes, most of its
+/// points within 1 mm of some surface by chance); riser on the holed plate 1 / 0.043 / 99.3 %
+/// | 0 / - / 0 % (disagreeing candidates). The points left beyond 1 mm on the simulator's
+/// images are short segments at silhouettes: tails of stripes cut by an edge, and a run one
+/// off. The depth-edge cut (round 3) took the block on the table from 122 to 13 (simulator)
+/// and 164 to 5 (second model).
 #[test]
 #[ignore]
 fn parts_on_a_table_meet_the_targets_in_both_image_models() {
@@ -587,7 +587,13 @@ fn a_block_on_a_table_gives_the_table_and_the_block() {
             "{model:?}: {f:?}, {block_points} of {block_truth} on the block; {score:?}; {:?}",
             rec.stats
         );
-        assert!(rec.stats.split_links > 0, "{:?}", rec.stats);
+        // The wrong link was a stripe running on from the block onto the table: now cut at
+        // the depth edge (step 2) before the groups are built, or else split (step 4).
+        assert!(
+            rec.stats.split_links + rec.stats.depth_edge_cuts > 0,
+            "{:?}",
+            rec.stats
+        );
         assert_eq!(score.wrong_segments, 0, "{score:?}");
         assert!(f.coverage >= 0.98, "{f:?}");
         assert!(block_truth > 5_000, "{block_truth}");
@@ -603,7 +609,8 @@ fn a_block_on_a_table_gives_the_table_and_the_block() {
 /// a run of segments was tied to the reference through two stripes stacked across two hidden
 /// ones and came out two stripes off, 2 to 4 mm from the surface; a weak link contradicts its
 /// indices, and the run is now left unindexed (RMS 0.096 mm before, under 0.08 now; the
-/// coverage stays).
+/// coverage stays). Since the depth-edge cut of step 2 that run is split off before the
+/// groups are built (a weak link no longer contradicts it), so either counts.
 #[test]
 fn a_run_contradicted_by_an_edge_is_left_unindexed() {
     let c = scanner::sample_calibration();
@@ -613,23 +620,51 @@ fn a_run_contradicted_by_an_edge_is_left_unindexed() {
     let sim = scanner::simulate(&mesh, &c, &DAffine3::IDENTITY, &ImageModel::realistic(), 7);
     let f = check("block on the table", &mesh, &c, &sim.image);
     let rec = scanner::reconstruct(&sim.image, &c, &DAffine3::IDENTITY, "x.png").unwrap();
-    assert!(rec.stats.contradicted_segments > 0, "{:?}", rec.stats);
+    assert!(
+        rec.stats.contradicted_segments + rec.stats.depth_edge_cuts > 0,
+        "{:?}",
+        rec.stats
+    );
     assert!(f.rms_mm <= 0.08, "{f:?}");
     assert!(f.coverage >= 0.98, "{f:?}");
     assert!(f.far <= 130, "{f:?}");
 }
 
+/// Issue 12: on the same block on the table, the remaining wrong points (122 beyond 1 mm, up to
+/// 3.8 mm) were whole segments running end to end from a stripe of the block onto another
+/// stripe of the table behind (a depth edge crossing the stripes at the row a stripe goes on)
+/// and the narrow tails of stripes cut by the block's silhouette. The links where the
+/// stripe's width steps while a neighbour jumps are cut, the narrow tails give no point: 13
+/// points beyond 1 mm are left, RMS 0.077 -> 0.048 mm, coverage 98.3 -> 98.8 %.
+#[test]
+fn a_stripe_running_on_across_a_depth_edge_is_cut_there() {
+    let c = scanner::sample_calibration();
+    let Some(mesh) = scene(40.0, &[("featuretype.STL", 0.0, 0.0, 20.0)]) else {
+        return;
+    };
+    let sim = scanner::simulate(&mesh, &c, &DAffine3::IDENTITY, &ImageModel::realistic(), 7);
+    let rec = scanner::reconstruct(&sim.image, &c, &DAffine3::IDENTITY, "x.png").unwrap();
+    let f = figures(&mesh, &Surface::new(&mesh), &c, &rec);
+    assert!(rec.stats.depth_edge_cuts > 0, "{:?}", rec.stats);
+    assert!(f.far <= 20, "{f:?}");
+    assert!(f.max_mm <= 3.0, "{f:?}");
+    assert!(f.rms_mm <= 0.055, "{f:?}");
+    assert!(f.coverage >= 0.985, "{f:?}");
+}
+
 /// Issue 12, bad input: an image whose stripes cannot be tied to the reference says where and
-/// why. An angled block on a table at 25 degrees, turned 20: the reference candidates of the
-/// one group imply different numbers and no clean cut separates them.
+/// why. The block on the steep table (55 degrees) in the simulator's realistic image: the
+/// reference candidates of the one group imply different numbers and no clean cut separates
+/// them. (The angled block on a table at 25 degrees, this test's case before, is now indexed:
+/// see the next test.)
 #[test]
 fn stripes_that_cannot_be_tied_to_the_reference_name_their_region_and_why() {
     let c = scanner::sample_calibration();
     let pose = DAffine3::IDENTITY;
-    let Some(mesh) = scene(25.0, &[("angle_block.STL", 0.0, 0.0, 20.0)]) else {
+    let Some(mesh) = scene(55.0, &[("featuretype.STL", 10.0, -20.0, 0.0)]) else {
         return;
     };
-    let sim = scanner::simulate(&mesh, &c, &pose, &ImageModel::ideal(), 3);
+    let sim = scanner::simulate(&mesh, &c, &pose, &ImageModel::realistic(), 8);
     let rec = scanner::reconstruct(&sim.image, &c, &pose, "cell-2/shot.png").unwrap();
     let region = rec.stats.largest_unindexed.expect("a group left unindexed");
     assert_eq!(region.why, scanner::Unindexed::DisagreeingReferences);
@@ -649,4 +684,30 @@ fn stripes_that_cannot_be_tied_to_the_reference_name_their_region_and_why() {
             && e.ends_with("cell-2/shot.png"),
         "{e}"
     );
+}
+
+/// Issue 12: an angled block on a table at 25 degrees, turned 20 (the simulator's ideal image)
+/// was one group whose reference candidates disagreed and was left unindexed whole. A stripe
+/// ran on from the block onto the table at a depth edge; cut there, everything is indexed
+/// right.
+#[test]
+fn an_angled_block_on_a_table_is_indexed_once_the_depth_edge_is_cut() {
+    let c = scanner::sample_calibration();
+    let pose = DAffine3::IDENTITY;
+    let Some(mesh) = scene(25.0, &[("angle_block.STL", 0.0, 0.0, 20.0)]) else {
+        return;
+    };
+    let sim = scanner::simulate(&mesh, &c, &pose, &ImageModel::ideal(), 3);
+    let rec = scanner::reconstruct(&sim.image, &c, &pose, "x.png").unwrap();
+    let f = figures(&mesh, &Surface::new(&mesh), &c, &rec);
+    assert!(rec.stats.depth_edge_cuts > 0, "{:?}", rec.stats);
+    assert_eq!(
+        rec.stats.groups_with_disagreeing_references, 0,
+        "{:?}",
+        rec.stats
+    );
+    assert!(f.reachable > 100_000, "{f:?}");
+    assert!(f.coverage >= 0.99, "{f:?}");
+    assert!(f.max_mm <= 0.5, "{f:?}");
+    assert!(f.rms_mm <= 0.01, "{f:?}");
 }
