@@ -90,11 +90,12 @@ golden-bless:
 	WELDPATH_BLESS=1 $(CARGO) test -p weldpath --test golden
 
 # The Session boundary in headless Chromium (the runner is set in .cargo/config.toml), and the
-# wasm bench harness compiled and linted (natively it is empty).
+# wasm bench harness compiled and linted (natively it is empty). The runner's timeout covers the
+# whole suite in one page (20 s by default): a loaded 2-core machine needs more.
 test-wasm: deps-rust deps-browser
 	$(CARGO) clippy -p weldpath --lib --target $(WASM_TARGET) -- -D warnings
 	$(CARGO) clippy -p weldpath-bench-wasm --target $(WASM_TARGET) -- -D warnings
-	$(CARGO) test -p weldpath --target $(WASM_TARGET) --test web
+	WASM_BINDGEN_TEST_TIMEOUT=600 $(CARGO) test -p weldpath --target $(WASM_TARGET) --test web
 
 # End-to-end journeys in headless Chromium against dist/ (they run the CLI for comparison).
 test-e2e: dist deps-browser
