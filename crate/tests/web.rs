@@ -1250,6 +1250,7 @@ async fn issue_14_the_verdict_per_seam_names_the_seam_the_scanner_did_not_see() 
         )
     });
     assert_eq!(get(&per_seam.get(0), "go").as_bool(), Some(!whole_part));
+    // The refusal names the run of unseen points in one sentence.
     let e = message(session.export_xml().unwrap_err());
-    assert!(e.contains("seam 2, point 1:"), "{e}");
+    assert!(e.contains("seam 2, points 1-17:"), "{e}");
 }
