@@ -6,48 +6,12 @@ use std::path::Path;
 use std::process::Output;
 
 use glam::DVec3;
-use quick_xml::events::Event;
 use weldpath::io;
 use weldpath::mesh::Mesh;
 use weldpath::sample::{self, ScanNoise, TJointParams};
 
 mod common;
-use common::{stderr, weldpath};
-
-/// (element name, attributes) of every element in the document, in order.
-fn elements(xml: &str) -> Vec<(String, Vec<(String, String)>)> {
-    let mut reader = quick_xml::Reader::from_str(xml);
-    let mut out = Vec::new();
-    loop {
-        match reader.read_event().expect("well-formed XML") {
-            Event::Start(e) | Event::Empty(e) => {
-                let name = String::from_utf8(e.name().as_ref().to_vec()).unwrap();
-                let attrs = e
-                    .attributes()
-                    .map(|a| {
-                        let a = a.unwrap();
-                        (
-                            String::from_utf8(a.key.as_ref().to_vec()).unwrap(),
-                            a.unescape_value().unwrap().into_owned(),
-                        )
-                    })
-                    .collect();
-                out.push((name, attrs));
-            }
-            Event::Eof => break,
-            _ => {}
-        }
-    }
-    out
-}
-
-fn attr<'a>(attrs: &'a [(String, String)], key: &str) -> &'a str {
-    attrs
-        .iter()
-        .find(|(k, _)| k == key)
-        .map(|(_, v)| v.as_str())
-        .unwrap_or_else(|| panic!("attribute {key} missing"))
-}
+use common::{attr, elements, stderr, weldpath};
 
 fn point(attrs: &[(String, String)]) -> DVec3 {
     let f = |k| attr(attrs, k).parse::<f64>().unwrap();

@@ -333,42 +333,6 @@ fn taps_joined_by_no_inner_corner_are_refused_naming_the_seam() {
     );
 }
 
-/// (element name, attributes) of every element in the document, in order.
-fn elements(xml: &str) -> Vec<(String, Vec<(String, String)>)> {
-    use quick_xml::events::Event;
-    let mut reader = quick_xml::Reader::from_str(xml);
-    let mut out = Vec::new();
-    loop {
-        match reader.read_event().expect("well-formed XML") {
-            Event::Start(e) | Event::Empty(e) => {
-                let name = String::from_utf8(e.name().as_ref().to_vec()).unwrap();
-                let attrs = e
-                    .attributes()
-                    .map(|a| {
-                        let a = a.unwrap();
-                        (
-                            String::from_utf8(a.key.as_ref().to_vec()).unwrap(),
-                            a.unescape_value().unwrap().into_owned(),
-                        )
-                    })
-                    .collect();
-                out.push((name, attrs));
-            }
-            Event::Eof => break,
-            _ => {}
-        }
-    }
-    out
-}
-
-fn attr<'a>(attrs: &'a [(String, String)], key: &str) -> &'a str {
-    attrs
-        .iter()
-        .find(|(k, _)| k == key)
-        .map(|(_, v)| v.as_str())
-        .unwrap_or_else(|| panic!("attribute {key} missing"))
-}
-
 #[test]
 fn the_cli_writes_xml_version_2_and_a_rapid_procedure_per_seam() {
     let dir = common::tempdir("seams-cli");
@@ -431,16 +395,16 @@ fn the_cli_writes_xml_version_2_and_a_rapid_procedure_per_seam() {
     );
     assert_eq!(code, 0, "{out}\n{err}");
     let xml = std::fs::read_to_string(d.join("path.xml")).unwrap();
-    let el = elements(&xml);
-    assert_eq!(attr(&el[0].1, "version"), "2");
+    let el = common::elements(&xml);
+    assert_eq!(common::attr(&el[0].1, "version"), "2");
     let seams: Vec<_> = el.iter().filter(|(n, _)| n == "seam").collect();
     assert_eq!(seams.len(), 2);
-    assert_eq!(attr(&seams[0].1, "name"), "web root +y");
-    assert_eq!(attr(&seams[0].1, "kind"), "followed");
-    assert_eq!(attr(&seams[0].1, "count"), "21");
-    assert_eq!(attr(&seams[0].1, "workAngle"), "bisector");
-    assert_eq!(attr(&seams[1].1, "kind"), "tapped");
-    assert_eq!(attr(&seams[1].1, "count"), "2");
+    assert_eq!(common::attr(&seams[0].1, "name"), "web root +y");
+    assert_eq!(common::attr(&seams[0].1, "kind"), "followed");
+    assert_eq!(common::attr(&seams[0].1, "count"), "21");
+    assert_eq!(common::attr(&seams[0].1, "workAngle"), "bisector");
+    assert_eq!(common::attr(&seams[1].1, "kind"), "tapped");
+    assert_eq!(common::attr(&seams[1].1, "count"), "2");
     assert_eq!(el.iter().filter(|(n, _)| n == "correction").count(), 21);
     assert_eq!(el.iter().filter(|(n, _)| n == "face").count(), 42);
     // Every weld point of the followed seam lies on the real (leaning) seam line.
@@ -456,9 +420,9 @@ fn the_cli_writes_xml_version_2_and_a_rapid_procedure_per_seam() {
     let mut checked = 0;
     for (name, a) in &el {
         match name.as_str() {
-            "seam" => in_first = attr(a, "index") == "0",
+            "seam" => in_first = common::attr(a, "index") == "0",
             "weld" if in_first => {
-                let f = |k| attr(a, k).parse::<f64>().unwrap();
+                let f = |k| common::attr(a, k).parse::<f64>().unwrap();
                 let p = DVec3::new(f("x"), f("y"), f("z"));
                 let off = (p - o).reject_from_normalized(dir_x).length();
                 assert!(off < 0.2, "{off}");
