@@ -47,6 +47,7 @@ use weldpath::mesh::Mesh;
 use weldpath::plan::{self, Cad, Scan};
 use weldpath::registration::{Icp, Registration};
 use weldpath::scanner;
+use weldpath::seam::{fit_real_seam, SeamFinder, SeamPoint, SeamSettings};
 use weldpath::spatial::{MeshIndex, PointIndex};
 use weldpath::tagging::ControlPoint;
 use weldpath::visibility::{self, DepthBuffer};
@@ -183,6 +184,8 @@ impl Clock {
 /// What [`Bench::cad`] leaves for the scan and plan measurements.
 struct Shared {
     control: Vec<ControlPoint>,
+    /// The +y bead's toe followed on the fine CAD (CAD frame), 2,001 points.
+    seam: Vec<SeamPoint>,
 }
 
 /// The bench handle: the case files and the state the measurements share.
@@ -359,7 +362,34 @@ impl Bench {
         let control = plan::Pipeline::new(&config)
             .tag(&cad_fine, &self.clicks, CLICKS_FILE, &mut plan::NoHooks)
             .map_err(js_error)?;
-        self.shared = Some(Shared { control });
+        // Seams: the +y bead's toe over 200 mm at 0.1 mm steps (as the native bench).
+        let settings = SeamSettings {
+            step_mm: 0.1,
+            ..SeamSettings::default()
+        };
+        let finder = SeamFinder::new(&cad_fine.mesh, &cad_fine.index, settings);
+        let (from, to) = (
+            DVec3::new(-100.0, 13.0, 10.0),
+            DVec3::new(100.0, 13.0, 10.0),
+        );
+        let mut failure = None;
+        let (stat, seam) = clock.time(quick, || {
+            finder.follow_edge(from, to, 20.0).map_or_else(
+                |e| {
+                    failure = Some(e.to_string());
+                    Vec::new()
+                },
+                |s| s.points,
+            )
+        });
+        if let Some(e) = failure {
+            return Err(JsError::new(&e));
+        }
+        out.insert(
+            "seam_follow_fine".into(),
+            stat.json(json!({"points": seam.len()})),
+        );
+        self.shared = Some(Shared { control, seam });
         Ok(Value::Object(out).to_string())
     }
 
@@ -503,6 +533,21 @@ impl Bench {
             format!("translate_{size}"),
             stat.json(
                 json!({"points": shared.control.len(), "worst_weld_err_mm": round(worst, 5)}),
+            ),
+        );
+        // The seam's points found on this scan at the registered pose.
+        let radius_mm = Config::default().seams.fit_radius_mm;
+        let expected: Vec<SeamPoint> = shared.seam.iter().map(|p| p.transformed(&t)).collect();
+        let (stat, found) = clock.time(quick, || {
+            expected
+                .iter()
+                .filter(|e| fit_real_seam(scan.view(), e, radius_mm).is_ok())
+                .count()
+        });
+        out.insert(
+            format!("seam_fit_{size}"),
+            stat.json(
+                json!({"points": expected.len(), "found": found, "fit_radius_mm": radius_mm}),
             ),
         );
         Ok(Value::Object(out).to_string())
