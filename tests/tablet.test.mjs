@@ -109,6 +109,8 @@ for ( const [ orientation, viewport ] of [ [ 'landscape', { width: 1280, height:
 			await button( 'Show visible samples' ).click();
 			await page.waitForFunction( () => [ ...document.querySelectorAll( '#legend-items li' ) ].some( ( li ) => li.dataset.key === 'visible' ) );
 			await button( 'Show visible samples' ).click();
+			// The screenshot shows the page as Register left it: the verdict section in view.
+			await page.locator( '#verdict-heading' ).scrollIntoViewIfNeeded();
 			await page.waitForTimeout( 300 );
 			await page.screenshot( { path: join( OUTPUT, `tablet-${orientation}-go.png` ) } );
 		} );
