@@ -676,7 +676,7 @@ fn score(
 /// placement, or [`Placed::Ambiguous`] when another fits about as well and moves
 /// `weld_points_cad` (the job's weld points, CAD frame; the CAD's box corners when empty) by
 /// more than the local threshold. The candidates are refined with `pipeline`'s ICP settings,
-/// visibility from `view` at each candidate.
+/// visibility from `view` at each candidate. [`Placer`] runs the same one candidate at a time.
 ///
 /// Errors: [`PlacementFailure::TooLittle`] when the scan shows fewer than two faces at an
 /// angle, [`PlacementFailure::NoFit`] when no candidate fits (a scan of another part).
@@ -688,56 +688,160 @@ pub fn place(
     weld_points_cad: &[DVec3],
     config: &PlacementConfig,
 ) -> Result<Placed> {
-    let fail = |fault| Error::Placement {
-        fault,
-        file: scan.name.clone(),
-    };
-    let settings = pipeline.config();
-    let eye = DVec3::from_array(view.eye);
-    let scan_faces = scan_planes(scan, eye, config.segment_points);
-    let directions = distinct_directions(&scan_faces);
-    if directions < 2 {
-        return Err(fail(PlacementFailure::TooLittle { faces: directions }));
+    let mut placer = Placer::new(pipeline, cad, scan, view, weld_points_cad, config)?;
+    while placer.step().is_some() {}
+    placer.finish()
+}
+
+/// How far a [`Placer`] has come: `done` of `total` candidates refined by ICP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct PlacerProgress {
+    /// Candidates refined so far.
+    pub done: usize,
+    /// Candidates to refine (after the pre-score).
+    pub total: usize,
+    /// What the step did: "refine" (one candidate by ICP).
+    pub stage: &'static str,
+}
+
+/// [`place`] one step at a time, so a caller can show progress and cancel between steps:
+/// [`Placer::new`] segments the scan and the CAD, makes the candidates and pre-scores them;
+/// each [`Placer::step`] refines one candidate; [`Placer::finish`] refines the leaders again
+/// and applies the ambiguity gate.
+pub struct Placer<'a, 'p> {
+    pipeline: &'a Pipeline<'p>,
+    cad: &'a Cad,
+    scan: &'a Scan,
+    view: &'a View,
+    weld_points_cad: &'a [DVec3],
+    config: PlacementConfig,
+    samples: CadSamples,
+    poses: Vec<DAffine3>,
+    candidates: usize,
+    ranked: Vec<(f64, usize)>,
+    within_mm: f64,
+    scored: Vec<(DVec3, Option<DVec3>)>,
+    quick: crate::job::IcpConfig,
+    seen: Option<SeenRanges>,
+    refined: Vec<Placement>,
+    done: usize,
+}
+
+impl<'a, 'p> Placer<'a, 'p> {
+    /// The placement's first stages (see [`place`] for the arguments and the errors of this
+    /// part: [`PlacementFailure::TooLittle`]).
+    pub fn new(
+        pipeline: &'a Pipeline<'p>,
+        cad: &'a Cad,
+        scan: &'a Scan,
+        view: &'a View,
+        weld_points_cad: &'a [DVec3],
+        config: &PlacementConfig,
+    ) -> Result<Placer<'a, 'p>> {
+        let fail = |fault| Error::Placement {
+            fault,
+            file: scan.name.clone(),
+        };
+        let settings = pipeline.config();
+        let eye = DVec3::from_array(view.eye);
+        let scan_faces = scan_planes(scan, eye, config.segment_points);
+        let directions = distinct_directions(&scan_faces);
+        if directions < 2 {
+            return Err(fail(PlacementFailure::TooLittle { faces: directions }));
+        }
+        let (cad_faces, _) = cad_faces(&cad.mesh);
+        let samples = CadSamples::new(&cad.mesh);
+        let poses = candidate_poses(&scan_faces, &cad_faces, config);
+        let candidates = poses.len();
+
+        // Pre-score every pose on a few dozen points, the best 150 again on a few hundred (3 mm,
+        // before ICP); keep the best few.
+        let rank = |points: &[(DVec3, Option<DVec3>)], among: &mut dyn Iterator<Item = usize>| {
+            let mut ranked: Vec<(f64, usize)> = among
+                .map(|k| (score(&samples, points, &poses[k], PRESCORE_MM).0, k))
+                .filter(|(f, _)| *f > 0.3)
+                .collect();
+            ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            ranked
+        };
+        let mut first = rank(
+            &scan_subset(scan, eye, PRESCORE_FIRST),
+            &mut (0..poses.len()),
+        );
+        first.truncate(150);
+        let mut ranked = rank(
+            &scan_subset(scan, eye, PRESCORE_POINTS),
+            &mut first.iter().map(|(_, k)| *k),
+        );
+        ranked.truncate(config.refine);
+
+        let within_mm = settings.thresholds.local_mm;
+        let scored = scan_subset(scan, eye, config.score_points);
+        let quick = crate::job::IcpConfig {
+            max_points: CANDIDATE_ICP_POINTS.min(settings.icp.max_points),
+            ..settings.icp
+        };
+        let seen = SeenRanges::new(scan, view);
+        Ok(Placer {
+            pipeline,
+            cad,
+            scan,
+            view,
+            weld_points_cad,
+            config: *config,
+            samples,
+            poses,
+            candidates,
+            ranked,
+            within_mm,
+            scored,
+            quick,
+            seen,
+            refined: Vec::new(),
+            done: 0,
+        })
     }
-    let (cad_faces, _) = cad_faces(&cad.mesh);
-    let samples = CadSamples::new(&cad.mesh);
-    let poses = candidate_poses(&scan_faces, &cad_faces, config);
-    let candidates = poses.len();
 
-    // Pre-score every pose on a few dozen points, the best 150 again on a few hundred (3 mm,
-    // before ICP); keep the best few.
-    let rank = |points: &[(DVec3, Option<DVec3>)], among: &mut dyn Iterator<Item = usize>| {
-        let mut ranked: Vec<(f64, usize)> = among
-            .map(|k| (score(&samples, points, &poses[k], PRESCORE_MM).0, k))
-            .filter(|(f, _)| *f > 0.3)
-            .collect();
-        ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        ranked
-    };
-    let mut first = rank(
-        &scan_subset(scan, eye, PRESCORE_FIRST),
-        &mut (0..poses.len()),
-    );
-    first.truncate(150);
-    let mut ranked = rank(
-        &scan_subset(scan, eye, PRESCORE_POINTS),
-        &mut first.iter().map(|(_, k)| *k),
-    );
-    ranked.truncate(config.refine);
+    /// Candidate poses generated from the planes (after deduplication).
+    pub fn candidates(&self) -> usize {
+        self.candidates
+    }
 
-    let within_mm = settings.thresholds.local_mm;
-    let scored = scan_subset(scan, eye, config.score_points);
-    let quick = crate::job::IcpConfig {
-        max_points: CANDIDATE_ICP_POINTS.min(settings.icp.max_points),
-        ..settings.icp
-    };
-    let seen = SeenRanges::new(scan, view);
-    let judge = |registration: Registration| {
+    /// Candidates [`Placer::step`] refines (after the pre-score).
+    pub fn total(&self) -> usize {
+        self.ranked.len()
+    }
+
+    /// Refines the next candidate (visibility from the view at it, then ICP, then its score);
+    /// `None` once every candidate is refined.
+    pub fn step(&mut self) -> Option<PlacerProgress> {
+        let &(_, k) = self.ranked.get(self.done)?;
+        if let Some(registration) = refine(
+            self.pipeline,
+            self.cad,
+            self.scan,
+            self.view,
+            self.poses[k],
+            &self.quick,
+        ) {
+            let placement = self.judge(registration);
+            self.refined.push(placement);
+        }
+        self.done += 1;
+        Some(PlacerProgress {
+            done: self.done,
+            total: self.ranked.len(),
+            stage: "refine",
+        })
+    }
+
+    fn judge(&self, registration: Registration) -> Placement {
         let pose = registration.robot_from_cad;
-        let (fitness, rmse_mm) = score(&samples, &scored, &pose, within_mm);
-        let see_through = seen
+        let (fitness, rmse_mm) = score(&self.samples, &self.scored, &pose, self.within_mm);
+        let see_through = self
+            .seen
             .as_ref()
-            .map_or(0.0, |s| s.see_through(&samples, &pose, scan));
+            .map_or(0.0, |s| s.see_through(&self.samples, &pose, self.scan));
         Placement {
             robot_from_cad: pose,
             fitness,
@@ -745,52 +849,63 @@ pub fn place(
             see_through,
             registration,
         }
-    };
-    let mut refined: Vec<Placement> = ranked
-        .iter()
-        .filter_map(|&(_, k)| refine(pipeline, cad, scan, view, poses[k], &quick))
-        .map(judge)
-        .collect();
-    sort_placements(&mut refined);
-    let marks = marks(cad, weld_points_cad);
-    let distinct = distinct_placements(refined, &marks, within_mm);
-    // The leaders again with the full ICP, visibility at their refined pose.
-    let mut leaders: Vec<Placement> = distinct
-        .into_iter()
-        .take(4)
-        .map(|p| {
-            refine(pipeline, cad, scan, view, p.robot_from_cad, &settings.icp)
-                .map(judge)
-                .unwrap_or(p)
-        })
-        .collect();
-    sort_placements(&mut leaders);
-    let mut leaders = distinct_placements(leaders, &marks, within_mm);
-    let Some(best) = leaders.first().cloned() else {
-        return Err(fail(PlacementFailure::NoFit {
-            fitness: 0.0,
-            within_mm,
-        }));
-    };
-    if best.fitness < config.min_fitness || best.score() < config.min_fitness {
-        return Err(fail(PlacementFailure::NoFit {
-            fitness: best.fitness,
-            within_mm,
-        }));
     }
-    leaders.remove(0);
-    let competing: Vec<Placement> = leaders
-        .into_iter()
-        .filter(|p| p.score() >= best.score() - config.margin)
-        .filter(|p| !maps_onto_itself(&marks, &best.robot_from_cad, &p.robot_from_cad, within_mm))
-        .collect();
-    if competing.is_empty() {
-        Ok(Placed::Placed {
-            placement: best,
-            candidates,
-        })
-    } else {
-        Ok(Placed::Ambiguous { best, competing })
+
+    /// The remaining candidates refined, then the leaders again with the full ICP and the
+    /// ambiguity gate: [`place`]'s result. Errors: [`PlacementFailure::NoFit`].
+    pub fn finish(mut self) -> Result<Placed> {
+        while self.step().is_some() {}
+        let fail = |fault| Error::Placement {
+            fault,
+            file: self.scan.name.clone(),
+        };
+        let (pipeline, cad, scan, view) = (self.pipeline, self.cad, self.scan, self.view);
+        let (config, within_mm, candidates) = (&self.config, self.within_mm, self.candidates);
+        let settings = pipeline.config();
+        let mut refined = std::mem::take(&mut self.refined);
+        sort_placements(&mut refined);
+        let marks = marks(cad, self.weld_points_cad);
+        let distinct = distinct_placements(refined, &marks, within_mm);
+        // The leaders again with the full ICP, visibility at their refined pose.
+        let mut leaders: Vec<Placement> = distinct
+            .into_iter()
+            .take(4)
+            .map(|p| {
+                refine(pipeline, cad, scan, view, p.robot_from_cad, &settings.icp)
+                    .map(|r| self.judge(r))
+                    .unwrap_or(p)
+            })
+            .collect();
+        sort_placements(&mut leaders);
+        let mut leaders = distinct_placements(leaders, &marks, within_mm);
+        let Some(best) = leaders.first().cloned() else {
+            return Err(fail(PlacementFailure::NoFit {
+                fitness: 0.0,
+                within_mm,
+            }));
+        };
+        if best.fitness < config.min_fitness || best.score() < config.min_fitness {
+            return Err(fail(PlacementFailure::NoFit {
+                fitness: best.fitness,
+                within_mm,
+            }));
+        }
+        leaders.remove(0);
+        let competing: Vec<Placement> = leaders
+            .into_iter()
+            .filter(|p| p.score() >= best.score() - config.margin)
+            .filter(|p| {
+                !maps_onto_itself(&marks, &best.robot_from_cad, &p.robot_from_cad, within_mm)
+            })
+            .collect();
+        if competing.is_empty() {
+            Ok(Placed::Placed {
+                placement: best,
+                candidates,
+            })
+        } else {
+            Ok(Placed::Ambiguous { best, competing })
+        }
     }
 }
 
