@@ -36,6 +36,7 @@ use crate::error::{Error, Sequence, Warning};
 use crate::export::{self, SeamLabels, Sources};
 use crate::io::Units;
 use crate::job::{Click, Config, Job, SeamSpec, Thresholds, View};
+use crate::placement::{Placed, Placement, PlacementConfig, Placer};
 use crate::plan::{
     self, Cad, GpuDepth, Mode, NoHooks, Outcome, Pipeline, Scan, ScanBuilder, Stage, StageTimer,
     Visible,
@@ -2040,4 +2041,223 @@ pub fn xyz_rpy_of_pose(v: &[f64]) -> Result<Vec<f64>, JsValue> {
         ry.to_degrees(),
         rz.to_degrees(),
     ])
+}
+
+/// One placement for the page ([`Session::place`], [`Session::place_by_points`]).
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct PlacementOut {
+    /// CAD frame to robot frame, column-major.
+    robot_from_cad: Vec<f64>,
+    fitness: f64,
+    rmse_mm: f64,
+    see_through: f64,
+    /// How far this placement puts the weld points (the CAD box's corners without points)
+    /// from where the best one does, largest, mm (0 for the best).
+    weld_shift_mm: f64,
+}
+
+/// The result of [`Session::place`].
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct PlacedOut {
+    /// "placed" or "ambiguous".
+    result: &'static str,
+    #[serde(flatten)]
+    best: PlacementOut,
+    candidates: usize,
+    /// Ambiguous: the other placements within the margin, best first.
+    competing: Vec<PlacementOut>,
+}
+
+/// One step of [`Session::place`] as the page sees it.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct PlaceProgress {
+    kind: &'static str,
+    done: usize,
+    total: usize,
+    stage: &'static str,
+}
+
+/// The points whose shift tells placements apart: the weld points, else the CAD box's corners.
+fn shift_marks(cad: &Cad, weld_points_cad: &[DVec3]) -> Vec<DVec3> {
+    if !weld_points_cad.is_empty() {
+        return weld_points_cad.to_vec();
+    }
+    let b = cad.aabb;
+    (0..8)
+        .map(|i| {
+            DVec3::new(
+                if i & 1 == 0 { b.min.x } else { b.max.x },
+                if i & 2 == 0 { b.min.y } else { b.max.y },
+                if i & 4 == 0 { b.min.z } else { b.max.z },
+            )
+        })
+        .collect()
+}
+
+fn placement_out(p: &Placement, best: &DAffine3, marks: &[DVec3]) -> PlacementOut {
+    let weld_shift_mm = marks
+        .iter()
+        .map(|m| (p.robot_from_cad.transform_point3(*m) - best.transform_point3(*m)).length())
+        .fold(0.0, f64::max);
+    PlacementOut {
+        robot_from_cad: cols(&p.robot_from_cad),
+        fitness: p.fitness,
+        rmse_mm: p.rmse_mm,
+        see_through: p.see_through,
+        weld_shift_mm,
+    }
+}
+
+/// The weld points (CAD frame) of the page's points: none for an empty array of clicks, else
+/// tagged as [`Session::register`] tags them.
+fn weld_points(pipeline: &Pipeline<'_>, cad: &Cad, points: JsValue) -> Result<Vec<DVec3>, JsValue> {
+    if js_sys::Array::is_array(&points) && js_sys::Array::from(&points).length() == 0 {
+        return Ok(Vec::new());
+    }
+    let control = match parse_points(points)? {
+        Points::Clicks(clicks) => pipeline.tag(cad, &clicks, TAPS, &mut NoHooks)?,
+        Points::Seams(seams) => pipeline.tag_seams(cad, &seams, SEAMS, &mut NoHooks)?,
+    };
+    Ok(control.iter().map(|c| c.p2).collect())
+}
+
+#[wasm_bindgen]
+impl Session {
+    /// Places the CAD on the scan with no initial pose (issue 17; [`crate::placement::place`]):
+    /// `points` are the job's points (an array of clicks, possibly empty, or `{seams}`; their
+    /// weld points tell placements apart, the CAD box's corners when there are none), `view` the
+    /// job's view (robot frame; the CAD's visibility at each candidate is computed from it on
+    /// the CPU, as the CLI does). Runs one candidate at a time: after the candidates are made,
+    /// after each is refined by ICP and before the leaders' final fit it calls
+    /// `on_step({kind: "place", done, total, stage})` and waits for the value it returns (a
+    /// promise is awaited); `false` cancels (rejects with "cancelled"). Resolves to `{result:
+    /// "placed" | "ambiguous", robotFromCad (column-major), fitness, rmseMm, seeThrough,
+    /// candidates, competing: [{robotFromCad, fitness, rmseMm, seeThrough, weldShiftMm}]}`
+    /// (`competing` empty when placed). A scan that shows too little, or no fit, rejects with
+    /// the core's message naming what to scan. The session's pose is not changed: the page
+    /// moves the CAD.
+    pub fn place(
+        &self,
+        points: JsValue,
+        view: JsValue,
+        on_step: js_sys::Function,
+    ) -> Result<Promise, JsValue> {
+        let view = parse_view(view)?;
+        let (cad, scan, config, generation) = {
+            let mut s = self.state.borrow_mut();
+            (s.cad()?, s.scan()?, s.config.clone(), s.generation)
+        };
+        let welds = weld_points(&Pipeline::new(&config), &cad, points)?;
+        let state = self.state.clone();
+        Ok(future_to_promise(async move {
+            let pipeline = Pipeline::new(&config);
+            let settings = PlacementConfig::default();
+            let mut placer = Placer::new(&pipeline, &cad, &scan, &view, &welds, &settings)?;
+            let candidates = placer.candidates();
+            let ask = |progress: PlaceProgress| {
+                let on_step = on_step.clone();
+                async move {
+                    let answer = on_step.call1(&JsValue::NULL, &to_js(&progress)?)?;
+                    let answer = JsFuture::from(Promise::resolve(&answer)).await?;
+                    if answer.as_bool() == Some(false) {
+                        return Err(JsValue::from(Error::Cancelled));
+                    }
+                    Ok::<_, JsValue>(())
+                }
+            };
+            let mut last = PlaceProgress {
+                kind: "place",
+                done: 0,
+                total: placer.total(),
+                stage: "candidates",
+            };
+            loop {
+                ask(PlaceProgress { ..last }).await?;
+                match placer.step() {
+                    Some(p) => {
+                        last = PlaceProgress {
+                            kind: "place",
+                            done: p.done,
+                            total: p.total,
+                            stage: p.stage,
+                        }
+                    }
+                    None => break,
+                }
+            }
+            ask(PlaceProgress {
+                stage: "leaders",
+                ..last
+            })
+            .await?;
+            let placed = placer.finish()?;
+            if state.borrow().generation != generation {
+                return Err(Error::Sequence(Sequence::FilesChanged).into());
+            }
+            let marks = shift_marks(&cad, &welds);
+            let out = match &placed {
+                Placed::Placed { placement, .. } => PlacedOut {
+                    result: "placed",
+                    best: placement_out(placement, &placement.robot_from_cad, &marks),
+                    candidates,
+                    competing: Vec::new(),
+                },
+                Placed::Ambiguous { best, competing } => PlacedOut {
+                    result: "ambiguous",
+                    best: placement_out(best, &best.robot_from_cad, &marks),
+                    candidates,
+                    competing: competing
+                        .iter()
+                        .map(|p| placement_out(p, &best.robot_from_cad, &marks))
+                        .collect(),
+                },
+            };
+            to_js(&out)
+        }))
+    }
+
+    /// Places the CAD by three matching points ([`crate::placement::place_by_points`]):
+    /// `cad_clicks`, three taps on the CAD (rays in the CAD frame, as [`Session::tag`] takes
+    /// them), and `scan_clicks`, the three matching taps on the scan (rays in the robot frame);
+    /// the core finds where each ray meets its surface, then Horn's closed form and ICP with
+    /// the visibility from `view`. Returns `{robotFromCad (column-major), fitness, rmseMm,
+    /// seeThrough}`; rejects when a tap misses, the points are on one line or do not match, or
+    /// the result does not fit.
+    #[wasm_bindgen(js_name = placeByPoints)]
+    pub fn place_by_points(
+        &self,
+        cad_clicks: JsValue,
+        scan_clicks: JsValue,
+        view: JsValue,
+    ) -> Result<JsValue, JsValue> {
+        let view = parse_view(view)?;
+        let cad_clicks = parse_clicks(cad_clicks)?;
+        let scan_clicks = parse_clicks(scan_clicks)?;
+        let (cad, scan, config) = {
+            let mut s = self.state.borrow_mut();
+            (s.cad()?, s.scan()?, s.config.clone())
+        };
+        let three = |points: Vec<DVec3>, which: &str| -> Result<[DVec3; 3], JsValue> {
+            <[DVec3; 3]>::try_from(points)
+                .map_err(|p| js_error(format!("tap three points on the {which}, not {}", p.len())))
+        };
+        let pipeline = Pipeline::new(&config);
+        let on_cad = pipeline.tag(&cad, &cad_clicks, TAPS, &mut NoHooks)?;
+        let on_scan = pipeline.tag_online(&scan, &scan_clicks, TAPS)?;
+        let cad_points = three(on_cad.iter().map(|c| c.p2).collect(), "CAD")?;
+        let scan_points = three(on_scan.iter().map(|c| c.p2).collect(), "scan")?;
+        let placement = crate::placement::place_by_points(
+            &pipeline,
+            &cad,
+            &scan,
+            &view,
+            cad_points,
+            scan_points,
+            &PlacementConfig::default(),
+        )?;
+        to_js(&placement_out(&placement, &placement.robot_from_cad, &[]))
+    }
 }
