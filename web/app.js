@@ -74,6 +74,13 @@ export class App {
 		model.reopen = ( kind, state ) => this.reopen( kind, state );
 		this.stripes = new StripePanel( model );
 		model.signals.clicksChanged.add( () => this.retag() );
+		// Leaving Place by three points before its six taps: said, the part stays where it was.
+		this.threeActive = false;
+		model.signals.toolChanged.add( ( tool ) => {
+			if ( this.threeActive && tool !== 'three' && ! this.threeDone ) model.message( Strings.threeCancelled );
+			this.threeActive = tool === 'three';
+			this.threeDone = false;
+		} );
 		model.signals.configChanged.add( ( config ) => this.pushConfig( config ) );
 		this.client.addEventListener( 'fatal', ( e ) => model.message( Strings.fatal( e.detail ), 'error' ) );
 		// A crashed core: a new worker, the job (files, settings) reopened in it by replay().
@@ -722,6 +729,7 @@ export class App {
 	 * the inverse of its placement), checked by the core, added as a command. */
 	async tapped( rayInRobot ) {
 		const m = this.model;
+		if ( m.tool === 'three' ) return this.threeTap( rayInRobot );
 		let click;
 		if ( m.cad ) {
 			const cadFromRobot = new THREE.Matrix4().fromArray( m.displayPose ).invert();
@@ -806,6 +814,7 @@ export class App {
 		const m = this.model;
 		if ( ! m.scan ) return m.message( Strings.needScan, 'error', 'register' );
 		if ( ! m.hasPoints ) return m.message( Strings.needPoints, 'error', 'register' );
+		if ( m.placementChoice ) return m.message( Strings.whyChoosePlacement, 'error', 'register' );
 		if ( m.mode === 'online' ) {
 			// Online: followed seams run along the scanned corners between their taps.
 			return this.guard( async () => {
@@ -845,6 +854,112 @@ export class App {
 
 	cancelRegistration() {
 		this.client.cancel();
+	}
+
+	// ---- placement without an initial pose (issue 17) ----
+
+	/** Place automatically: the core places the CAD on the scan from the job's view, one
+	 * candidate at a time (progress, Cancel). Placed: the CAD moves there as a placement typed in
+	 * would (one undo step, autosaved). Ambiguous: the user chooses (showPlacementChoice);
+	 * nothing is registered meanwhile. A scan that shows too little, or another part: the
+	 * core's message, naming what to scan. */
+	async placeAutomatically() {
+		const m = this.model;
+		if ( ! m.cad || ! m.scan ) return m.message( Strings.whyNeedCadAndScan, 'error', 'place' );
+		if ( m.tool !== 'none' ) m.setTool( 'none' );
+		if ( m.placementChoice ) m.setPlacementChoice( null );
+		await this.guard( async () => {
+			m.setBusy( 'place' );
+			m.setProgress( null );
+			const t0 = performance.now();
+			let placed;
+			try {
+				placed = await this.client.place( m.planPoints, this.visibilityView(), ( p ) => m.setProgress( p ) );
+			} catch ( error ) {
+				if ( ! error.cancelled ) throw error;
+				m.message( Strings.placeCancelled );
+				return;
+			} finally {
+				m.setProgress( null );
+				m.setBusy( null );
+			}
+			this.timings.place = { ms: performance.now() - t0, candidates: placed.candidates };
+			if ( placed.result === 'placed' ) {
+				m.history.execute( new SetPoseCommand( m, placed.robotFromCad.slice() ) );
+				m.message( Strings.placed( placed ) );
+				return;
+			}
+			const { competing, result: _, candidates: __, ...best } = placed;
+			m.setPlacementChoice( { placements: [ best, ...competing ], previewed: 0 } );
+			m.message( Strings.ambiguous( 1 + competing.length ) );
+		}, 'place' );
+	}
+
+	/** The user chose placement `index` of the choice: the CAD moves there (one undo step). */
+	usePlacement( index ) {
+		const m = this.model;
+		const p = m.placementChoice?.placements[ index ];
+		if ( ! p ) return;
+		m.history.execute( new SetPoseCommand( m, p.robotFromCad.slice() ) );
+		m.message( Strings.placementChosen( index, p ) );
+	}
+
+	/** The choice closed without one: the part stays where it was. */
+	dismissPlacementChoice() {
+		if ( ! this.model.placementChoice ) return;
+		this.model.setPlacementChoice( null );
+		this.model.message( Strings.chooseDismissed );
+	}
+
+	/** Place by three points on (three taps on the CAD, then the three matching taps on the
+	 * scan) or off. */
+	placeByThreePoints( on ) {
+		const m = this.model;
+		if ( m.placementChoice ) m.setPlacementChoice( null );
+		m.setTool( on ? 'three' : 'none' );
+	}
+
+	/** A tap of Place by three points: on the CAD (its ray into the CAD frame, checked by the
+	 * core), then on the scan (robot frame); after the sixth the core places the part
+	 * (Session.placeByPoints) and the CAD moves there as a typed placement would. */
+	async threeTap( rayInRobot ) {
+		const m = this.model;
+		const t = m.threePoints;
+		if ( t.cad.length < 3 ) {
+			const cadFromRobot = new THREE.Matrix4().fromArray( m.displayPose ).invert();
+			const origin = new THREE.Vector3().fromArray( rayInRobot.origin ).applyMatrix4( cadFromRobot );
+			const direction = new THREE.Vector3().fromArray( rayInRobot.direction ).transformDirection( cadFromRobot );
+			const click = { origin: origin.toArray(), direction: direction.toArray() };
+			try {
+				await this.client.tag( [ click ] );
+			} catch ( error ) {
+				m.message( /does not hit/.test( error.message ) ? Strings.tapMissed : error.message, 'error', 'place' );
+				return;
+			}
+			if ( m.threePoints !== t ) return;
+			t.cad.push( click );
+		} else {
+			t.scan.push( rayInRobot );
+		}
+		this.panels.showStep();
+		if ( t.scan.length < 3 ) return;
+		await this.guard( async () => {
+			m.setBusy( 'three' );
+			try {
+				const placed = await this.client.placeByPoints( t.cad, t.scan, this.visibilityView() );
+				this.threeDone = true;
+				m.setTool( 'none' );
+				m.history.execute( new SetPoseCommand( m, placed.robotFromCad.slice() ) );
+				m.message( Strings.threePlaced( placed ) );
+			} finally {
+				m.setBusy( null );
+				// Refused: tap the three scan points again.
+				if ( m.threePoints === t ) {
+					t.scan.length = 0;
+					this.panels.showStep();
+				}
+			}
+		}, 'place' );
 	}
 
 	// ---- output ----

@@ -161,7 +161,7 @@ export class WeldpathClient extends EventTarget {
 		const id = this.nextId ++;
 		return new Promise( ( resolve, reject ) => {
 			this.pending.set( id, { resolve, reject, onProgress } );
-			if ( method === 'register' ) this.registration = id;
+			if ( method === 'register' || method === 'place' ) this.registration = id;
 			this.worker.postMessage( { id, method, args }, transfer );
 		} ).finally( () => {
 			if ( this.registration === id ) this.registration = null;
@@ -230,7 +230,16 @@ export class WeldpathClient extends EventTarget {
 	/** Registers and checks; onProgress(progress) after each ICP iteration. Rejects with
 	 * error.cancelled after cancel(). Resolves to the verdict. */
 	register( points, robotFromCad, onProgress ) { return this.call( 'register', [ points, Array.from( robotFromCad ) ], [], onProgress ); }
-	/** Cancels the registration under way (at its next step). */
+	/** Places the CAD on the scan with no initial pose (Session.place): `points` the job's
+	 * clicks (possibly none) or {seams}, `view` the job's view; onProgress({kind: 'place',
+	 * done, total, stage}) after each candidate. Rejects with error.cancelled after cancel().
+	 * Resolves to {result: 'placed' | 'ambiguous', robotFromCad, fitness, rmseMm, candidates,
+	 * competing: [{robotFromCad, fitness, rmseMm, weldShiftMm}]}. */
+	place( points, view, onProgress ) { return this.call( 'place', [ points, view ], [], onProgress ); }
+	/** Places the CAD by three taps on it (rays, CAD frame) and three on the scan (rays, robot
+	 * frame), Session.placeByPoints: {robotFromCad, fitness, rmseMm}. */
+	placeByPoints( cadClicks, scanClicks, view ) { return this.call( 'placeByPoints', [ cadClicks, scanClicks, view ] ); }
+	/** Cancels the registration or placement under way (at its next step). */
 	cancel() {
 		if ( this.registration !== null ) this.worker.postMessage( { id: this.registration, cancel: true } );
 	}

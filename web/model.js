@@ -46,7 +46,7 @@ export class Model {
 			'viewChanged', 'configChanged', 'visibilityChanged', 'progressChanged', 'verdictChanged',
 			'deviationsChanged', 'historyChanged', 'message', 'busyChanged', 'toolChanged', 'compareChanged',
 			'storageChanged', 'restoredChanged', 'resultChanged', 'readOnlyChanged', 'layersChanged', 'drawnChanged',
-			'stepChanged', 'seamsChanged', 'seamsTaggedChanged', 'robotPoseChanged',
+			'stepChanged', 'seamsChanged', 'seamsTaggedChanged', 'robotPoseChanged', 'placementChoiceChanged',
 		] );
 		this.history = new History( this );
 		this.cad = null; // {name, sha256, triangles, vertices, aabbMin, aabbMax, positions, indices, source}
@@ -71,6 +71,11 @@ export class Model {
 		this.robotPose = null; // the arm at the Robot panel's target (Session.robotPose)
 		this.visibility = null; // {samples, coverage, points, pose, view}
 		this.progress = null;
+		// Issue 17: the placements to choose from when the scan fits several ({placements:
+		// [{robotFromCad, fitness, rmseMm, weldShiftMm}], best first; previewed: the index shown}),
+		// and the three-point placement's taps ({cad: [click], scan: [click]}, tool 'three').
+		this.placementChoice = null;
+		this.threePoints = null;
 		this.verdict = null; // as the core gave it; `restored: true` when taken back from the device
 		// The verdict's record to keep with the job (the core's Session.result(): its inputs'
 		// digests, the verdict, the exported files), while the verdict stands.
@@ -237,6 +242,8 @@ export class Model {
 
 	setPose( pose ) {
 		this.pose = pose;
+		// A placement set (by any means) settles a choice between placements.
+		if ( this.placementChoice ) this.setPlacementChoice( null );
 		this.forgetRestored();
 		this.invalidate( 'placement' );
 		this.setVisibility( null );
@@ -307,6 +314,13 @@ export class Model {
 		return v !== null && sameNumbers( v.pose, this.pose ) && sameView( v.view, view );
 	}
 
+	/** The placements the user must choose between (or null): nothing is registered meanwhile;
+	 * the previewed one is drawn (displayPose). */
+	setPlacementChoice( choice ) {
+		this.placementChoice = choice;
+		this.signals.placementChoiceChanged.dispatch( choice );
+	}
+
 	setProgress( progress ) {
 		this.progress = progress;
 		this.signals.progressChanged.dispatch( progress );
@@ -349,6 +363,7 @@ export class Model {
 	setTool( tool ) {
 		this.tool = tool;
 		this.seamStart = null;
+		this.threePoints = tool === 'three' ? { cad: [], scan: [] } : null;
 		this.signals.toolChanged.dispatch( tool );
 	}
 
@@ -381,6 +396,7 @@ export class Model {
 
 	/** The registered pose when there is a verdict, else the placement before registration. */
 	get displayPose() {
+		if ( this.placementChoice ) return this.placementChoice.placements[ this.placementChoice.previewed ].robotFromCad;
 		if ( this.showBefore ) return this.pose;
 		if ( this.verdict && this.verdict.robotFromCad ) return this.verdict.robotFromCad;
 		if ( this.progress && this.progress.robotFromCad ) return this.progress.robotFromCad;

@@ -32,10 +32,10 @@ export class Panels {
 		this.wireKeys();
 		this.wireLayers();
 		const s = model.signals;
-		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'seamsChanged', 'verdictChanged', 'historyChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'viewChanged', 'selectionChanged' ] ) {
+		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'seamsChanged', 'verdictChanged', 'historyChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'viewChanged', 'selectionChanged', 'placementChoiceChanged' ] ) {
 			s[ signal ].add( () => this.updateButtons() );
 		}
-		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'seamsChanged', 'verdictChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'selectionChanged', 'readOnlyChanged', 'restoredChanged' ] ) {
+		for ( const signal of [ 'cadChanged', 'scanChanged', 'clicksChanged', 'seamsChanged', 'verdictChanged', 'busyChanged', 'visibilityChanged', 'toolChanged', 'selectionChanged', 'readOnlyChanged', 'restoredChanged', 'placementChoiceChanged' ] ) {
 			s[ signal ].add( () => this.showStep() );
 		}
 		s.busyChanged.add( () => this.showFiles() );
@@ -85,6 +85,16 @@ export class Panels {
 		$( 'compute-visibility' ).addEventListener( 'click', () => a.computeVisibility() );
 		$( 'register' ).addEventListener( 'click', () => a.register() );
 		$( 'cancel' ).addEventListener( 'click', () => a.cancelRegistration() );
+		$( 'place-auto' ).addEventListener( 'click', () => a.placeAutomatically() );
+		$( 'place-three' ).addEventListener( 'click', () => a.placeByThreePoints( m.tool !== 'three' ) );
+		$( 'placement-three' ).addEventListener( 'click', () => a.placeByThreePoints( true ) );
+		$( 'placement-close' ).addEventListener( 'click', () => a.dismissPlacementChoice() );
+		// Esc on the dialog: as the close button (the part stays where it was).
+		$( 'placement-dialog' ).addEventListener( 'cancel', ( e ) => {
+			e.preventDefault();
+			a.dismissPlacementChoice();
+		} );
+		m.signals.placementChoiceChanged.add( () => this.showPlacementChoice() );
 		$( 'export-xml' ).addEventListener( 'click', () => a.exportXml() );
 		$( 'export-rapid' ).addEventListener( 'click', () => a.exportRapid() );
 		$( 'save-job' ).addEventListener( 'click', () => a.saveJob() );
@@ -93,7 +103,47 @@ export class Panels {
 			$( 'move-point' ).setAttribute( 'aria-pressed', String( tool === 'retap' ) );
 			$( 'move-part' ).setAttribute( 'aria-pressed', String( tool === 'move' ) );
 			$( 'rotate-part' ).setAttribute( 'aria-pressed', String( tool === 'rotate' ) );
+			$( 'place-three' ).setAttribute( 'aria-pressed', String( tool === 'three' ) );
 		} );
+	}
+
+	/** The choice between placements the scan fits about as well (issue 17): a dialog listing
+	 * them best first, each with its fitness and how far it puts the weld points from the best,
+	 * each previewable (the part drawn there) and usable; closed when there is no choice. */
+	showPlacementChoice() {
+		const m = this.model;
+		const dialog = $( 'placement-dialog' );
+		const choice = m.placementChoice;
+		if ( ! choice ) {
+			if ( dialog.open ) dialog.close();
+			return;
+		}
+		const list = $( 'placement-options' );
+		list.replaceChildren();
+		choice.placements.forEach( ( p, i ) => {
+			const li = document.createElement( 'li' );
+			li.classList.toggle( 'previewed', i === choice.previewed );
+			const text = document.createElement( 'p' );
+			text.id = `placement-option-${i}`;
+			text.textContent = Strings.chooseOption( i, p );
+			const row = document.createElement( 'div' );
+			row.className = 'row';
+			const preview = document.createElement( 'button' );
+			preview.type = 'button';
+			preview.textContent = Strings.choosePreview;
+			preview.setAttribute( 'aria-label', Strings.choosePreviewName( i ) );
+			preview.setAttribute( 'aria-pressed', String( i === choice.previewed ) );
+			preview.addEventListener( 'click', () => m.setPlacementChoice( { ...choice, previewed: i } ) );
+			const use = document.createElement( 'button' );
+			use.type = 'button';
+			use.textContent = Strings.chooseUse;
+			use.setAttribute( 'aria-describedby', text.id );
+			use.addEventListener( 'click', () => this.actions.usePlacement( i ) );
+			row.append( preview, use );
+			li.append( text, row );
+			list.append( li );
+		} );
+		if ( ! dialog.open ) dialog.showModal();
 	}
 
 	updateButtons() {
@@ -124,7 +174,10 @@ export class Panels {
 		set( 'move-part', cad, wait );
 		set( 'rotate-part', cad, wait );
 		set( 'compute-visibility', cad, wait );
-		set( 'register', ( ! m.scan || ! m.hasPoints ) && Strings.whyNeedScanAndPoints, wait );
+		set( 'register', ( ! m.scan || ! m.hasPoints ) && Strings.whyNeedScanAndPoints, m.placementChoice && Strings.whyChoosePlacement, wait );
+		const cadAndScan = ( ! m.cad || ! m.scan ) && Strings.whyNeedCadAndScan;
+		set( 'place-auto', cadAndScan, wait );
+		set( 'place-three', cadAndScan, wait );
 		set( 'export-xml', exportWhy, wait );
 		set( 'export-rapid', exportWhy, wait );
 		set( 'save-job', files, wait );
@@ -151,6 +204,12 @@ export class Panels {
 		else if ( m.busy === 'load' ) text = Strings.stepBusyLoad;
 		else if ( m.busy === 'visibility' ) text = Strings.stepBusyVisibility;
 		else if ( m.busy === 'register' ) text = Strings.stepBusyRegister;
+		else if ( m.busy === 'place' ) text = Strings.stepBusyPlace;
+		else if ( m.placementChoice ) text = Strings.stepChoose;
+		else if ( m.tool === 'three' ) {
+			const t = m.threePoints;
+			text = t.cad.length < 3 ? Strings.stepThreeCad( t.cad.length ) : Strings.stepThreeScan( t.scan.length );
+		}
 		else if ( m.tool === 'add' ) text = Strings.stepAdd;
 		else if ( m.tool === 'retap' ) text = Strings.stepRetap( m.selected );
 		else if ( m.tool === 'follow' ) text = m.seamStart ? Strings.stepFollowEnd : Strings.stepFollowStart;
@@ -477,9 +536,20 @@ export class Panels {
 		const m = this.model;
 		const panel = $( 'progress-panel' );
 		const registering = m.busy === 'register';
+		const placing = m.busy === 'place';
 		const reading = m.busy === 'load' && m.progress?.kind === 'read';
-		panel.hidden = ! registering && ! reading;
-		$( 'cancel' ).hidden = ! registering;
+		panel.hidden = ! registering && ! reading && ! placing;
+		$( 'cancel' ).hidden = ! registering && ! placing;
+		$( 'progress' ).removeAttribute( 'aria-valuenow' );
+		if ( placing ) {
+			const p = m.progress?.kind === 'place' ? m.progress : null;
+			const fraction = p && p.total > 0 ? ( p.stage === 'leaders' ? 1 : p.done / p.total ) : 0;
+			$( 'progress' ).setAttribute( 'aria-label', Strings.placeProgressLabel );
+			$( 'progress' ).value = fraction;
+			$( 'progress' ).setAttribute( 'aria-valuenow', String( fraction ) );
+			$( 'progress-text' ).textContent = p ? Strings.placeProgressText( p ) : Strings.placing;
+			return;
+		}
 		if ( reading ) {
 			$( 'progress' ).setAttribute( 'aria-label', Strings.readProgressLabel );
 			$( 'progress' ).value = m.progress.fraction;

@@ -253,6 +253,32 @@ const en = {
 	legendSeam: 'seam line: on the CAD, and after Register the real seam on the scan',
 	legendCorrection: ( mm ) => `real seam point, coloured by its correction: green 0 mm to red ${mm.toFixed( 2 )} mm or more`,
 
+	// automatic placement (issue 17): Place automatically, the choice when the scan fits several
+	// placements, Place by three points
+	placeAuto: 'Place automatically',
+	placeThree: 'Place by three points',
+	placeProgressLabel: 'Placement progress',
+	placing: 'Placing the part on the scan',
+	placeProgressText: ( p ) => p.stage === 'candidates' ? `${p.total} candidate placements to fit` : p.stage === 'leaders' ? 'fitting the best placements again' : `candidate ${p.done} of ${p.total} fitted`,
+	placed: ( p ) => `Placed automatically: ${( p.fitness * 100 ).toFixed( 1 )} % of the scan fits the CAD (RMSE ${p.rmseMm.toFixed( 3 )} mm). Press Register to check it.`,
+	placeCancelled: 'Placement cancelled: the part stays where it was.',
+	chooseHeading: 'Choose the placement',
+	chooseText: 'The scan fits several placements about as well, and they put the weld points in different places, so none was taken. Preview each, then use the right one, or place the part by three points. Nothing is GO until you choose.',
+	chooseOption: ( i, p ) => `${i === 0 ? 'Best fit' : `Placement ${i + 1}`}: ${( p.fitness * 100 ).toFixed( 1 )} % of the scan fits (RMSE ${p.rmseMm.toFixed( 3 )} mm)${i === 0 ? '' : `, weld points up to ${p.weldShiftMm.toFixed( 1 )} mm from the best fit's`}`,
+	choosePreview: 'Preview',
+	choosePreviewName: ( i ) => `Preview placement ${i + 1}`,
+	chooseUse: 'Use this placement',
+	chooseClose: 'Keep the part where it was',
+	ambiguous: ( n ) => `The scan fits ${n} placements about as well: choose the right one.`,
+	chooseDismissed: 'No placement chosen: the part stays where it was.',
+	placementChosen: ( i, p ) => `Placement ${i + 1} used: ${( p.fitness * 100 ).toFixed( 1 )} % of the scan fits. Press Register to check it.`,
+	stepChoose: 'Choose the placement: the scan fits several (preview each, use one, or place by three points).',
+	stepBusyPlace: 'Placing the part on the scan…',
+	stepThreeCad: ( n ) => `Place by three points: tap point ${n + 1} of 3 on the CAD model. Esc cancels.`,
+	stepThreeScan: ( n ) => `Place by three points: now tap the matching point ${n + 1} of 3 on the scan (in the same order). Esc cancels.`,
+	threePlaced: ( p ) => `Placed by three points: ${( p.fitness * 100 ).toFixed( 1 )} % of the scan fits (RMSE ${p.rmseMm.toFixed( 3 )} mm). Press Register to check it.`,
+	threeCancelled: 'Place by three points cancelled: the part stays where it was.',
+
 	// why a button is disabled (its tooltip)
 	whyNeedFiles: 'Open a CAD model or a scan first.',
 	whyNeedCad: 'Open a CAD model first.',
@@ -268,6 +294,8 @@ const en = {
 	whyFirstPoint: 'This is the first point already.',
 	whyLastPoint: 'This is the last point already.',
 	whyBusy: 'Wait until the current step ends.',
+	whyNeedCadAndScan: 'Open a CAD model and a scan first.',
+	whyChoosePlacement: 'Choose a placement first: the scan fits several.',
 	whyNoStripes: 'The scan is not a stripe image: open one with its calibration and pose, or press Open sample stripe image.',
 
 	// the verdict banner (3D view and toolbar)

@@ -184,6 +184,7 @@ export class Viewer {
 		s.selectionChanged.add( () => this.updateMarkers() );
 		s.poseChanged.add( () => this.updatePlacement() );
 		s.progressChanged.add( () => this.updatePlacement() );
+		s.placementChoiceChanged.add( () => this.updatePlacement() );
 		s.verdictChanged.add( () => {
 			this.updatePlacement();
 			this.updateWeldMarkers();
@@ -728,7 +729,7 @@ export class Viewer {
 			this.transform.enabled = false;
 			this.gizmo.visible = false;
 		}
-		this.canvas.style.cursor = tool === 'add' || tool === 'retap' || tool === 'follow' ? 'crosshair' : '';
+		this.canvas.style.cursor = tool === 'add' || tool === 'retap' || tool === 'follow' || tool === 'three' ? 'crosshair' : '';
 		this.requestRender();
 	}
 
@@ -766,7 +767,7 @@ export class Viewer {
 	 * elsewhere it adds or moves a point when that mode is on, else it clears the selection. */
 	tap( clientX, clientY ) {
 		const ray = this.rayAt( clientX, clientY );
-		const editing = this.model.tool === 'add' || this.model.tool === 'retap' || this.model.tool === 'follow';
+		const editing = this.model.tool === 'add' || this.model.tool === 'retap' || this.model.tool === 'follow' || this.model.tool === 'three';
 		this.cadGroup.updateMatrixWorld( true );
 		const hit = this.model.layers.points ? this.raycaster.intersectObjects( this.pickables, false )[ 0 ] : undefined;
 		if ( hit ) {

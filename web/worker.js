@@ -1,6 +1,6 @@
 // The worker that runs the weldpath core (wasm). Only client.js knows its messages:
 //   in:  {id, method, args}            call Session[method](...args)
-//        {id, cancel: true}            cancel the registration `id` at its next step
+//        {id, cancel: true}            cancel the registration or placement `id` at its next step
 //   out: {ready: true, version}        the core started
 //        {fatal: message}              the core could not start (restarting will not help)
 //        {crashed: message}            the core trapped (a panic): this worker is done, start
@@ -94,7 +94,7 @@ function transferables( value ) {
 	return out;
 }
 
-// One step of the registration has run: report it, then yield to the event loop so that a
+// One step of the registration (or placement) has run: report it, then yield to the event loop so that a
 // cancel message is seen before the next step.
 function stepper( id ) {
 	return ( progress ) => {
@@ -180,6 +180,10 @@ async function call( id, method, args ) {
 	if ( method === 'register' ) {
 		const [ clicks, pose ] = args;
 		return session.register( clicks, new Float64Array( pose ), stepper( id ) );
+	}
+	if ( method === 'place' ) {
+		const [ points, view ] = args;
+		return session.place( points, view, stepper( id ) );
 	}
 	if ( method === 'replaceScans' ) {
 		const info = await replaceScans( ...args );
