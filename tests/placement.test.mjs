@@ -207,3 +207,47 @@ test( 'a symmetric box seen at a corner, a weld point at a corner: the page asks
 	assert.deepEqual( await pose(), choice.placements[ right ].robotFromCad );
 	assert.equal( await button( 'Register' ).isEnabled(), true, 'Register once a placement is chosen' );
 } );
+
+test( 'Place by three points: three taps on the CAD, three on the scan; Esc cancels', async () => {
+	const page = app.page;
+	// The box of the test before, its true placement a translation by `offset`; the CAD moved
+	// aside (a translation too, so a scan point's place in the CAD frame is a subtraction).
+	const offset = [ 40, 25, 10 ];
+	const aside = [ - 260, 0, 0 ];
+	await typePose( [ ...aside, 0, 0, 0 ] );
+	await button( 'Fit view' ).click();
+	const before = await pose();
+	const tap = async ( cadPoint ) => {
+		const [ x, y ] = await page.evaluate( ( p ) => window.weldpath.viewer.screenOf( p ), cadPoint );
+		await page.mouse.click( x, y );
+	};
+	const cadPoints = [ [ 60, 30, 30 ], [ - 70, 30, 30 ], [ 60, - 40, 30 ] ];
+	// The same points of the real part, on the scan (robot frame), drawn where the CAD frame
+	// (at `aside`) has them.
+	const onScan = cadPoints.map( ( p ) => p.map( ( v, k ) => v + offset[ k ] - aside[ k ] ) );
+
+	// Esc after one tap: nothing moves.
+	await button( 'Place by three points' ).click();
+	await tap( cadPoints[ 0 ] );
+	await page.waitForFunction( () => window.weldpath.model.threePoints?.cad.length === 1 );
+	await page.keyboard.press( 'Escape' );
+	assert.match( await page.getByRole( 'alert' ).innerText(), /Place by three points cancelled/ );
+	assert.equal( await button( 'Place by three points' ).getAttribute( 'aria-pressed' ), 'false' );
+	assert.deepEqual( await pose(), before );
+
+	await button( 'Place by three points' ).click();
+	for ( const [ k, p ] of cadPoints.entries() ) {
+		await tap( p );
+		await page.waitForFunction( ( n ) => window.weldpath.model.threePoints?.cad.length === n, k + 1 );
+	}
+	assert.match( await page.locator( '#step' ).innerText(), /matching point 1 of 3 on the scan/ );
+	for ( const p of onScan ) await tap( p );
+	await page.waitForFunction( () => window.weldpath.model.tool === 'none' && window.weldpath.model.busy === null, null, { timeout: 60_000 } );
+	const message = await page.getByRole( 'alert' ).innerText();
+	assert.match( message, /Placed by three points: \d+\.\d % of the scan fits/, message );
+	const placed = await pose();
+	for ( const p of [ [ 90, 50, 30 ], [ - 100, - 60, - 30 ] ] ) {
+		const off = distance( apply( placed, p ), p.map( ( v, k ) => v + offset[ k ] ) );
+		assert.ok( off < 0.5, `box point ${p} is ${off.toFixed( 3 )} mm from the truth` );
+	}
+} );
