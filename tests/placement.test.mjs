@@ -13,7 +13,7 @@ import assert from 'node:assert/strict';
 import { mkdtempSync, readFileSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { openApp, waitForSample, waitForVerdict, download, runCli, assertClean, SAMPLE, OUTPUT } from './helpers.mjs';
+import { openApp, waitForSample, waitForVerdict, download, runCli, runAxe, assertClean, SAMPLE, OUTPUT } from './helpers.mjs';
 
 let app;
 
@@ -98,7 +98,8 @@ test( 'sample T-joint far from its scan: Cancel keeps the placement; Place autom
 	writeFileSync( join( OUTPUT, 'placement-browser.xml' ), xml.text );
 	writeFileSync( join( OUTPUT, 'placement-cli.xml' ), cli.xml );
 	assert.equal( xml.text, cli.xml, 'XML: browser (placed automatically) and CLI from the same pose' );
-	console.log( `# placement of the sample T-joint in the page: ${placeMs} ms (with the progress bar)` );
+	const timing = await page.evaluate( () => window.weldpath.timings.place );
+	console.log( `# placement of the sample T-joint in the page: ${Math.round( timing.ms )} ms in the worker (${timing.candidates} candidates), ${placeMs} ms from the click to idle` );
 } );
 
 /** A box 200 x 120 x 60 mm about the origin as ASCII STL (outward windings). */
@@ -196,6 +197,8 @@ test( 'a symmetric box seen at a corner, a weld point at a corner: the page asks
 	assert.doesNotMatch( await page.getByRole( 'status' ).first().innerText(), /\bGO\b/ );
 	assert.deepEqual( await pose(), before );
 	await page.screenshot( { path: join( OUTPUT, 'placement-ambiguous.png' ) } );
+	const axe = await runAxe( page );
+	assert.deepEqual( axe.bad, [], 'axe-core with the dialog open' );
 
 	// Preview a competitor: the part is drawn there; then use the right one.
 	const other = right === 0 ? 1 : 0;
@@ -250,4 +253,22 @@ test( 'Place by three points: three taps on the CAD, three on the scan; Esc canc
 		const off = distance( apply( placed, p ), p.map( ( v, k ) => v + offset[ k ] ) );
 		assert.ok( off < 0.5, `box point ${p} is ${off.toFixed( 3 )} mm from the truth` );
 	}
+} );
+
+test( 'a scan of one plane is refused naming what to scan; the part does not move', async () => {
+	const page = app.page;
+	const before = await pose();
+	const plane = [];
+	for ( let x = 0; x <= 100; x += 2 ) for ( let y = 0; y <= 100; y += 2 ) plane.push( `${x} ${y} 40` );
+	await page.getByLabel( 'Scan', { exact: true } ).setInputFiles( { name: 'plane.xyz', mimeType: 'text/plain', buffer: Buffer.from( plane.join( '\n' ) + '\n' ) } );
+	await page.locator( '#scan-info' ).filter( { hasText: /plane\.xyz/ } ).waitFor( { timeout: 60_000 } );
+	await idle();
+	await button( 'Place automatically' ).click();
+	await page.getByRole( 'alert' ).filter( { hasText: /too little to place it/ } ).waitFor( { timeout: 60_000 } );
+	await idle();
+	const message = await page.getByRole( 'alert' ).innerText();
+	assert.match( message, /scan so that at least two faces meeting at an angle are in view/, message );
+	assert.match( message, /plane\.xyz/, 'the message names the scan' );
+	assert.deepEqual( await pose(), before );
+	assert.equal( await page.getByRole( 'dialog', { name: 'Choose the placement' } ).isVisible(), false );
 } );
