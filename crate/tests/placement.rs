@@ -15,7 +15,7 @@ use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
 use weldpath::error::{Error, PlacementFailure};
 use weldpath::job::{Click, Config, View};
 use weldpath::mesh::Mesh;
-use weldpath::placement::{place, place_by_points, Placed, PlacementConfig};
+use weldpath::placement::{place, place_by_points, Placed, PlacementConfig, Placer};
 use weldpath::plan::{Cad, Pipeline, Scan};
 use weldpath::rng::Rng;
 use weldpath::sample::{self, ScanNoise, Scanner, TJointParams};
@@ -393,7 +393,30 @@ fn sample_job_is_placed_deterministically() {
         "go {} worst {worst:.3} mm",
         outcome.go
     );
-    assert_eq!(run(), first, "the same inputs gave another placement");
+    // Again, one candidate per step as the browser runs it: the same placement, and the
+    // progress counts every candidate once.
+    let mut placer = Placer::new(
+        &pipeline,
+        &cad,
+        &scan,
+        &view,
+        &welds,
+        &PlacementConfig::default(),
+    )
+    .unwrap();
+    let total = placer.total();
+    let mut done = Vec::new();
+    while let Some(progress) = placer.step() {
+        assert_eq!(progress.total, total);
+        done.push(progress.done);
+    }
+    assert!(total > 0);
+    assert_eq!(done, (1..=total).collect::<Vec<_>>());
+    assert_eq!(
+        placer.finish().unwrap(),
+        first,
+        "the same inputs, stepped, gave another placement"
+    );
 }
 
 /// A scan of the base plate's underside alone (one plane) is refused, saying what to scan.
