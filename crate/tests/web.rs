@@ -1512,3 +1512,94 @@ fn issue_15_poses_go_to_xyz_rpy_and_back() {
         assert!((a - b).abs() < 1e-9, "{back:?}");
     }
 }
+
+/// Issue 17: `Session.place` places the sample from no pose where the core's `place` does (the
+/// same numbers), reporting the candidates one by one (then the leaders' fit); `false` from
+/// `on_step` cancels with "cancelled".
+#[wasm_bindgen_test]
+async fn place_matches_the_core_one_candidate_per_step_and_cancels() {
+    let _t = timed("place_matches_the_core_one_candidate_per_step_and_cancels");
+    let s = sample();
+    breathe().await;
+    let session = loaded(&s);
+    // Each step recorded; each answer a promise settled after a turn of the event loop.
+    let on_step = Function::new_with_args(
+        "p",
+        "(globalThis.__placeSteps ??= []).push(p); return new Promise((r) => setTimeout(() => r(true), 0));",
+    );
+    let promise = session
+        .place(clicks(&s.job), view(&s.job), on_step)
+        .unwrap();
+    let placed = JsFuture::from(promise).await.map_err(message).unwrap();
+    assert_eq!(
+        get(&placed, "result").as_string().as_deref(),
+        Some("placed")
+    );
+    let pose: Vec<f64> = serde_wasm_bindgen::from_value(get(&placed, "robotFromCad")).unwrap();
+    let competing = js_sys::Array::from(&get(&placed, "competing"));
+    assert_eq!(competing.length(), 0);
+    let steps = js_sys::Array::from(&get(&js_sys::global(), "__placeSteps"));
+    let stage = |k: u32| get(&steps.get(k), "stage").as_string().unwrap();
+    let total = get(&steps.get(0), "total").as_f64().unwrap() as u32;
+    assert!(total > 0);
+    assert_eq!(
+        steps.length(),
+        total + 2,
+        "candidates, one per candidate, leaders"
+    );
+    assert_eq!(stage(0), "candidates");
+    for k in 1..=total {
+        assert_eq!(stage(k), "refine");
+        assert_eq!(get(&steps.get(k), "done").as_f64(), Some(k as f64));
+    }
+    assert_eq!(stage(total + 1), "leaders");
+    breathe().await;
+
+    // The core on the same bytes.
+    let config = &s.job.config;
+    let cad = Cad::from_bytes(&s.files["tjoint.stl"], "tjoint.stl", Units::Mm).unwrap();
+    let scan = Scan::from_bytes(&s.files["scan.ply"], "scan.ply", Units::Mm).unwrap();
+    let pipeline = Pipeline::new(config);
+    let welds: Vec<glam::DVec3> = pipeline
+        .tag(&cad, &s.job.clicks, "job.json", &mut NoHooks)
+        .unwrap()
+        .iter()
+        .map(|c| c.p2)
+        .collect();
+    let core = weldpath::placement::place(
+        &pipeline,
+        &cad,
+        &scan,
+        &s.job.view.unwrap(),
+        &welds,
+        &weldpath::placement::PlacementConfig::default(),
+    )
+    .unwrap();
+    let weldpath::placement::Placed::Placed { placement, .. } = core else {
+        panic!("the core did not place the sample: {core:?}");
+    };
+    assert_eq!(
+        pose,
+        DMat4::from(placement.robot_from_cad)
+            .to_cols_array()
+            .to_vec()
+    );
+    // Within a millimetre of the truth (the core's tests hold it to 0.1 mm after the chain).
+    let off = (placement.robot_from_cad.translation - s.robot_from_cad_true.translation).length();
+    assert!(off < 1.0, "{off:.3} mm from the truth");
+    breathe().await;
+
+    let e = JsFuture::from(
+        session
+            .place(
+                clicks(&s.job),
+                view(&s.job),
+                Function::new_with_args("p", "return false;"),
+            )
+            .unwrap(),
+    )
+    .await
+    .map_err(message)
+    .unwrap_err();
+    assert_eq!(e, "cancelled");
+}
