@@ -1566,15 +1566,17 @@ async fn place_matches_the_core_one_candidate_per_step_and_cancels() {
         .iter()
         .map(|c| c.p2)
         .collect();
-    let core = weldpath::placement::place(
-        &pipeline,
-        &cad,
-        &scan,
-        &s.job.view.unwrap(),
-        &welds,
-        &weldpath::placement::PlacementConfig::default(),
-    )
-    .unwrap();
+    // The core's place, a step at a time so the runner is not held (place = these steps, as
+    // the native tests check).
+    let view_core = s.job.view.unwrap();
+    let settings = weldpath::placement::PlacementConfig::default();
+    let mut placer =
+        weldpath::placement::Placer::new(&pipeline, &cad, &scan, &view_core, &welds, &settings)
+            .unwrap();
+    while placer.step().is_some() {
+        breathe().await;
+    }
+    let core = placer.finish().unwrap();
     let weldpath::placement::Placed::Placed { placement, .. } = core else {
         panic!("the core did not place the sample: {core:?}");
     };
