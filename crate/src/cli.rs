@@ -4,14 +4,16 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
-use glam::DAffine3;
-use serde_json::json;
+use glam::{DAffine3, DVec3};
+use serde_json::{json, Value};
 
+use weldpath::error::PlacementFailure;
 use weldpath::error::{Error, Warning};
 use weldpath::export::program::{self, Language, ProgramRequest};
 use weldpath::export::{self, Sources};
 use weldpath::io::{occt, Units};
-use weldpath::job::{self, Clicks, Config, Job, View};
+use weldpath::job::{self, Clicks, Config, Job, Pairs, PlaceMode, PointPair, View};
+use weldpath::placement::{place, place_by_points, Placed, Placement, PlacementConfig};
 use weldpath::plan::{
     Both, Cad, Hooks, Outcome, Pipeline, Request, Scan, ScanBuilder, Stage, StageTimer,
 };
@@ -246,6 +248,15 @@ struct PlanArgs {
     /// robot_from_cad before registration: 16 numbers, row-major.
     #[arg(long)]
     initial_pose: Option<PathBuf>,
+    /// Place the CAD model on the scan automatically, from no initial pose (not with
+    /// --initial-pose or --pairs). An ambiguous placement is a NO-GO that prints the competing
+    /// placements.
+    #[arg(long)]
+    place: bool,
+    /// Place the CAD model by point pairs, three or more: {"pairs": [{"cad": [x,y,z], "scan":
+    /// [x,y,z]}, ...]} (CAD frame, robot frame, mm); not with --initial-pose or --place.
+    #[arg(long)]
+    pairs: Option<PathBuf>,
     /// Settings (thresholds, approach, icp, samples, units...); every key optional.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -561,8 +572,18 @@ struct Inputs {
     /// The job's seams (when it gives seams rather than clicks, and no --clicks is given).
     seams: Vec<job::SeamSpec>,
     view: Option<(View, String)>,
-    initial: DAffine3,
+    placing: Placing,
     config: Config,
+}
+
+/// How the CAD model is placed on the scan before registration.
+enum Placing {
+    /// From this pose (`--initial-pose`, the job's `initial_pose`, else the identity).
+    Pose(DAffine3),
+    /// Automatically (`--place`, the job's `"place": "auto"`).
+    Auto,
+    /// By point pairs (`--pairs`, the job's `pairs`), with the file they came from.
+    Pairs(Vec<PointPair>, String),
 }
 
 fn gather(args: &PlanArgs) -> Result<Inputs, Failure> {
@@ -591,11 +612,47 @@ fn gather(args: &PlanArgs) -> Result<Inputs, Failure> {
         Some(p) => Some((View::from_json(&read_text(p)?, &display(p))?, display(p))),
         None => base.view.map(|v| (v, job_file.clone())),
     };
-    let initial = match &args.initial_pose {
-        Some(p) => job::parse_pose(&read_text(p)?, &display(p))?,
-        None => base.initial_pose(&job_file)?,
+    let given: Vec<&str> = [
+        ("--initial-pose", args.initial_pose.is_some()),
+        ("--place", args.place),
+        ("--pairs", args.pairs.is_some()),
+    ]
+    .iter()
+    .filter(|(_, given)| *given)
+    .map(|(flag, _)| *flag)
+    .collect();
+    if given.len() > 1 {
+        return Err(input(format!(
+            "{} were both given: the CAD model is placed one way (from a pose, automatically or by point pairs), give one of them",
+            given.join(" and ")
+        )));
+    }
+    if args.cad.is_none() && (args.place || args.pairs.is_some()) {
+        return Err(input(format!(
+            "{} needs --cad: without a CAD model (online mode) there is nothing to place",
+            given.join(" and ")
+        )));
+    }
+    // A flag overrides the job's keys: any of the three flags replaces the job's placement.
+    let placing = if args.place {
+        Placing::Auto
+    } else if let Some(p) = &args.pairs {
+        Placing::Pairs(
+            Pairs::from_json(&read_text(p)?, &display(p))?.pairs,
+            display(p),
+        )
+    } else if let Some(p) = &args.initial_pose {
+        Placing::Pose(DAffine3::from_mat4(job::parse_pose(
+            &read_text(p)?,
+            &display(p),
+        )?))
+    } else if base.place == Some(PlaceMode::Auto) {
+        Placing::Auto
+    } else if !base.pairs.is_empty() {
+        Placing::Pairs(base.pairs.clone(), job_file.clone())
+    } else {
+        Placing::Pose(DAffine3::from_mat4(base.initial_pose(&job_file)?))
     };
-    let initial = DAffine3::from_mat4(initial);
     let mut config = match &args.config {
         Some(p) => Config::from_json(&read_text(p)?, &display(p))?,
         None => base.config,
@@ -627,7 +684,7 @@ fn gather(args: &PlanArgs) -> Result<Inputs, Failure> {
         clicks_file,
         seams,
         view,
-        initial,
+        placing,
         config,
     })
 }
@@ -645,6 +702,282 @@ impl Hooks for Verbose {
         }
         true
     }
+}
+
+/// Where the registration starts, or why the part could not be placed.
+enum Start {
+    /// From this pose; the report's `placement` record.
+    At(DAffine3, Value),
+    /// The part could not be placed (ambiguous, too little of it, no fit): a NO-GO.
+    Refused(Refusal),
+}
+
+/// A placement that is a NO-GO: its sentence, its check (as data) and the report's record.
+struct Refusal {
+    sentence: String,
+    check: Value,
+    report: Value,
+}
+
+/// Roll, pitch and yaw of a rotation, degrees: about x, then y, then z (R = Rz · Ry · Rx).
+fn rpy_deg(pose: &DAffine3) -> [f64; 3] {
+    let (yaw, pitch, roll) = pose.matrix3.to_euler(glam::EulerRot::ZYX);
+    [roll.to_degrees(), pitch.to_degrees(), yaw.to_degrees()]
+}
+
+/// A placement as the report records it: the pose (16 numbers row-major, and as xyz + rpy),
+/// its fitness, RMSE and see-through fraction, and where it puts the weld points.
+fn placement_json(p: &Placement, welds_cad: &[DVec3]) -> Value {
+    let t = p.robot_from_cad.translation;
+    json!({
+        "robot_from_cad": job::row_major(&glam::DMat4::from(p.robot_from_cad)),
+        "xyz_mm": [t.x, t.y, t.z],
+        "rpy_deg": rpy_deg(&p.robot_from_cad),
+        "fitness": p.fitness,
+        "rmse_mm": p.rmse_mm,
+        "see_through": p.see_through,
+        "weld_points": welds_cad
+            .iter()
+            .map(|w| p.robot_from_cad.transform_point3(*w).to_array())
+            .collect::<Vec<_>>(),
+    })
+}
+
+/// Prints a placement: its pose as xyz + rpy, fitness, where the weld points go, and the pose
+/// as 16 numbers for a pose.json (`--initial-pose`).
+fn print_placement(title: &str, p: &Placement, welds_cad: &[DVec3]) {
+    let t = p.robot_from_cad.translation;
+    let [r, pi, y] = rpy_deg(&p.robot_from_cad);
+    say!(
+        "{title}: xyz ({:.3}, {:.3}, {:.3}) mm, rpy ({r:.3}, {pi:.3}, {y:.3})°, fitness {:.3}, RMSE {:.4} mm",
+        t.x,
+        t.y,
+        t.z,
+        p.fitness,
+        p.rmse_mm
+    );
+    let welds: Vec<String> = welds_cad
+        .iter()
+        .enumerate()
+        .map(|(i, w)| {
+            let q = p.robot_from_cad.transform_point3(*w);
+            format!("{} ({:.3}, {:.3}, {:.3})", i + 1, q.x, q.y, q.z)
+        })
+        .collect();
+    if !welds.is_empty() {
+        say!("    weld points: {}", welds.join(", "));
+    }
+    let numbers: Vec<String> = job::row_major(&glam::DMat4::from(p.robot_from_cad))
+        .iter()
+        .map(|v| format!("{v}"))
+        .collect();
+    say!("    pose.json: [{}]", numbers.join(", "));
+}
+
+/// The placement's failure as a failed check of the report (`{"check": "placement",
+/// "failure": {"reason": ...}}`).
+fn placement_check(failure: Value) -> Value {
+    json!({"check": "placement", "failure": failure})
+}
+
+/// Places the CAD model as `placing` says: the given pose, automatically
+/// ([`weldpath::placement::place`]) or by point pairs ([`weldpath::placement::place_by_points`]
+/// from the three pairs spanning the widest triangle). A part that cannot be placed (ambiguous,
+/// too little of it scanned, no fit) is a [`Start::Refused`]; bad pairs (mismatched, on one
+/// line) are an input error naming their file.
+fn place_cad(
+    pipeline: &Pipeline<'_>,
+    cad: &Cad,
+    scan: &Scan,
+    view: &View,
+    welds_cad: &[DVec3],
+    placing: &Placing,
+) -> Result<Start, Failure> {
+    let config = PlacementConfig::default();
+    let refused = |e: &Error, fault: &PlacementFailure, method: &str| {
+        let failure = serde_json::to_value(fault).unwrap_or_default();
+        Start::Refused(Refusal {
+            sentence: e.to_string(),
+            check: placement_check(failure.clone()),
+            report: json!({"method": method, "result": "failed", "failure": failure}),
+        })
+    };
+    match placing {
+        Placing::Pose(pose) => Ok(Start::At(*pose, json!({"method": "initial_pose"}))),
+        Placing::Auto => match place(pipeline, cad, scan, view, welds_cad, &config) {
+            Ok(Placed::Placed {
+                placement,
+                candidates,
+            }) => {
+                print_placement(
+                    &format!("placement: automatic, the best of {candidates} candidates"),
+                    &placement,
+                    welds_cad,
+                );
+                let mut report = placement_json(&placement, welds_cad);
+                report["method"] = json!("auto");
+                report["result"] = json!("placed");
+                report["candidates"] = json!(candidates);
+                Ok(Start::At(placement.robot_from_cad, report))
+            }
+            Ok(Placed::Ambiguous { best, competing }) => {
+                say!(
+                    "placement: ambiguous, {} placements fit the scan about as well and put the weld points in different places:",
+                    competing.len() + 1
+                );
+                print_placement("  placement 1 (best)", &best, welds_cad);
+                for (k, p) in competing.iter().enumerate() {
+                    print_placement(&format!("  placement {}", k + 2), p, welds_cad);
+                }
+                let apart_mm = competing
+                    .iter()
+                    .flat_map(|p| {
+                        welds_cad.iter().map(|w| {
+                            (p.robot_from_cad.transform_point3(*w)
+                                - best.robot_from_cad.transform_point3(*w))
+                            .length()
+                        })
+                    })
+                    .fold(0.0, f64::max);
+                let sentence = format!(
+                    "the automatic placement is ambiguous: {} placements fit the scan about as well (fitness {:.3} to {:.3}) and put the weld points up to {apart_mm:.1} mm apart: choose one with --initial-pose pose.json (the poses printed above), or place the part by three points with --pairs pairs.json — {}",
+                    competing.len() + 1,
+                    competing.iter().map(|p| p.fitness).fold(best.fitness, f64::min),
+                    competing.iter().map(|p| p.fitness).fold(best.fitness, f64::max),
+                    scan.name
+                );
+                let competing_json: Vec<Value> = competing
+                    .iter()
+                    .map(|p| placement_json(p, welds_cad))
+                    .collect();
+                Ok(Start::Refused(Refusal {
+                    sentence,
+                    check: placement_check(json!({
+                        "reason": "ambiguous",
+                        "placements": competing.len() + 1,
+                        "apart_mm": apart_mm,
+                    })),
+                    report: json!({
+                        "method": "auto",
+                        "result": "ambiguous",
+                        "best": placement_json(&best, welds_cad),
+                        "competing": competing_json,
+                    }),
+                }))
+            }
+            Err(
+                e @ Error::Placement {
+                    fault:
+                        fault @ (PlacementFailure::TooLittle { .. } | PlacementFailure::NoFit { .. }),
+                    ..
+                },
+            ) => Ok(refused(&e, &fault, "auto")),
+            Err(e) => Err(e.into()),
+        },
+        Placing::Pairs(pairs, file) => {
+            let wrong_pairs = |fault| -> Failure {
+                Error::Placement {
+                    fault,
+                    file: file.clone(),
+                }
+                .into()
+            };
+            // Every two pairs as far apart on the CAD as on the scan (place_by_points's rule
+            // for its three: within 3 mm and 5 %).
+            for first in 0..pairs.len() {
+                for second in first + 1..pairs.len() {
+                    let cad_mm = (DVec3::from_array(pairs[first].cad)
+                        - DVec3::from_array(pairs[second].cad))
+                    .length();
+                    let scan_mm = (DVec3::from_array(pairs[first].scan)
+                        - DVec3::from_array(pairs[second].scan))
+                    .length();
+                    if (cad_mm - scan_mm).abs() > 3.0_f64.max(0.05 * cad_mm) {
+                        return Err(wrong_pairs(PlacementFailure::Mismatched {
+                            first,
+                            second,
+                            cad_mm,
+                            scan_mm,
+                        }));
+                    }
+                }
+            }
+            let triple = job::widest_triple(pairs).ok_or_else(|| {
+                input(format!(
+                    "a placement by points needs three or more point pairs — {file}"
+                ))
+            })?;
+            let cad_points = triple.map(|k| DVec3::from_array(pairs[k].cad));
+            let scan_points = triple.map(|k| DVec3::from_array(pairs[k].scan));
+            match place_by_points(pipeline, cad, scan, view, cad_points, scan_points, &config) {
+                Ok(placement) => {
+                    print_placement(
+                        &format!("placement: by {} point pairs", pairs.len()),
+                        &placement,
+                        welds_cad,
+                    );
+                    let mut report = placement_json(&placement, welds_cad);
+                    report["method"] = json!("pairs");
+                    report["result"] = json!("placed");
+                    report["pairs"] = json!(pairs.len());
+                    report["pairs_file"] = json!(file);
+                    Ok(Start::At(placement.robot_from_cad, report))
+                }
+                Err(Error::Placement {
+                    fault:
+                        PlacementFailure::Mismatched {
+                            first,
+                            second,
+                            cad_mm,
+                            scan_mm,
+                        },
+                    ..
+                }) => Err(wrong_pairs(PlacementFailure::Mismatched {
+                    first: triple[first],
+                    second: triple[second],
+                    cad_mm,
+                    scan_mm,
+                })),
+                Err(Error::Placement {
+                    fault: fault @ PlacementFailure::Collinear { .. },
+                    ..
+                }) => Err(wrong_pairs(fault)),
+                Err(
+                    e @ Error::Placement {
+                        fault: fault @ PlacementFailure::NoFit { .. },
+                        ..
+                    },
+                ) => Ok(refused(&e, &fault, "pairs")),
+                Err(e) => Err(e.into()),
+            }
+        }
+    }
+}
+
+/// The NO-GO of a part that could not be placed: the report (when asked for) with the
+/// placement's check and record, the failed check on standard error, nothing else written.
+fn refuse_placement(
+    args: &PlanArgs,
+    refusal: &Refusal,
+    timings: Value,
+    started: Instant,
+) -> Result<i32, Failure> {
+    if let Some(path) = &args.report {
+        let report = json!({
+            "verdict": "no-go",
+            "failed": [refusal.sentence],
+            "checks": [refusal.check],
+            "outcome": Value::Null,
+            "placement": refusal.report,
+            "timings": timings,
+            "total_s": started.elapsed().as_secs_f64(),
+        });
+        let text = serde_json::to_string_pretty(&report).unwrap_or_default();
+        write_file(path, text.as_bytes())?;
+    }
+    eprintln!("NO-GO: nothing written.");
+    eprintln!("  - {}", refusal.sentence);
+    Ok(EXIT_NO_GO)
 }
 
 fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
@@ -675,7 +1008,7 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
         export::base_name(&scan.name).to_string(),
         scan.sha256.clone(),
     );
-    let (outcome, cad_source, extra) = match &args.cad {
+    let (outcome, cad_source, extra, placement_report) = match &args.cad {
         None => {
             // Online mode: taps are rays in robot coordinates onto the scan; a followed seam
             // runs along the scanned inner corner between its two taps.
@@ -685,7 +1018,7 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
             } else {
                 pipeline.run_online_seams(&scan, &inputs.seams, &inputs.clicks_file, &mut hooks)?
             };
-            (outcome, None, json!({}))
+            (outcome, None, json!({}), Value::Null)
         }
         Some(cad_path) => {
             // The file's bytes are freed once parsed, before the ray index is built.
@@ -698,25 +1031,41 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
             let (view, view_file) = inputs.view.clone().ok_or_else(|| {
                 input("no view given: pass --view view.json (the camera the CAD is seen from, in robot coordinates)".into())
             })?;
+            let control = {
+                let mut hooks = Both(&mut timer, &mut verbose);
+                if inputs.seams.is_empty() {
+                    pipeline.tag(&cad, &inputs.clicks, &inputs.clicks_file, &mut hooks)?
+                } else {
+                    pipeline.tag_seams(&cad, &inputs.seams, &inputs.clicks_file, &mut hooks)?
+                }
+            };
+            let welds_cad: Vec<DVec3> = control.iter().map(|c| c.p2).collect();
+            let placing_started = Instant::now();
+            let placed = place_cad(&pipeline, &cad, &scan, &view, &welds_cad, &inputs.placing)?;
+            let mut extra = json!({"scan_points": scan.mesh.positions.len()});
+            if !matches!(inputs.placing, Placing::Pose(_)) {
+                extra["placement_s"] = json!(placing_started.elapsed().as_secs_f64());
+            }
+            let (initial, placement_report) = match placed {
+                Start::At(pose, report) => (pose, report),
+                Start::Refused(refusal) => {
+                    return refuse_placement(args, &refusal, extra, started);
+                }
+            };
             let request = Request {
                 clicks: &inputs.clicks,
                 clicks_file: &inputs.clicks_file,
                 view: &view,
                 view_file: &view_file,
-                initial_robot_from_cad: inputs.initial,
+                initial_robot_from_cad: initial,
             };
             let mut hooks = Both(&mut timer, &mut verbose);
-            let outcome = if inputs.seams.is_empty() {
-                pipeline.run(&cad, &scan, &request, &mut hooks)?
-            } else {
-                let control =
-                    pipeline.tag_seams(&cad, &inputs.seams, &inputs.clicks_file, &mut hooks)?;
-                pipeline.run_tagged(&cad, &scan, control, &request, &mut hooks)?
-            };
+            let outcome = pipeline.run_tagged(&cad, &scan, control, &request, &mut hooks)?;
             (
                 outcome,
                 Some((cad.name.clone(), cad.sha256.clone())),
-                json!({"scan_points": scan.mesh.positions.len()}),
+                extra,
+                placement_report,
             )
         }
     };
@@ -746,6 +1095,7 @@ fn run_plan(args: &PlanArgs) -> Result<i32, Failure> {
             "failed": failed,
             "checks": outcome.checks,
             "outcome": outcome,
+            "placement": placement_report,
             "timings": timings,
             "total_s": started.elapsed().as_secs_f64(),
         });

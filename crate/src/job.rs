@@ -66,6 +66,87 @@ pub fn check_clicks(clicks: &[Click], file: &str) -> Result<()> {
     Ok(())
 }
 
+/// One point pair of a placement by points ([`crate::placement::place_by_points`]): a point on
+/// the CAD (CAD frame) and the matching point on the scan (robot frame), mm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointPair {
+    /// The point on the CAD model, CAD frame, mm.
+    pub cad: [f64; 3],
+    /// The matching point on the scan, robot frame, mm.
+    pub scan: [f64; 3],
+}
+
+/// The point pairs file of `weldpath plan --pairs`: `{"pairs": [{"cad": [x,y,z], "scan":
+/// [x,y,z]}, ...]}`, three or more.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pairs {
+    /// The pairs, in any order.
+    pub pairs: Vec<PointPair>,
+}
+
+impl Pairs {
+    /// Parses a point pairs file and checks it ([`check_pairs`]).
+    pub fn from_json(text: &str, file: &str) -> Result<Pairs> {
+        let pairs: Pairs = from_json(text, file)?;
+        check_pairs(&pairs.pairs, file)?;
+        Ok(pairs)
+    }
+}
+
+/// Checks point pairs: at least three, every coordinate finite; `file` names them.
+pub fn check_pairs(pairs: &[PointPair], file: &str) -> Result<()> {
+    let fault = |fault: String| Error::Json {
+        file: file.into(),
+        location: None,
+        fault,
+    };
+    if pairs.len() < 3 {
+        return Err(fault(format!(
+            "{} point pair(s) given, a placement by points needs three or more: tap three points spread over the part on the CAD and the same three on the scan",
+            pairs.len()
+        )));
+    }
+    for (i, p) in pairs.iter().enumerate() {
+        if !p.cad.iter().chain(&p.scan).all(|v| v.is_finite()) {
+            return Err(fault(format!(
+                "pair {} has a coordinate that is not a finite number",
+                i + 1
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The three pairs of `pairs` whose CAD points span the largest triangle (the first such triple
+/// in index order): the start of a placement by more than three points. `None` for fewer than
+/// three pairs.
+pub fn widest_triple(pairs: &[PointPair]) -> Option<[usize; 3]> {
+    let p: Vec<DVec3> = pairs.iter().map(|p| DVec3::from_array(p.cad)).collect();
+    let mut best: Option<(f64, [usize; 3])> = None;
+    for a in 0..p.len() {
+        for b in a + 1..p.len() {
+            for c in b + 1..p.len() {
+                let area = (p[b] - p[a]).cross(p[c] - p[a]).length();
+                if best.is_none_or(|(top, _)| area > top) {
+                    best = Some((area, [a, b, c]));
+                }
+            }
+        }
+    }
+    best.map(|(_, triple)| triple)
+}
+
+/// How the CAD model is placed on the scan before registration when a job gives no
+/// `initial_pose`: `"auto"`, automatically ([`crate::placement::place`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlaceMode {
+    /// From the geometry alone.
+    Auto,
+}
+
 /// A perspective camera in robot coordinates (the CAD placed at the initial pose is seen from
 /// it). OpenGL conventions: right-handed, looking down -z in view space, depth 0 at `near`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -886,7 +967,9 @@ impl Config {
 }
 
 /// The job file: `{"weldpath_job": 1, "clicks": [...], "view": {...}, "initial_pose": [16],
-/// "config": {...}}`; every key but `weldpath_job` optional.
+/// "config": {...}}`; every key but `weldpath_job` optional. Instead of `initial_pose` a job may
+/// say how the CAD is placed: `"place": "auto"` or `"pairs": [{"cad": [x,y,z], "scan":
+/// [x,y,z]}, ...]` (at most one of the three).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Job {
@@ -905,6 +988,13 @@ pub struct Job {
     /// `robot_from_cad` before registration, 16 numbers row-major.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_pose: Option<Vec<f64>>,
+    /// Place the CAD model automatically instead of from `initial_pose` (`"auto"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub place: Option<PlaceMode>,
+    /// Place the CAD model by these point pairs (three or more) instead of from
+    /// `initial_pose`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pairs: Vec<PointPair>,
     /// Settings.
     #[serde(default)]
     pub config: Config,
@@ -918,6 +1008,8 @@ impl Default for Job {
             seams: Vec::new(),
             view: None,
             initial_pose: None,
+            place: None,
+            pairs: Vec::new(),
             config: Config::default(),
         }
     }
@@ -951,6 +1043,28 @@ impl Job {
         }
         if let Some(p) = &job.initial_pose {
             pose_from_row_major(p, file)?;
+        }
+        let given: Vec<&str> = [
+            ("initial_pose", job.initial_pose.is_some()),
+            ("place", job.place.is_some()),
+            ("pairs", !job.pairs.is_empty()),
+        ]
+        .iter()
+        .filter(|(_, given)| *given)
+        .map(|(key, _)| *key)
+        .collect();
+        if given.len() > 1 {
+            return Err(Error::Json {
+                file: file.into(),
+                location: None,
+                fault: format!(
+                    "the job gives both {}: the part is placed one way, keep one",
+                    given.join(" and ")
+                ),
+            });
+        }
+        if !job.pairs.is_empty() {
+            check_pairs(&job.pairs, file)?;
         }
         job.config.check(file)?;
         Ok(job)
@@ -1023,5 +1137,43 @@ mod tests {
         };
         let back = Job::from_json(&job.to_json(), "job.json").expect("parse");
         assert_eq!(back, job);
+    }
+
+    /// Issue 17: a job places its part by `initial_pose`, `"place": "auto"` or `"pairs"`, one
+    /// of them; too few pairs are refused naming the file.
+    #[test]
+    fn job_places_its_part_one_way_issue_17() {
+        let job = Job::from_json(r#"{"weldpath_job": 1, "place": "auto"}"#, "job.json").unwrap();
+        assert_eq!(job.place, Some(PlaceMode::Auto));
+        let pairs = r#"[{"cad": [0,0,0], "scan": [1,0,0]}, {"cad": [50,0,0], "scan": [51,0,0]},
+            {"cad": [0,40,0], "scan": [1,40,0]}]"#;
+        let job = Job::from_json(
+            &format!(r#"{{"weldpath_job": 1, "pairs": {pairs}}}"#),
+            "job.json",
+        )
+        .unwrap();
+        assert_eq!(job.pairs.len(), 3);
+        assert_eq!(Job::from_json(&job.to_json(), "job.json").unwrap(), job);
+        let both = Job::from_json(
+            r#"{"weldpath_job": 1, "place": "auto", "initial_pose": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}"#,
+            "job.json",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            both.contains("initial_pose and place") && both.contains("job.json"),
+            "{both}"
+        );
+        let two = Job::from_json(
+            r#"{"weldpath_job": 1, "pairs": [{"cad": [0,0,0], "scan": [0,0,0]}, {"cad": [1,0,0], "scan": [1,0,0]}]}"#,
+            "job.json",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            two.contains("2 point pair(s)") && two.contains("job.json"),
+            "{two}"
+        );
+        assert!(Job::from_json(r#"{"weldpath_job": 1, "place": "manual"}"#, "job.json").is_err());
     }
 }

@@ -593,3 +593,379 @@ fn convert_and_scan_range_write_e57_issue_16() {
         )
     );
 }
+
+/// The weld points of a written XML, in order.
+fn xml_welds(path: &Path) -> Vec<DVec3> {
+    elements(&std::fs::read_to_string(path).unwrap())
+        .iter()
+        .filter(|e| e.0 == "weld")
+        .map(|e| point(&e.1))
+        .collect()
+}
+
+/// The sample's job.json (it has no `initial_pose`: the part is 4° and 6 mm off the identity)
+/// with `extra` keys added, as `name`.
+fn job_with(dir: &Path, name: &str, extra: serde_json::Value) {
+    let mut job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("job.json")).unwrap()).unwrap();
+    let object = job.as_object_mut().unwrap();
+    assert!(!object.contains_key("initial_pose"));
+    for (k, v) in extra.as_object().unwrap() {
+        object.insert(k.clone(), v.clone());
+    }
+    std::fs::write(dir.join(name), job.to_string()).unwrap();
+}
+
+/// Issue 17: `--place` places the sample's CAD from no pose at all, and the job's `"place":
+/// "auto"` does the same: GO with the weld points of the run from the job's initial pose (the
+/// identity, 4° and 6 mm off) within 0.01 mm, the same bytes both ways, and the report records
+/// the placement.
+#[test]
+fn place_flag_places_the_sample_from_no_pose_issue_17() {
+    let sample = common::sample_dir(1);
+    let dir = sample.path();
+    job_with(dir, "auto.json", serde_json::json!({"place": "auto"}));
+    let plan = |job: &str, extra: &[&str], out: &str| {
+        let mut args = vec![
+            "plan",
+            "--cad",
+            "tjoint.stl",
+            "--scan",
+            "scan.ply",
+            "--job",
+            job,
+            "--out",
+            out,
+            "--report",
+        ];
+        let report = format!("{out}.json");
+        args.push(&report);
+        args.extend_from_slice(extra);
+        let o = weldpath(&args, dir);
+        assert_eq!(o.status.code(), Some(0), "{job} {extra:?}: {}", stderr(&o));
+        o
+    };
+    plan("job.json", &[], "pose.xml");
+    let placed = plan("job.json", &["--place"], "placed.xml");
+    plan("auto.json", &[], "auto.xml");
+    let from_pose = xml_welds(&dir.join("pose.xml"));
+    let from_place = xml_welds(&dir.join("placed.xml"));
+    assert_eq!(from_pose.len(), 5);
+    assert_eq!(from_place.len(), from_pose.len());
+    for (a, b) in from_place.iter().zip(&from_pose) {
+        assert!(
+            (*a - *b).length() <= 0.01,
+            "placed {a:?} vs from the pose {b:?}"
+        );
+    }
+    for (a, e) in from_place.iter().zip(expected_points(dir)) {
+        assert!((*a - e).length() < 0.1, "placed {a:?} vs the truth {e:?}");
+    }
+    assert_eq!(
+        std::fs::read(dir.join("placed.xml")).unwrap(),
+        std::fs::read(dir.join("auto.xml")).unwrap()
+    );
+    let said = common::stdout(&placed);
+    assert!(
+        said.starts_with("placement: automatic, the best of "),
+        "{said}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("placed.xml.json")).unwrap())
+            .unwrap();
+    let p = &report["placement"];
+    assert_eq!(p["method"], "auto");
+    assert_eq!(p["result"], "placed");
+    assert!(p["candidates"].as_u64().unwrap() > 0, "{p}");
+    assert!(p["fitness"].as_f64().unwrap() > 0.85, "{p}");
+    assert_eq!(p["weld_points"].as_array().unwrap().len(), 5);
+    assert!(report["timings"]["placement_s"].as_f64().unwrap() > 0.0);
+    let from_job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("pose.xml.json")).unwrap()).unwrap();
+    assert_eq!(from_job["placement"]["method"], "initial_pose");
+}
+
+/// Issue 17: `--pairs` places the sample by three point pairs (CAD corners and the matching
+/// scan points, each 1 mm off): GO with the weld points of the run from the job's pose within
+/// 0.01 mm.
+#[test]
+fn pairs_place_the_sample_issue_17() {
+    let sample = common::sample_dir(1);
+    let dir = sample.path();
+    let expected: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("expected.json")).unwrap()).unwrap();
+    let m: Vec<f64> = expected["robot_from_cad"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let truth =
+        glam::DAffine3::from_mat4(glam::DMat4::from_cols_array(&m.try_into().unwrap()).transpose());
+    let p = TJointParams::default();
+    let cad = [
+        DVec3::new(-60.0, 0.5 * p.base_width, p.base_thickness),
+        DVec3::new(60.0, 0.5 * p.base_width, p.base_thickness),
+        DVec3::new(
+            -20.0,
+            0.5 * p.web_thickness,
+            p.base_thickness + p.web_height,
+        ),
+    ];
+    let offsets = [
+        DVec3::new(0.6, -0.5, 0.3),
+        DVec3::new(-0.4, 0.7, -0.5),
+        DVec3::new(0.5, 0.4, 0.6),
+    ];
+    let pairs: Vec<serde_json::Value> = cad
+        .iter()
+        .zip(offsets)
+        .map(|(c, o)| {
+            serde_json::json!({"cad": c.to_array(), "scan": (truth.transform_point3(*c) + o).to_array()})
+        })
+        .collect();
+    std::fs::write(
+        dir.join("pairs.json"),
+        serde_json::json!({ "pairs": pairs }).to_string(),
+    )
+    .unwrap();
+    let plan = |extra: &[&str], out: &str| {
+        let mut args = vec![
+            "plan",
+            "--cad",
+            "tjoint.stl",
+            "--scan",
+            "scan.ply",
+            "--job",
+            "job.json",
+            "--out",
+            out,
+            "--report",
+            "report.json",
+        ];
+        args.extend_from_slice(extra);
+        let o = weldpath(&args, dir);
+        assert_eq!(o.status.code(), Some(0), "{extra:?}: {}", stderr(&o));
+    };
+    plan(&[], "pose.xml");
+    plan(&["--pairs", "pairs.json"], "pairs.xml");
+    for (a, b) in xml_welds(&dir.join("pairs.xml"))
+        .iter()
+        .zip(xml_welds(&dir.join("pose.xml")))
+    {
+        assert!(
+            (*a - b).length() <= 0.01,
+            "by pairs {a:?} vs from the pose {b:?}"
+        );
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["placement"]["method"], "pairs");
+    assert_eq!(report["placement"]["pairs"], 3);
+}
+
+/// Issue 17: `--place` beside `--initial-pose` or `--pairs` is a usage error naming both flags;
+/// a pairs file that is malformed, short, on one line or mismatched exits 2 naming the file and
+/// the fault; nothing is written.
+#[test]
+fn place_usage_and_bad_pairs_exit_2_issue_17() {
+    let sample = common::sample_dir(1);
+    let dir = sample.path();
+    let pose = "[1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]";
+    std::fs::write(dir.join("pose.json"), pose).unwrap();
+    let pair = |c: [f64; 3], s: [f64; 3]| serde_json::json!({"cad": c, "scan": s});
+    let write = |name: &str, text: String| std::fs::write(dir.join(name), text).unwrap();
+    write(
+        "broken.json",
+        "{\"pairs\": [{\"cad\": [0, 0], \"scan\": [0, 0, 0]}]}".into(),
+    );
+    write(
+        "two.json",
+        serde_json::json!({"pairs": [pair([0.0; 3], [0.0; 3]), pair([50.0, 0.0, 0.0], [50.0, 0.0, 0.0])]}).to_string(),
+    );
+    write(
+        "line.json",
+        serde_json::json!({"pairs": [pair([0.0; 3], [0.0; 3]), pair([50.0, 0.0, 0.0], [50.0, 0.0, 0.0]), pair([100.0, 0.0, 0.5], [100.0, 0.0, 0.5])]}).to_string(),
+    );
+    write(
+        "mismatched.json",
+        serde_json::json!({"pairs": [pair([0.0; 3], [0.0; 3]), pair([50.0, 0.0, 0.0], [50.0, 0.0, 0.0]), pair([0.0, 40.0, 0.0], [0.0, 40.0, 0.0]), pair([50.0, 40.0, 0.0], [80.0, 40.0, 0.0])]}).to_string(),
+    );
+    let cases: [(&[&str], &[&str]); 7] = [
+        (
+            &["--place", "--initial-pose", "pose.json"],
+            &["--initial-pose and --place", "one way"],
+        ),
+        (
+            &["--place", "--pairs", "two.json"],
+            &["--place and --pairs", "one way"],
+        ),
+        (
+            &["--pairs", "broken.json"],
+            &["broken.json", "invalid JSON"],
+        ),
+        (
+            &["--pairs", "two.json"],
+            &["two.json", "2 point pair(s)", "three or more"],
+        ),
+        (&["--pairs", "line.json"], &["line.json", "on one line"]),
+        (
+            &["--pairs", "mismatched.json"],
+            &["mismatched.json", "points 1 and 4", "do not match"],
+        ),
+        (
+            &["--pairs", "missing.json"],
+            &["missing.json", "cannot read"],
+        ),
+    ];
+    for (extra, needles) in cases {
+        let mut args = vec![
+            "plan",
+            "--cad",
+            "tjoint.stl",
+            "--scan",
+            "scan.ply",
+            "--job",
+            "job.json",
+            "--out",
+            "bad.xml",
+        ];
+        args.extend_from_slice(extra);
+        let out = weldpath(&args, dir);
+        let msg = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {msg}");
+        for n in needles {
+            assert!(msg.contains(n), "{extra:?}: '{n}' not in {msg}");
+        }
+        assert!(!dir.join("bad.xml").exists());
+    }
+}
+
+/// Issue 17: a box whose turns the scan cannot tell apart, with its weld point near a corner,
+/// is a NO-GO from `--place` (exit 3): each competing placement printed with its pose (xyz +
+/// rpy), fitness, weld point and pose.json, the user told to choose with --initial-pose or
+/// --pairs, nothing written, the report listing them. A scan of one plane (the T-joint's
+/// underside) is a NO-GO with the core's message.
+#[test]
+fn ambiguous_or_too_little_placement_is_a_no_go_issue_17() {
+    use common::placement_cases::{random_pose, scan_of, Model};
+    let dir = common::tempdir("ambiguous");
+    let dir = dir.path();
+    let half = DVec3::new(100.0, 60.0, 30.0);
+    let part = common::cuboid_mm(DVec3::ZERO, half, glam::DMat3::IDENTITY);
+    let truth = random_pose(&mut weldpath::rng::Rng::new(5));
+    let back = truth.transform_vector3(DVec3::new(0.5, 0.45, 0.75).normalize());
+    let target = truth.transform_point3(half * 0.6);
+    let (scan, view) = scan_of(&part.transformed(&truth), target, back, Model::Sample, 5);
+    std::fs::write(dir.join("box.stl"), io::stl::write_binary(&part, "box")).unwrap();
+    std::fs::write(dir.join("box-scan.ply"), io::ply::write_binary(&scan.mesh)).unwrap();
+    let job = weldpath::job::Job {
+        clicks: vec![weldpath::job::Click {
+            origin: [90.0, 50.0, 200.0],
+            direction: [0.0, 0.0, -1.0],
+        }],
+        view: Some(view),
+        ..Default::default()
+    };
+    std::fs::write(dir.join("job.json"), job.to_json()).unwrap();
+    let out = weldpath(
+        &[
+            "plan",
+            "--cad",
+            "box.stl",
+            "--scan",
+            "box-scan.ply",
+            "--job",
+            "job.json",
+            "--place",
+            "--out",
+            "box.xml",
+            "--report",
+            "report.json",
+        ],
+        dir,
+    );
+    let (said, msg) = (common::stdout(&out), stderr(&out));
+    assert_eq!(out.status.code(), Some(3), "{said}\n{msg}");
+    assert!(!dir.join("box.xml").exists());
+    assert!(said.starts_with("placement: ambiguous, "), "{said}");
+    for needle in [
+        "placement 1 (best): xyz (",
+        "placement 2: xyz (",
+        "rpy (",
+        "fitness 0.",
+        "weld points: 1 (",
+        "pose.json: [",
+    ] {
+        assert!(said.contains(needle), "'{needle}' not in {said}");
+    }
+    assert!(
+        msg.contains("NO-GO: nothing written.")
+            && msg.contains("ambiguous")
+            && msg.contains("--initial-pose pose.json")
+            && msg.contains("--pairs pairs.json")
+            && msg.contains("box-scan.ply"),
+        "{msg}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["verdict"], "no-go");
+    assert_eq!(report["checks"][0]["check"], "placement");
+    assert_eq!(report["checks"][0]["failure"]["reason"], "ambiguous");
+    let p = &report["placement"];
+    assert_eq!(p["result"], "ambiguous");
+    let competing = p["competing"].as_array().unwrap();
+    assert!(!competing.is_empty());
+    // The competing placements put the weld point elsewhere than the best (beyond 0.1 mm).
+    let weld = |v: &serde_json::Value| {
+        let a: Vec<f64> = v["weld_points"][0]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        DVec3::new(a[0], a[1], a[2])
+    };
+    for c in competing {
+        assert!((weld(c) - weld(&p["best"])).length() > 0.1, "{c}");
+    }
+    assert_eq!(report["failed"][0], stderr_line(&out));
+
+    // One plane: the sample T-joint seen from below.
+    let sample = common::sample_dir(1);
+    let sdir = sample.path();
+    let cad = common::sample_cad("tjoint.stl");
+    let (under, under_view) = scan_of(&cad.mesh, DVec3::ZERO, -DVec3::Z, Model::Sample, 7);
+    std::fs::write(sdir.join("under.ply"), io::ply::write_binary(&under.mesh)).unwrap();
+    std::fs::write(
+        sdir.join("under-view.json"),
+        serde_json::to_string(&under_view).unwrap(),
+    )
+    .unwrap();
+    let out = weldpath(
+        &[
+            "plan",
+            "--cad",
+            "tjoint.stl",
+            "--scan",
+            "under.ply",
+            "--job",
+            "job.json",
+            "--view",
+            "under-view.json",
+            "--place",
+            "--out",
+            "under.xml",
+        ],
+        sdir,
+    );
+    let msg = stderr(&out);
+    assert_eq!(out.status.code(), Some(3), "{msg}");
+    assert!(
+        msg.contains("automatic placement failed")
+            && msg.contains("at least two faces")
+            && msg.contains("under.ply"),
+        "{msg}"
+    );
+    assert!(!sdir.join("under.xml").exists());
+}

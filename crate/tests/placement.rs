@@ -11,169 +11,16 @@
 
 mod common;
 
-use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
+use common::placement_cases::{
+    case, random_pose, scan_of, towards_eye, Case, Model, Part, PARTS_MODELS,
+};
+use glam::{DAffine3, DMat3, DVec3};
 use weldpath::error::{Error, PlacementFailure};
-use weldpath::job::{Click, Config, View};
-use weldpath::mesh::Mesh;
+use weldpath::job::Config;
 use weldpath::placement::{place, place_by_points, Placed, PlacementConfig};
 use weldpath::plan::{Cad, Pipeline, Scan};
 use weldpath::rng::Rng;
 use weldpath::sample::{self, ScanNoise, Scanner, TJointParams};
-
-/// A triangular prism: the triangle (y, z) `corners` (counter-clockwise seen from +x) between
-/// `x0` and `x1`, outward triangles.
-fn prism_x(corners: [(f64, f64); 3], x0: f64, x1: f64) -> Mesh {
-    let mut positions = Vec::new();
-    for x in [x0, x1] {
-        for (y, z) in corners {
-            positions.push(Vec3::new(x as f32, y as f32, z as f32));
-        }
-    }
-    let triangles = vec![
-        [0, 2, 1],
-        [3, 4, 5],
-        [0, 1, 4],
-        [0, 4, 3],
-        [1, 2, 5],
-        [1, 5, 4],
-        [2, 0, 3],
-        [2, 3, 5],
-    ];
-    Mesh {
-        positions,
-        triangles,
-        normals: None,
-        faces: None,
-    }
-}
-
-/// The bracket (CAD frame, mm): a base plate 150 x 100 x 10 (x in ±75, y in ±50, z in
-/// [0, 10]), an upright plate 10 thick along its -y edge up to z = 110, and a triangular
-/// gusset 8 thick at x = 0 in the corner (legs 50 along y and z).
-fn bracket() -> Mesh {
-    let mut m = common::cuboid_mm(
-        DVec3::new(0.0, 0.0, 5.0),
-        DVec3::new(75.0, 50.0, 5.0),
-        DMat3::IDENTITY,
-    );
-    m.merge_owned(common::cuboid_mm(
-        DVec3::new(0.0, -45.0, 60.0),
-        DVec3::new(75.0, 5.0, 50.0),
-        DMat3::IDENTITY,
-    ));
-    m.merge_owned(prism_x(
-        [(-40.0, 10.0), (10.0, 10.0), (-40.0, 60.0)],
-        -4.0,
-        4.0,
-    ));
-    m
-}
-
-/// Clicks (CAD frame) on the base plate's top 10 mm from the upright (a fillet weld's toe line
-/// along the inner corner; the corner itself is a sharp concave edge the translation stage
-/// cannot fit a surface on), away from the gusset.
-fn bracket_clicks() -> Vec<Click> {
-    [-40.0, -20.0, 20.0, 40.0]
-        .iter()
-        .map(|&x| {
-            let origin = DVec3::new(x, 80.0, 130.0);
-            let aim = DVec3::new(x, -30.0, 10.0);
-            Click {
-                origin: origin.to_array(),
-                direction: (aim - origin).normalize().to_array(),
-            }
-        })
-        .collect()
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Part {
-    TJoint,
-    Bracket,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Model {
-    /// weldpath's range-scanner simulator (sample::simulate_scan).
-    Sample,
-    /// parry3d's ray caster (common::ray_cast_scan).
-    Parry,
-}
-
-fn cad_of(part: Part) -> (Cad, Vec<Click>) {
-    match part {
-        Part::TJoint => (
-            common::sample_cad("t-joint.stl"),
-            sample::sample_job(1).job.clicks,
-        ),
-        Part::Bracket => (
-            Cad::from_mesh(bracket(), "bracket.stl", String::new()).unwrap(),
-            bracket_clicks(),
-        ),
-    }
-}
-
-/// A rotation uniform over SO(3) (a normalised 4D Gaussian) and a translation of up to 200 mm
-/// in a uniform direction.
-fn random_pose(rng: &mut Rng) -> DAffine3 {
-    let q = loop {
-        let v = glam::DVec4::new(rng.normal(), rng.normal(), rng.normal(), rng.normal());
-        if v.length() > 1e-6 {
-            let v = v.normalize();
-            break DQuat::from_xyzw(v.x, v.y, v.z, v.w);
-        }
-    };
-    let t = rng.unit_vector() * rng.uniform(0.0, 200.0);
-    DAffine3::from_rotation_translation(q, t)
-}
-
-/// The direction the scanner looks from (towards its eye), as the sample scanner's.
-fn towards_eye() -> DVec3 {
-    DVec3::new(-0.3, 0.55, 0.78).normalize()
-}
-
-/// A scan of `part` (robot frame) aimed at `target` from direction `back` (unit, towards the
-/// eye) by `model`, with its view; 0.05 mm noise and 0.5 % outliers.
-fn scan_of(part: &Mesh, target: DVec3, back: DVec3, model: Model, seed: u64) -> (Scan, View) {
-    let eye = target + back * 500.0;
-    match model {
-        Model::Sample => {
-            let scanner = Scanner {
-                eye,
-                target,
-                up: back.any_orthonormal_vector(),
-                ..sample::sample_scanner()
-            };
-            let points = common::point_scan(part, &scanner, &ScanNoise::default(), seed);
-            let scan = Scan::from_mesh(points, "scan.ply", String::new());
-            (scan, scanner.view(100.0, 1500.0))
-        }
-        Model::Parry => {
-            let extent = 110.0;
-            let mut points =
-                common::ray_cast_scan(&common::trimesh(part), eye, target, extent, 0.8, 0.05, seed);
-            // 0.5 % outliers, uniform in the hits' box grown by 10 mm.
-            let mut rng = Rng::new(seed ^ 0x07);
-            if let Some(b) = weldpath::mesh::Aabb::from_points(points.iter().map(|p| p.as_dvec3()))
-            {
-                let b = b.expanded(10.0);
-                for _ in 0..points.len() / 200 {
-                    points.push(
-                        DVec3::new(
-                            rng.uniform(b.min.x, b.max.x),
-                            rng.uniform(b.min.y, b.max.y),
-                            rng.uniform(b.min.z, b.max.z),
-                        )
-                        .as_vec3(),
-                    );
-                }
-            }
-            let scan = Scan::from_mesh(Mesh::from_points(points), "scan.xyz", String::new());
-            let up = back.any_orthonormal_vector();
-            (scan, common::view_at(eye, target, up, 1.3 * extent))
-        }
-    }
-}
 
 #[derive(Debug, Default)]
 struct Tally {
@@ -196,25 +43,15 @@ struct Tally {
 fn run_case(part: Part, model: Model, seed: u64, tally: &mut Tally) {
     let config = Config::default();
     let pipeline = Pipeline::new(&config);
-    let (cad, clicks) = cad_of(part);
-    let control = common::tag(&cad, &clicks, &config);
-    let welds_cad: Vec<DVec3> = control.iter().map(|c| c.p2).collect();
-    let mut rng = Rng::new(seed);
-    let truth = random_pose(&mut rng);
-    let truth_welds: Vec<DVec3> = welds_cad
-        .iter()
-        .map(|p| truth.transform_point3(*p))
-        .collect();
-    // The scanner aims at the weld area from the torch's side (the part's weld-side direction
-    // tilted at random by up to about 25°).
-    let weld_centre = welds_cad.iter().sum::<DVec3>() / welds_cad.len() as f64;
-    let side = match part {
-        Part::TJoint => towards_eye(),
-        Part::Bracket => DVec3::new(0.0, 0.6, 0.8).normalize(),
-    };
-    let back = truth.transform_vector3((side + rng.unit_vector() * 0.45).normalize());
-    let target = truth.transform_point3(weld_centre);
-    let (scan, view) = scan_of(&cad.mesh.transformed(&truth), target, back, model, seed);
+    let Case {
+        cad,
+        clicks,
+        welds_cad,
+        truth_welds,
+        scan,
+        view,
+        ..
+    } = case(part, model, seed);
     let started = std::time::Instant::now();
     let result = place(
         &pipeline,
@@ -310,11 +147,9 @@ fn run_case(part: Part, model: Model, seed: u64, tally: &mut Tally) {
 
 fn run_cases(seeds: std::ops::Range<u64>) -> Tally {
     let mut tally = Tally::default();
-    for part in [Part::TJoint, Part::Bracket] {
-        for model in [Model::Sample, Model::Parry] {
-            for seed in seeds.clone() {
-                run_case(part, model, seed, &mut tally);
-            }
+    for (part, model) in PARTS_MODELS {
+        for seed in seeds.clone() {
+            run_case(part, model, seed, &mut tally);
         }
     }
     eprintln!(

@@ -15,6 +15,7 @@ use weldpath::mesh::Mesh;
 use weldpath::plan::{Cad, Outcome};
 use weldpath::sample::{self, ScanNoise, Scanner, TJointParams};
 
+pub mod placement_cases;
 pub mod xml;
 
 /// The crate's folder (`crate/`), where `tests/` and `fuzz/` are.
