@@ -9,7 +9,7 @@ WASM_RAW := target/$(WASM_TARGET)/release/weldpath.wasm
 PKG := target/pkg
 CARGO ?= cargo
 
-.PHONY: bench-step all serve dist wasm test test-native test-wasm test-e2e golden-bless deps deps-rust deps-npm deps-browser lint bench bench-wasm bench-wasm-pkg deps-bench clean cli sample fuzz fuzz-smoke deps-fuzz
+.PHONY: bench-placement bench-step all serve dist wasm test test-native test-wasm test-e2e golden-bless deps deps-rust deps-npm deps-browser lint bench bench-wasm bench-wasm-pkg deps-bench clean cli sample fuzz fuzz-smoke deps-fuzz
 
 all: dist
 
@@ -141,10 +141,19 @@ bench: deps-bench
 	$(MAKE) bench-wasm
 	OMP_NUM_THREADS=1 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py
 	OMP_NUM_THREADS=2 $(BENCH_VENV)/bin/python crate/benches/open3d_bench.py --groups tjoint --tuned-search none
+	OMP_NUM_THREADS=1 $(BENCH_VENV)/bin/python crate/benches/open3d_placement.py
 	$(MAKE) dist
 	node crate/benches/app_bench.mjs
 	node crate/benches/step_bench.mjs
 	python3 crate/benches/report.py
+
+# The placement success rates alone (issue 17): the generated cases and weldpath's placement
+# (WELDPATH_BENCH_ONLY=placement), Open3D's FPFH + RANSAC and FGR on the same files, the table of
+# BENCHMARKS.md (crate/benches/placement_report.py).
+bench-placement: deps-bench
+	WELDPATH_BENCH_ONLY=placement $(CARGO) bench -p weldpath --bench pipeline
+	OMP_NUM_THREADS=1 $(BENCH_VENV)/bin/python crate/benches/open3d_placement.py
+	python3 crate/benches/placement_report.py
 
 # open3d-cpu from PyPI in bench-output/venv; skipped when that version already imports there.
 deps-bench: $(BENCH_VENV)/.open3d-$(OPEN3D_VERSION)

@@ -26,6 +26,9 @@
 //! registration not timed) and that plan; `WELDPATH_BENCH_ONLY=formats`
 //! the CAD stages and the scans read as PLY, PCD and E57 only; `WELDPATH_BENCH_ONLY=robot` the
 //! programs and the IK only; `WELDPATH_BENCH_ONLY=programs` times writing the robot programs only.
+//! `WELDPATH_BENCH_ONLY=placement` runs the placement success rate only (issue 17,
+//! `placement_rate.rs`: the generated cases into `bench-output/placement/`, weldpath's result on
+//! each; a full run does it last); it writes no `native.json`.
 
 // The counting allocator below needs `unsafe impl GlobalAlloc`; it is the bench's only unsafe
 // code and only forwards to the system allocator.
@@ -35,6 +38,10 @@
 // The cases, shared with the wasm harness (crate/benches/wasm-harness).
 #[path = "cases.rs"]
 mod cases;
+
+// The placement success rate (issue 17), on the test's generated cases.
+#[path = "placement_rate.rs"]
+mod placement_rate;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::{Path, PathBuf};
@@ -611,6 +618,11 @@ fn main() {
     };
     std::fs::create_dir_all(out.join("cases")).expect("create bench-output/cases");
     let load_start = load_average();
+    // WELDPATH_BENCH_ONLY=placement: the placement success rate alone (bench-output/placement/).
+    if only("placement") {
+        placement_rate::run(&out, quick);
+        return;
+    }
     let mut manifest = Map::new();
 
     // ---- Robot programs (issue 15): every language for a 2,000-point job ----
@@ -1096,11 +1108,14 @@ fn main() {
         serde_json::to_string_pretty(&Value::Object(manifest)).expect("json"),
     )
     .expect("write cases.json");
+    if std::env::var_os("WELDPATH_BENCH_ONLY").is_none() {
+        placement_rate::run(&out, quick);
+    }
     write_native(&bench, &out, load_start, quick);
 }
 
 /// Whether `WELDPATH_BENCH_ONLY` is `name` (one part of the bench: `programs`, `robot`, `cad`,
-/// `formats`, `plan`, `seams`, `seamplan`).
+/// `formats`, `plan`, `seams`, `seamplan`, `placement`).
 fn only(name: &str) -> bool {
     std::env::var("WELDPATH_BENCH_ONLY").is_ok_and(|v| v.trim() == name)
 }

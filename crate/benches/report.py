@@ -816,6 +816,10 @@ def main():
     with open(args.markdown, "w") as f:
         f.write(doc)
     print(f"refreshed the figures in {args.markdown}")
+    # Issue 17: the placement success rates (crate/benches/placement_report.py), their own section.
+    sys.path.insert(0, HERE)
+    import placement_report
+    placement_report.refresh(args.markdown, os.path.join(args.out, "placement"))
 
 
 def run_line(name, run):
