@@ -89,6 +89,9 @@ def markdown(table):
 
 def section(directory):
     ours = load(os.path.join(directory, "weldpath.json"))
+    manifest = load(os.path.join(directory, "cases.json")) or {}
+    if ours and "seeds" not in ours:
+        ours["seeds"] = manifest.get("seeds", "?")
     o3d = load(os.path.join(directory, "open3d.json"))
     if not ours and not o3d:
         return None
