@@ -598,3 +598,98 @@ pub fn seam_plan_json(
         "steps": plan_steps(steps),
     })
 }
+
+// ---------------------------------------------------------------------------------------------
+// Automatic placement (issue 17)
+
+/// Seed of the placement case's pose (uniform over SO(3), up to 200 mm) and scan.
+pub const PLACEMENT_SEED: u64 = 17;
+/// Points of the placement case's scan, about.
+pub const PLACEMENT_POINTS: usize = 100_000;
+/// Largest distance of a weld point (or a box corner) from the truth for a right placement,
+/// mm (the issue's 0.1 mm).
+pub const PLACEMENT_RIGHT_MM: f64 = 0.1;
+
+/// The placement case of the issue's time target ("a 100k-point scan on the 1M-triangle CAD"):
+/// the T-joint at a pose uniform over SO(3) ([`PLACEMENT_SEED`]), scanned by the sample scanner
+/// (its image scaled for [`PLACEMENT_POINTS`] points; 0.05 mm noise, 0.5 % outliers) from its
+/// weld side tilted at random, as the placement tests aim it.
+pub struct PlacementCase {
+    /// The scan's points (robot frame), mm.
+    pub scan: Mesh,
+    /// The scanner's view.
+    pub view: View,
+    /// The true `robot_from_cad`.
+    pub truth: DAffine3,
+    /// The sample job's weld points (CAD frame), the marks of the check.
+    pub welds_cad: Vec<DVec3>,
+}
+
+impl PlacementCase {
+    /// The case, from the coarse CAD (the scan is of the same shape as the fine CAD's).
+    pub fn new(coarse: &Mesh, clicks: &[Click]) -> Result<PlacementCase, String> {
+        use weldpath::rng::Rng;
+        use weldpath::sample::{ScanNoise, Scanner};
+        let config = weldpath::job::Config::default();
+        let cad = weldpath::plan::Cad::from_mesh(coarse.clone(), "coarse.stl", String::new())
+            .map_err(|e| e.to_string())?;
+        let welds_cad: Vec<DVec3> = weldpath::plan::Pipeline::new(&config)
+            .tag(&cad, clicks, CLICKS_FILE, &mut weldpath::plan::NoHooks)
+            .map_err(|e| e.to_string())?
+            .iter()
+            .map(|c| c.p2)
+            .collect();
+        let mut rng = Rng::new(PLACEMENT_SEED);
+        let q = loop {
+            let v = glam::DVec4::new(rng.normal(), rng.normal(), rng.normal(), rng.normal());
+            if v.length() > 1e-6 {
+                let v = v.normalize();
+                break DQuat::from_xyzw(v.x, v.y, v.z, v.w);
+            }
+        };
+        let t = rng.unit_vector() * rng.uniform(0.0, 200.0);
+        let truth = DAffine3::from_rotation_translation(q, t);
+        let centre = welds_cad.iter().sum::<DVec3>() / welds_cad.len().max(1) as f64;
+        let side = DVec3::new(-0.3, 0.55, 0.78).normalize();
+        let back = truth.transform_vector3((side + rng.unit_vector() * 0.45).normalize());
+        let target = truth.transform_point3(centre);
+        let part = coarse.transformed(&truth);
+        let aimed = Scanner {
+            eye: target + back * 500.0,
+            target,
+            up: back.any_orthonormal_vector(),
+            ..sample::sample_scanner()
+        };
+        let noise = ScanNoise::default();
+        let hits = sample::simulate_scan(&part, &aimed, &ScanNoise::none(), 1, false)
+            .positions
+            .len();
+        let scale = (PLACEMENT_POINTS as f64
+            / (hits.max(1) as f64 * (1.0 + noise.outlier_fraction)))
+            .sqrt();
+        let scanner = Scanner {
+            width: ((aimed.width as f64 * scale).round() as u32).max(2),
+            height: ((aimed.height as f64 * scale).round() as u32).max(2),
+            ..aimed
+        };
+        let scan = sample::simulate_scan(&part, &scanner, &noise, PLACEMENT_SEED, false);
+        Ok(PlacementCase {
+            scan: Mesh::from_points(scan.positions),
+            view: scanner.view(100.0, 1500.0),
+            truth,
+            welds_cad,
+        })
+    }
+
+    /// The worst distance of a weld point and of a box corner of `mesh` from the truth at
+    /// `robot_from_cad`, mm.
+    pub fn errors_mm(&self, robot_from_cad: &DAffine3, mesh: &Mesh) -> (f64, f64) {
+        let off = |p: &DVec3| {
+            (robot_from_cad.transform_point3(*p) - self.truth.transform_point3(*p)).length()
+        };
+        let welds = self.welds_cad.iter().map(off).fold(0.0, f64::max);
+        let corners =
+            corners_of(mesh).map_or(f64::INFINITY, |c| c.iter().map(off).fold(0.0, f64::max));
+        (welds, corners)
+    }
+}

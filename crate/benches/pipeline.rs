@@ -25,7 +25,11 @@
 //! CAD stages, the seam stages (`seam_finder_fine`, `seam_follow_fine`, `seam_fit_<size>` at a
 //! registration not timed) and that plan; `WELDPATH_BENCH_ONLY=formats`
 //! the CAD stages and the scans read as PLY, PCD and E57 only; `WELDPATH_BENCH_ONLY=robot` the
-//! programs and the IK only; `WELDPATH_BENCH_ONLY=programs` times writing the robot programs only.
+//! programs and the IK only; `WELDPATH_BENCH_ONLY=programs` times writing the robot programs only;
+//! `WELDPATH_BENCH_ONLY=placement` the automatic placement (issue 17: `place_1m`, a 100k-point
+//! scan of the part at a pose uniform over SO(3) placed on the 1M-triangle CAD from no pose,
+//! checked against the truth), after the programs and the IK, writing `cad_fine.stl` for the
+//! wasm side's run of the same part.
 
 // The counting allocator below needs `unsafe impl GlobalAlloc`; it is the bench's only unsafe
 // code and only forwards to the system allocator.
@@ -628,6 +632,20 @@ fn main() {
         return;
     }
 
+    // ---- Automatic placement (issue 17): WELDPATH_BENCH_ONLY=placement runs it alone ----
+    if only("placement") {
+        let scene = cases::scene().expect("the scene");
+        let n = ((FINE_TRIANGLES as f64 / scene.coarse.triangles.len() as f64).sqrt()).round();
+        let stl = io::stl::write_binary(&subdivide(&scene.coarse, n as usize), "fine");
+        // The wasm side's run of this part reads it.
+        bench.write(&cad_file("fine"), &stl);
+        let fine = io::read_cad(&stl, "cad_fine.stl", Units::Mm).expect("the fine CAD");
+        let cad_fine = Cad::from_mesh(fine, "cad_fine.stl", String::new()).expect("CAD");
+        bench_placement(&mut bench, &cad_fine, &scene.coarse, &scene.clicks);
+        write_native(&bench, &out, load_start, quick);
+        return;
+    }
+
     // ---- The T-joint CADs ----
     let Scene {
         coarse,
@@ -751,6 +769,9 @@ fn main() {
             json!({"samples": surface.len(), "note": "plan's visible_cad: sample the CAD, keep the visible samples (default 20k)"}),
         );
     }
+
+    // ---- Automatic placement (issue 17) on the fine CAD ----
+    bench_placement(&mut bench, &cad_fine, &coarse, &clicks);
 
     // WELDPATH_BENCH_ONLY=cad stops here: parsing, the BVH, a pick, rendering and visibility
     // (about a minute; for profiling and before/after comparisons of those stages).
@@ -1097,6 +1118,74 @@ fn main() {
     )
     .expect("write cases.json");
     write_native(&bench, &out, load_start, quick);
+}
+
+/// `place_1m` (issue 17's time target): `placement::place` from no pose of the 1M-triangle CAD
+/// on the 100k-point scan of [`cases::PlacementCase`] (the part at a pose uniform over SO(3)),
+/// default settings, timed from the loaded CAD and scan; with the check that it was placed
+/// right (every weld point and box corner within 0.1 mm of the truth after its ICP) and a
+/// debug print of the public stages' times (the scan's and the CAD's planes).
+fn bench_placement(
+    bench: &mut Bench,
+    cad_fine: &Cad,
+    coarse: &Mesh,
+    clicks: &[weldpath::job::Click],
+) {
+    use weldpath::placement::{self, Placed, PlacementConfig};
+    let case = cases::PlacementCase::new(coarse, clicks).expect("the placement case");
+    let scan = Scan::from_mesh(case.scan.clone(), "scan_placement.ply", String::new());
+    let config = Config::default();
+    let pipeline = Pipeline::new(&config);
+    let settings = PlacementConfig::default();
+    let eye = DVec3::from_array(case.view.eye);
+    let t = Instant::now();
+    let scan_faces = placement::scan_planes(&scan, eye, settings.segment_points).len();
+    let scan_planes_ms = ms(t.elapsed());
+    let t = Instant::now();
+    let cad_faces = placement::cad_planes(&cad_fine.mesh).len();
+    let cad_planes_ms = ms(t.elapsed());
+    eprintln!(
+        "place_1m stages: scan_planes {scan_planes_ms:.1} ms ({scan_faces} faces), cad_planes {cad_planes_ms:.1} ms ({cad_faces} faces)"
+    );
+    let (stat, placed) = bench.time(|| {
+        placement::place(
+            &pipeline,
+            cad_fine,
+            &scan,
+            &case.view,
+            &case.welds_cad,
+            &settings,
+        )
+    });
+    let (result, placement, candidates) = match &placed {
+        Ok(Placed::Placed {
+            placement,
+            candidates,
+        }) => ("placed", Some(placement), *candidates),
+        Ok(Placed::Ambiguous { best, .. }) => ("ambiguous", Some(best), 0),
+        Err(_) => ("failed", None, 0),
+    };
+    let (weld_mm, corner_mm) = placement.map_or((f64::INFINITY, f64::INFINITY), |p| {
+        case.errors_mm(&p.robot_from_cad, &cad_fine.mesh)
+    });
+    let right = result == "placed"
+        && weld_mm <= cases::PLACEMENT_RIGHT_MM
+        && corner_mm <= cases::PLACEMENT_RIGHT_MM;
+    eprintln!(
+        "place_1m: {result} ({candidates} candidates), weld points {weld_mm:.4} mm and box corners {corner_mm:.4} mm from the truth: {}",
+        if right { "placed right" } else { "NOT placed right" }
+    );
+    bench.record(
+        "place_1m",
+        &stat,
+        json!({"triangles": cad_fine.mesh.triangles.len(), "scan_points": scan.points.len(),
+               "result": result, "candidates": candidates, "placed_right": right,
+               "weld_err_mm": round(weld_mm, 5), "corner_err_mm": round(corner_mm, 5),
+               "fitness": placement.map(|p| round(p.fitness, 4)),
+               "scan_planes_ms": round(scan_planes_ms, 2), "cad_planes_ms": round(cad_planes_ms, 2),
+               "seed": cases::PLACEMENT_SEED,
+               "note": "placement::place from no pose, default settings; the CAD and the scan loaded"}),
+    );
 }
 
 /// Whether `WELDPATH_BENCH_ONLY` is `name` (one part of the bench: `programs`, `robot`, `cad`,

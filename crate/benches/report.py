@@ -177,6 +177,7 @@ def stage_rows(res):
     items += [("plan of a seam job (files to verdict)", f"plan_seams_fine_{s}", f"2,000 seam points, fine CAD, scan {s}")
               for s in ("20k", "100k", "1m")]
     items += [
+        ("automatic placement (no pose)", "place_1m", "100k-point scan, 1M-triangle CAD, pose uniform over SO(3)"),
         ("robot programs", "programs_2000", "5 languages, 2,000 points"),
         ("robot IK + configuration", "robot_ik_10k_abb_irb2600", "10,002 targets, ABB IRB 2600 (OPW)"),
         ("robot IK + configuration", "robot_ik_10k_ur10e", "10,002 targets, UR10e"),
@@ -517,6 +518,16 @@ def targets(res):
             f"{k.get('peak_mb')} MB = {k.get('peak_over_loaded')}x the {k.get('loaded_mb')} MB loaded "
             f"({k.get('peak_over_files')}x the {k.get('file_mb')} MB of the two files; each file's bytes are dropped once parsed)",
             k.get("peak_over_loaded", 99) <= 3.0)
+    k, kw = res.n("place_1m"), res.w("place_1m")
+    if k or kw:
+        nm, wm = num(k.get("median_ms")), num(kw.get("median_ms"))
+        right = all(c.get("placed_right", False) for c in (k, kw) if c)
+        cpu = num(k.get("cpu_median_ms"))
+        add("automatic placement of a 100k-point scan on the 1M-triangle CAD ≤ 2 s native, ≤ 4 s in headless Chromium (placed right)",
+            f"native {fmt_t(nm)}" + (f" (thread CPU {fmt_t(cpu)})" if cpu is not None else "")
+            + f"; wasm {fmt_t(wm)}; weld points {k.get('weld_err_mm', kw.get('weld_err_mm'))} mm from the truth"
+            + ("" if right else "; NOT placed right"),
+            None if nm is None or wm is None else (nm <= 2000 and wm <= 4000 and right))
     for key, label in (("robot_ik_10k_abb_irb2600", "OPW, ABB IRB 2600"), ("robot_ik_10k_ur10e", "UR10e")):
         k = res.n(key)
         if k:

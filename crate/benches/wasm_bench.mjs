@@ -21,6 +21,7 @@
 //                              seam_fit_<size> (at a registration not timed) and the whole plan
 //                              of the 2,000-point seam job (plan_seams_fine_<size>)
 //   WELDPATH_BENCH_ONLY=seamplan  only the whole plan of the 2,000-point seam job
+//   WELDPATH_BENCH_ONLY=placement  only the automatic placement on the fine CAD (place_1m)
 //   CHROMIUM=/path             the browser (default /usr/bin/chromium)
 
 import { createServer } from 'node:http';
@@ -38,7 +39,7 @@ const PKG = join( ROOT, 'target', 'pkg-bench' );
 const PAGE = join( ROOT, 'crate', 'benches', 'wasm' );
 const list = ( v ) => v.split( ',' ).map( ( s ) => s.trim() ).filter( Boolean );
 const ONLY = new Set( list( process.env.WELDPATH_BENCH_ONLY ?? '' ) );
-const PARTS = [ 'plan', 'robot', 'formats', 'seams', 'seamplan' ];
+const PARTS = [ 'plan', 'robot', 'formats', 'seams', 'seamplan', 'placement' ];
 for ( const part of ONLY ) {
 	if ( ! PARTS.includes( part ) ) {
 		console.error( `wasm bench: WELDPATH_BENCH_ONLY: ${part} is none of ${PARTS.join( ', ' )}` );
@@ -101,8 +102,12 @@ function fail( message ) {
 }
 
 if ( ! existsSync( join( PKG, 'weldpath_bench_wasm_bg.wasm' ) ) ) fail( `${PKG} is missing: run \`make bench-wasm-pkg\`` );
-if ( ! existsSync( join( CASES, 'cases.json' ) ) ) fail( `${CASES}/cases.json is missing: run \`cargo bench -p weldpath --bench pipeline\` first (it writes the cases)` );
-const manifest = JSON.parse( readFileSync( join( CASES, 'cases.json' ), 'utf8' ) );
+// WELDPATH_BENCH_ONLY=placement needs only cad_fine.stl (the native bench's run of that part
+// writes it, without cases.json).
+const placementOnly = ONLY.size === 1 && ONLY.has( 'placement' );
+if ( ! placementOnly && ! existsSync( join( CASES, 'cases.json' ) ) ) fail( `${CASES}/cases.json is missing: run \`cargo bench -p weldpath --bench pipeline\` first (it writes the cases)` );
+if ( placementOnly && ! existsSync( join( CASES, 'cad_fine.stl' ) ) ) fail( `${CASES}/cad_fine.stl is missing: run \`WELDPATH_BENCH_ONLY=placement cargo bench -p weldpath --bench pipeline\` first (it writes it)` );
+const manifest = placementOnly ? {} : JSON.parse( readFileSync( join( CASES, 'cases.json' ), 'utf8' ) );
 const available = ( manifest.scans ?? [] ).map( ( s ) => s.size );
 const sizes = process.env.WELDPATH_BENCH_SIZES ? list( process.env.WELDPATH_BENCH_SIZES ).filter( ( s ) => available.includes( s ) ) : available;
 const c2s = list( process.env.WELDPATH_BENCH_C2S ?? '20k,100k' );
@@ -142,11 +147,17 @@ try {
 	info.chromium = browser.version();
 	console.log( `Chromium ${info.chromium}, cross-origin isolated: ${info.crossOriginIsolated}, timer resolution ${info.timerResolutionMs} ms; sizes ${sizes.join( ', ' )}` );
 
-	if ( ! QUICK ) {
+	if ( ! QUICK && ! placementOnly ) {
 		const warm = await call( 'warmup', { size: sizes[ 0 ] ?? '20k' } );
 		console.log( `warm-up (every measurement once on the coarse CAD and scan ${sizes[ 0 ] ?? '20k'}): ${( warm.result.warmup_ms / 1000 ).toFixed( 1 )} s` );
 	}
 	if ( runs( 'robot' ) ) await call( 'robot' );
+	if ( runs( 'placement' ) ) {
+		await call( 'load', { files: [ 'cad_fine.stl' ] } );
+		// Alone, without the warm-up's cases: one run first (V8 tiers the code up), then the timed.
+		if ( placementOnly && ! QUICK ) await call( 'placement' );
+		await call( 'placement' );
+	}
 	if ( ALL ) await call( 'scanner' );
 	// The binary PCD beside each PLY (the native bench writes it; cases.json lists them).
 	const pcds = ( manifest.pcd ?? [] ).map( ( p ) => p.size );

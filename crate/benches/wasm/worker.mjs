@@ -97,6 +97,7 @@ async function warmup( { size } ) {
 	// The seam job's taps hit the coarse CAD (the same surface) as they hit the fine one.
 	warm.planSeams( size, undefined, undefined, undefined );
 	warm.robot();
+	warm.placement();
 	const pcd = await fetch( `/cases/scan_${size}.pcd` );
 	if ( pcd.ok ) {
 		warm.addFile( `scan_${size}.pcd`, new Uint8Array( await pcd.arrayBuffer() ) );
@@ -132,6 +133,7 @@ const ops = {
 	planSeams,
 	seamFit: ( { size } ) => JSON.parse( bench.seamFit( size ) ),
 	robot: () => JSON.parse( bench.robot() ),
+	placement: () => JSON.parse( bench.placement() ),
 	formats: ( { size } ) => JSON.parse( bench.formats( size ) ),
 	scanner: () => JSON.parse( bench.scanner() ),
 };

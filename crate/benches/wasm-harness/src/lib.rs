@@ -612,6 +612,60 @@ impl Bench {
         Ok(Value::Object(out).to_string())
     }
 
+    /// Automatic placement (issue 17), key `place_1m`: `placement::place` from no pose of the
+    /// fine CAD (`cad_fine.stl`, parsed and indexed untimed) on the 100k-point scan of
+    /// [`cases::PlacementCase`], default settings, with the check that it was placed right
+    /// (every weld point and box corner within 0.1 mm of the truth). Returns the results' JSON
+    /// text.
+    pub fn placement(&mut self) -> Result<String, JsError> {
+        use weldpath::placement::{self, Placed, PlacementConfig};
+        let file = cad_file("fine");
+        let bytes = self.file(&file)?.to_vec();
+        let mesh = io::read_cad(&bytes, &file, Units::Mm).map_err(js_error)?;
+        let cad = Cad::from_mesh(mesh, &file, String::new()).map_err(js_error)?;
+        let case =
+            cases::PlacementCase::new(&self.coarse, &self.clicks).map_err(|e| JsError::new(&e))?;
+        let scan = Scan::from_mesh(case.scan.clone(), "scan_placement.ply", String::new());
+        let config = Config::default();
+        let pipeline = weldpath::plan::Pipeline::new(&config);
+        let settings = PlacementConfig::default();
+        let (stat, placed) = self.clock.time(self.quick, || {
+            placement::place(
+                &pipeline,
+                &cad,
+                &scan,
+                &case.view,
+                &case.welds_cad,
+                &settings,
+            )
+        });
+        let (result, best, candidates) = match &placed {
+            Ok(Placed::Placed {
+                placement,
+                candidates,
+            }) => ("placed", Some(placement), *candidates),
+            Ok(Placed::Ambiguous { best, .. }) => ("ambiguous", Some(best), 0),
+            Err(_) => ("failed", None, 0),
+        };
+        let (weld_mm, corner_mm) = best.map_or((f64::INFINITY, f64::INFINITY), |p| {
+            case.errors_mm(&p.robot_from_cad, &cad.mesh)
+        });
+        let right = result == "placed"
+            && weld_mm <= cases::PLACEMENT_RIGHT_MM
+            && corner_mm <= cases::PLACEMENT_RIGHT_MM;
+        let mut out = Map::new();
+        out.insert(
+            "place_1m".into(),
+            stat.json(
+                json!({"triangles": cad.mesh.triangles.len(), "scan_points": scan.points.len(),
+                             "result": result, "candidates": candidates, "placed_right": right,
+                             "weld_err_mm": round(weld_mm, 5), "corner_err_mm": round(corner_mm, 5),
+                             "seed": cases::PLACEMENT_SEED}),
+            ),
+        );
+        Ok(Value::Object(out).to_string())
+    }
+
     /// Robot IK with configuration selection (step 6): `robot::plan` over the 10,002 targets of
     /// [`cases::robot_case`] for each arm of [`cases::ROBOTS`] (`robot_ik_10k_abb_irb2600`,
     /// `robot_ik_10k_ur10e`), and writing every program language of the 2,000-point job
