@@ -182,6 +182,11 @@ const PRESCORE_POINTS: usize = 400;
 const PRESCORE_MM: f64 = 3.0;
 /// ICP points per candidate (the winner is refined again with the config's number).
 const CANDIDATE_ICP_POINTS: usize = 4_000;
+/// Grid of the vertex clustering of the candidates' depth buffers, mm (the default visibility
+/// tolerance: the copy's surface stays within about a cell of the CAD's, on flat faces on it).
+const PROXY_CELL_MM: f64 = 1.0;
+/// CADs of fewer triangles are rendered as they are for every candidate.
+const PROXY_MIN_TRIANGLES: usize = 200_000;
 /// Normals agree when their dot product exceeds this (cos 45°, as in registration).
 const NORMAL_AGREEMENT: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
@@ -201,7 +206,7 @@ fn cad_faces(mesh: &Mesh) -> (Vec<PlanarSegment>, Vec<u32>) {
     }
     let mut groups: Vec<Group> = Vec::new();
     let mut of_triangle = vec![u32::MAX; mesh.triangles.len()];
-    let mut lookup: HashMap<(i32, i32, i32, i64), u32> = HashMap::new();
+    let mut lookup: HashMap<(i32, i32, i32, i64), u32, FastHash> = HashMap::default();
     let mut total_area = 0.0;
     for (t, slot) in of_triangle.iter_mut().enumerate() {
         let Some(n) = mesh.face_normal(t) else {
@@ -355,7 +360,7 @@ fn voxel_subset(scan: &Scan, max: usize) -> Vec<usize> {
         return (0..n).collect();
     }
     let cell = scan.spacing_mm.max(1e-3) * (n as f64 / max as f64).sqrt();
-    let mut taken: HashMap<(i64, i64, i64), ()> = HashMap::new();
+    let mut taken: HashMap<(i64, i64, i64), (), FastHash> = HashMap::default();
     let mut out = Vec::new();
     for (i, p) in scan.points.iter().enumerate() {
         let key = (
@@ -512,13 +517,19 @@ fn rotation_from_pairs(a1: DVec3, b1: DVec3, a2: DVec3, b2: DVec3) -> Option<DMa
     Some(f2 * f1.transpose())
 }
 
-/// The CAD's dense samples for scoring: points, outward normals and their index.
+/// The CAD's dense samples for scoring: points, outward normals and a grid over them; and,
+/// for a large CAD, what the candidates' visibility is computed from ([`CandidateView`]).
 struct CadSamples {
     points: Vec<Vec3>,
     normals: Vec<Vec3>,
-    index: PointIndex,
-    spacing_mm: f64,
+    /// Each sample's triangle.
+    triangles: Vec<u32>,
+    grid: SampleGrid,
+    /// A sample counts as near a point within this, mm (3 spacings and 1 mm).
+    near_mm: f64,
     area_per_sample: f64,
+    /// Built on first use by [`refine`] (`None` inside: the CAD is small enough as it is).
+    view: std::cell::OnceCell<Option<CandidateView>>,
 }
 
 impl CadSamples {
@@ -528,22 +539,24 @@ impl CadSamples {
         let spacing_mm = median_spacing(&s.points, &index);
         let area: f64 = (0..mesh.triangles.len()).map(|t| mesh.face_area(t)).sum();
         let area_per_sample = area / s.points.len().max(1) as f64;
+        let near_mm = 3.0 * spacing_mm + 1.0;
         CadSamples {
+            grid: SampleGrid::new(&s.points, near_mm),
             points: s.points,
             normals: s.normals,
-            index,
-            spacing_mm,
+            triangles: s.triangles,
+            near_mm,
             area_per_sample,
+            view: std::cell::OnceCell::new(),
         }
     }
 
     /// The plane distance of `p` (CAD frame) to the CAD near it, when its nearest sample is
     /// close and (with `normal`, CAD frame, towards the camera) the normals agree.
     fn distance(&self, p: DVec3, normal: Option<DVec3>) -> Option<f64> {
-        let (j, d) = self.index.nearest(p.as_vec3())?;
-        if d as f64 > 3.0 * self.spacing_mm + 1.0 {
-            return None;
-        }
+        let j = self
+            .grid
+            .nearest_within(&self.points, p.as_vec3(), self.near_mm)?;
         let n = self.normals[j].as_dvec3();
         if let Some(ns) = normal {
             if ns.dot(n) < NORMAL_AGREEMENT {
@@ -554,6 +567,228 @@ impl CadSamples {
     }
 }
 
+/// A uniform grid over points (cells at least the search radius, at most about four million
+/// of them): the nearest point within the radius from the 27 cells around a query, and nothing
+/// at once for a query outside the points' box. The same answers as the nearest neighbour of
+/// the k-d tree limited to the radius, at a fraction of its cost for the pre-score's many
+/// queries far from the CAD.
+struct SampleGrid {
+    origin: Vec3,
+    cell: f32,
+    dims: [usize; 3],
+    /// Start of each cell's points in `order` (cells in x-fastest order; one more at the end).
+    start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+impl SampleGrid {
+    fn new(points: &[Vec3], radius_mm: f64) -> SampleGrid {
+        let (lo, hi) = points.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        if points.is_empty() || !lo.is_finite() || !hi.is_finite() {
+            return SampleGrid {
+                origin: Vec3::ZERO,
+                cell: 1.0,
+                dims: [0; 3],
+                start: vec![0],
+                order: Vec::new(),
+            };
+        }
+        let size = (hi - lo).as_dvec3() + DVec3::splat(1e-3);
+        let cell = (radius_mm.max(1e-3)).max((size.x * size.y * size.z / 4.0e6).cbrt());
+        let dims = [size.x, size.y, size.z].map(|s| ((s / cell).floor() as usize + 1).max(1));
+        let cell = cell as f32;
+        let of = |p: &Vec3| {
+            let c = ((*p - lo) / cell).floor();
+            let [x, y, z] = [c.x, c.y, c.z].map(|v| v.max(0.0) as usize);
+            (x.min(dims[0] - 1) + dims[0] * (y.min(dims[1] - 1) + dims[1] * z.min(dims[2] - 1)))
+                as u32
+        };
+        let cells: Vec<u32> = points.iter().map(of).collect();
+        let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
+        for &c in &cells {
+            start[c as usize + 1] += 1;
+        }
+        for k in 1..start.len() {
+            start[k] += start[k - 1];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; points.len()];
+        for (i, &c) in cells.iter().enumerate() {
+            order[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        SampleGrid {
+            origin: lo,
+            cell,
+            dims,
+            start,
+            order,
+        }
+    }
+
+    /// The nearest of `points` (those the grid was built on) to `p` within `radius_mm` (at
+    /// most the cell size); ties to the lower index.
+    fn nearest_within(&self, points: &[Vec3], p: Vec3, radius_mm: f64) -> Option<usize> {
+        let c = (p - self.origin) / self.cell;
+        if !c.is_finite() {
+            return None;
+        }
+        let r2 = (radius_mm * radius_mm) as f32;
+        let mut best: Option<(f32, u32)> = None;
+        let range = |v: f32, n: usize| -> Option<(usize, usize)> {
+            let k = v.floor();
+            if k < -1.0 || k > n as f32 {
+                return None;
+            }
+            let k = k as i64;
+            Some((
+                (k - 1).max(0) as usize,
+                ((k + 1).min(n as i64 - 1)) as usize,
+            ))
+        };
+        let (x0, x1) = range(c.x, self.dims[0])?;
+        let (y0, y1) = range(c.y, self.dims[1])?;
+        let (z0, z1) = range(c.z, self.dims[2])?;
+        for z in z0..=z1 {
+            for y in y0..=y1 {
+                let row = self.dims[0] * (y + self.dims[1] * z);
+                let (a, b) = (self.start[row + x0], self.start[row + x1 + 1]);
+                for &i in &self.order[a as usize..b as usize] {
+                    let d2 = (points[i as usize] - p).length_squared();
+                    if d2 <= r2 && best.is_none_or(|(bd, bi)| d2 < bd || (d2 == bd && i < bi)) {
+                        best = Some((d2, i));
+                    }
+                }
+            }
+        }
+        best.map(|(_, i)| i as usize)
+    }
+}
+
+/// The candidates' visibility on a large CAD: a coarser copy of it for their depth buffers
+/// (vertices clustered on a grid of [`PROXY_CELL_MM`], each cell kept at one of its vertices,
+/// collapsed triangles dropped), and the CAD's scoring samples tested against that buffer in
+/// place of fresh samples of its million triangles for each candidate.
+struct CandidateView {
+    proxy: Mesh,
+}
+
+impl CandidateView {
+    /// `None` when clustering would not halve the triangles (the CAD is rendered as it is).
+    fn new(mesh: &Mesh) -> Option<CandidateView> {
+        if mesh.triangles.len() < PROXY_MIN_TRIANGLES {
+            return None;
+        }
+        let cell = PROXY_CELL_MM;
+        let mut kept: HashMap<(i32, i32, i32), u32, FastHash> = HashMap::default();
+        let mut positions = Vec::new();
+        let remap: Vec<u32> = mesh
+            .positions
+            .iter()
+            .map(|p| {
+                let c = (p.as_dvec3() / cell).floor();
+                let key = (c.x as i32, c.y as i32, c.z as i32);
+                *kept.entry(key).or_insert_with(|| {
+                    positions.push(*p);
+                    (positions.len() - 1) as u32
+                })
+            })
+            .collect();
+        let triangles: Vec<[u32; 3]> = mesh
+            .triangles
+            .iter()
+            .map(|t| t.map(|v| remap[v as usize]))
+            .filter(|[a, b, c]| a != b && b != c && a != c)
+            .collect();
+        if triangles.is_empty() || 2 * triangles.len() > mesh.triangles.len() {
+            return None;
+        }
+        Some(CandidateView {
+            proxy: Mesh {
+                positions,
+                triangles,
+                normals: None,
+                faces: None,
+            },
+        })
+    }
+
+    /// The CAD's samples visible from `view` with the CAD at `pose` (at most `count`, their
+    /// normals turned towards the camera), by the depth buffer of the coarser copy.
+    fn visible(
+        &self,
+        samples: &CadSamples,
+        view: &View,
+        pose: &DAffine3,
+        config: &Config,
+    ) -> crate::visibility::Surface {
+        let clip_from_cad = view.clip_from_robot() * glam::DMat4::from(*pose);
+        let depth =
+            crate::visibility::rasterize(&self.proxy, &clip_from_cad, view.width, view.height);
+        let seen = crate::visibility::visible(
+            &depth,
+            &clip_from_cad,
+            &samples.points,
+            config.visibility.tolerance_mm,
+        );
+        let eye = pose.inverse().transform_point3(DVec3::from_array(view.eye));
+        let mut out = crate::visibility::Surface::default();
+        for (k, _) in seen
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| **s)
+            .take(config.samples)
+        {
+            let p = samples.points[k];
+            let n = samples.normals[k];
+            let n = if n.as_dvec3().dot(eye - p.as_dvec3()) < 0.0 {
+                -n
+            } else {
+                n
+            };
+            out.points.push(p);
+            out.normals.push(n);
+            out.triangles.push(samples.triangles[k]);
+        }
+        out
+    }
+}
+
+/// A multiplicative hash (FxHash's step) for the integer cell keys of the CAD's triangles, the
+/// clustering's vertices, the scan's voxels and rays: SipHash, the standard one, is several
+/// times slower on a million keys, and none of these maps is iterated (their order does not
+/// matter) or keyed by anything an attacker chooses.
+#[derive(Default, Clone, Copy)]
+struct FastHasher(u64);
+
+impl std::hash::Hasher for FastHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(u64::from(v));
+    }
+    fn write_i32(&mut self, v: i32) {
+        self.write_u64(u64::from(v as u32));
+    }
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+}
+
+type FastHash = std::hash::BuildHasherDefault<FastHasher>;
+
 /// What the scanner saw along each ray: the nearest scan point's range per small solid-angle
 /// bin seen from the camera (bins with at least two points).
 struct SeenRanges {
@@ -562,7 +797,7 @@ struct SeenRanges {
     right: DVec3,
     up: DVec3,
     bin: f64,
-    nearest_mm: HashMap<(i32, i32), (f64, u32)>,
+    nearest_mm: HashMap<(i32, i32), (f64, u32), FastHash>,
 }
 
 impl SeenRanges {
@@ -581,7 +816,7 @@ impl SeenRanges {
             right,
             up,
             bin,
-            nearest_mm: HashMap::new(),
+            nearest_mm: HashMap::default(),
         };
         for p in &scan.points {
             if let Some((key, range)) = seen.key(p.as_dvec3()) {
@@ -748,7 +983,7 @@ pub fn place(
     };
     let mut refined: Vec<Placement> = ranked
         .iter()
-        .filter_map(|&(_, k)| refine(pipeline, cad, scan, view, poses[k], &quick))
+        .filter_map(|&(_, k)| refine(pipeline, cad, scan, view, poses[k], &quick, Some(&samples)))
         .map(judge)
         .collect();
     sort_placements(&mut refined);
@@ -759,9 +994,17 @@ pub fn place(
         .into_iter()
         .take(4)
         .map(|p| {
-            refine(pipeline, cad, scan, view, p.robot_from_cad, &settings.icp)
-                .map(judge)
-                .unwrap_or(p)
+            refine(
+                pipeline,
+                cad,
+                scan,
+                view,
+                p.robot_from_cad,
+                &settings.icp,
+                Some(&samples),
+            )
+            .map(judge)
+            .unwrap_or(p)
         })
         .collect();
     sort_placements(&mut leaders);
@@ -855,6 +1098,8 @@ fn maps_onto_itself(marks: &[DVec3], a: &DAffine3, b: &DAffine3, within_mm: f64)
 }
 
 /// Visibility from `view` at `pose`, then ICP from it; `None` when either cannot be done.
+/// With `samples` and a large CAD, the visibility is [`CandidateView`]'s (a coarser copy's
+/// depth buffer, the scoring samples), else the pipeline's.
 fn refine(
     pipeline: &Pipeline<'_>,
     cad: &Cad,
@@ -862,14 +1107,27 @@ fn refine(
     view: &View,
     pose: DAffine3,
     icp: &crate::job::IcpConfig,
+    samples: Option<&CadSamples>,
 ) -> Option<Registration> {
-    let visible = pipeline
-        .visibility(cad, view, pose, None, &mut NoHooks)
-        .ok()?;
-    if visible.surface.len() < 10 {
+    let fast = samples.and_then(|s| {
+        s.view
+            .get_or_init(|| CandidateView::new(&cad.mesh))
+            .as_ref()
+            .map(|v| v.visible(s, view, &pose, pipeline.config()))
+    });
+    let surface = match fast {
+        Some(surface) => surface,
+        None => {
+            pipeline
+                .visibility(cad, view, pose, None, &mut NoHooks)
+                .ok()?
+                .surface
+        }
+    };
+    if surface.len() < 10 {
         return None;
     }
-    register(&visible.surface, scan.view(), pose, icp, |_| true).ok()
+    register(&surface, scan.view(), pose, icp, |_| true).ok()
 }
 
 /// Candidate poses from matched plane pairs, deduplicated, in a deterministic order.
@@ -1046,7 +1304,7 @@ pub fn place_by_points(
     let start = acc.solve().ok_or_else(|| no_fit(0.0))?;
     let settings: &Config = pipeline.config();
     let registration =
-        refine(pipeline, cad, scan, view, start, &settings.icp).ok_or_else(|| no_fit(0.0))?;
+        refine(pipeline, cad, scan, view, start, &settings.icp, None).ok_or_else(|| no_fit(0.0))?;
     let eye = DVec3::from_array(view.eye);
     let samples = CadSamples::new(&cad.mesh);
     let scored = scan_subset(scan, eye, config.score_points);
