@@ -148,10 +148,10 @@ bench: deps-bench
 	python3 crate/benches/report.py
 
 # The placement success rates alone (issue 17): the generated cases and weldpath's placement
-# (WELDPATH_BENCH_ONLY=placement), Open3D's FPFH + RANSAC and FGR on the same files, the table of
+# (WELDPATH_BENCH_ONLY=placement_rate), Open3D's FPFH + RANSAC and FGR on the same files, the table of
 # BENCHMARKS.md (crate/benches/placement_report.py).
 bench-placement: deps-bench
-	WELDPATH_BENCH_ONLY=placement $(CARGO) bench -p weldpath --bench pipeline
+	WELDPATH_BENCH_ONLY=placement_rate $(CARGO) bench -p weldpath --bench pipeline
 	OMP_NUM_THREADS=1 $(BENCH_VENV)/bin/python crate/benches/open3d_placement.py
 	python3 crate/benches/placement_report.py
 
