@@ -31,7 +31,7 @@
 
 use std::collections::HashMap;
 
-use glam::{DAffine3, DMat3, DVec3, Vec3};
+use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
 use serde::Serialize;
 
 use crate::error::{Error, PlacementFailure, Result};
@@ -695,13 +695,12 @@ pub fn place(
     let settings = pipeline.config();
     let eye = DVec3::from_array(view.eye);
     let scan_faces = scan_planes(scan, eye, config.segment_points);
-    let directions = distinct_directions(&scan_faces);
-    if directions < 2 {
-        return Err(fail(PlacementFailure::TooLittle { faces: directions }));
+    if let Some(faces) = too_little(scan, eye, &scan_faces) {
+        return Err(fail(PlacementFailure::TooLittle { faces }));
     }
     let (cad_faces, _) = cad_faces(&cad.mesh);
     let samples = CadSamples::new(&cad.mesh);
-    let poses = candidate_poses(&scan_faces, &cad_faces, config);
+    let poses = candidate_poses(scan, eye, &scan_faces, &cad_faces, &samples, config);
     let candidates = poses.len();
 
     // Pre-score every pose on a few dozen points, the best 150 again on a few hundred (3 mm,
@@ -872,8 +871,25 @@ fn refine(
     register(&visible.surface, scan.view(), pose, icp, |_| true).ok()
 }
 
-/// Candidate poses from matched plane pairs, deduplicated, in a deterministic order.
+/// Candidate poses, deduplicated, in a deterministic order: from matched plane pairs, and on a
+/// curved scan (see [`is_curved`]) from a fixed set of rotations as well ([`sampled_poses`]).
 fn candidate_poses(
+    scan: &Scan,
+    eye: DVec3,
+    scan_faces: &[PlanarSegment],
+    cad_faces: &[PlanarSegment],
+    samples: &CadSamples,
+    config: &PlacementConfig,
+) -> Vec<DAffine3> {
+    let mut poses = plane_pair_poses(scan_faces, cad_faces, config);
+    if is_curved(scan, eye, scan_faces) {
+        poses.extend(sampled_poses(scan, eye, samples));
+    }
+    poses
+}
+
+/// Candidate poses from matched plane pairs, deduplicated, in a deterministic order.
+fn plane_pair_poses(
     scan_faces: &[PlanarSegment],
     cad_faces: &[PlanarSegment],
     config: &PlacementConfig,
@@ -941,6 +957,256 @@ fn candidate_poses(
         }
     }
     poses
+}
+
+/// Scan points [`on_faces`] looks at (an even spatial subset).
+const CURVED_POINTS: usize = 2_000;
+/// A scan is curved when less than this fraction of its points lie on its flat faces.
+const CURVED_BELOW: f64 = 0.5;
+/// Rotations in the fixed set of [`sampled_poses`].
+const SAMPLED_ROTATIONS: usize = 4_096;
+/// Scan points each sampled rotation is pre-scored on.
+const SAMPLED_SCORE_POINTS: usize = 64;
+/// CAD samples whose visible part gives each sampled rotation's translation.
+const SAMPLED_CAD_POINTS: usize = 3_000;
+/// Sampled rotations kept for the quick ICP (best first, each at least
+/// [`SAMPLED_APART_DEG`] from the better ones).
+const SAMPLED_KEPT: usize = 24;
+/// Smallest angle between two kept sampled rotations, degrees.
+const SAMPLED_APART_DEG: f64 = 20.0;
+/// Scan points of the quick ICP.
+const QUICK_ICP_POINTS: usize = 300;
+/// Iterations of the quick ICP.
+const QUICK_ICP_ITERATIONS: usize = 25;
+
+/// The scan's fault when it shows too little of the part to place it: fewer than two flat
+/// faces at an angle (the number found), unless the scan is curved (a curved surface fixes the
+/// pose without faces; [`is_curved`]).
+fn too_little(scan: &Scan, eye: DVec3, scan_faces: &[PlanarSegment]) -> Option<usize> {
+    let directions = distinct_directions(scan_faces);
+    (directions < 2 && !is_curved(scan, eye, scan_faces)).then_some(directions)
+}
+
+/// Whether the scan is mostly curved: fewer than half of an even subset of its points (with
+/// normals) lie on its largest flat faces, those the plane pairs use ([`on_faces`]). (Measured:
+/// 67-92 % on scans of the T-joint and the bracket, 14-31 % on the bunny's range scans, whose
+/// curved surface the region growing cuts into some forty small patches.)
+fn is_curved(scan: &Scan, eye: DVec3, scan_faces: &[PlanarSegment]) -> bool {
+    on_faces(scan, eye, &scan_faces[..scan_faces.len().min(SCAN_FACES)]) < CURVED_BELOW
+}
+
+/// The fraction of an even subset of the scan's points (with normals) that lie on one of
+/// `scan_faces`: within 1.5 mm of its plane, normal within 15° of its.
+fn on_faces(scan: &Scan, eye: DVec3, scan_faces: &[PlanarSegment]) -> f64 {
+    let points = scan_points_even(scan, eye, CURVED_POINTS);
+    let with_normal: Vec<(DVec3, DVec3)> = points
+        .iter()
+        .filter_map(|(p, n)| n.map(|n| (*p, n)))
+        .collect();
+    if with_normal.is_empty() {
+        return 1.0;
+    }
+    let cos_face = 15.0_f64.to_radians().cos();
+    let on = with_normal
+        .iter()
+        .filter(|(p, n)| {
+            scan_faces
+                .iter()
+                .any(|f| n.dot(f.normal) > cos_face && (f.normal.dot(*p) - f.offset_mm).abs() < 1.5)
+        })
+        .count();
+    on as f64 / with_normal.len() as f64
+}
+
+/// An even spatial subset of about `max` scan points ([`voxel_subset`]) with their normals
+/// turned towards the camera.
+fn scan_points_even(scan: &Scan, eye: DVec3, max: usize) -> Vec<(DVec3, Option<DVec3>)> {
+    voxel_subset(scan, max)
+        .into_iter()
+        .map(|i| {
+            let p = scan.points[i].as_dvec3();
+            let n = scan.normals[i].as_dvec3();
+            let n =
+                (n != DVec3::ZERO && n.is_finite())
+                    .then(|| if n.dot(eye - p) < 0.0 { -n } else { n });
+            (p, n)
+        })
+        .collect()
+}
+
+/// `n` rotations spread evenly over SO(3): the super-Fibonacci spiral (Alexa 2022), unit
+/// quaternions of one half of the 3-sphere.
+fn super_fibonacci(n: usize) -> Vec<DQuat> {
+    let phi = std::f64::consts::SQRT_2;
+    let psi = 1.533_751_168_755_204_3;
+    let tau = std::f64::consts::TAU;
+    (0..n)
+        .map(|i| {
+            let s = i as f64 + 0.5;
+            let r = (s / n as f64).sqrt();
+            let big_r = (1.0 - s / n as f64).sqrt();
+            let alpha = tau * s / phi;
+            let beta = tau * s / psi;
+            DQuat::from_xyzw(
+                r * alpha.sin(),
+                r * alpha.cos(),
+                big_r * beta.sin(),
+                big_r * beta.cos(),
+            )
+            .normalize()
+        })
+        .collect()
+}
+
+/// Candidate poses that need no flat faces: each of a fixed, even set of rotations
+/// ([`super_fibonacci`]) with the translation that puts the centroid of the CAD's part the
+/// camera would see (facing it, in front in a coarse depth buffer) on the scan's centroid,
+/// pre-scored on a few dozen scan points (a Gaussian of their distance to the CAD, normals
+/// agreeing); the best few well apart, each moved by a quick ICP against the CAD's samples.
+fn sampled_poses(scan: &Scan, eye: DVec3, samples: &CadSamples) -> Vec<DAffine3> {
+    let scan_points = scan_points_even(scan, eye, QUICK_ICP_POINTS);
+    let scan_points: Vec<(DVec3, DVec3)> = scan_points
+        .into_iter()
+        .filter_map(|(p, n)| n.map(|n| (p, n)))
+        .collect();
+    if scan_points.len() < 10 || samples.points.is_empty() {
+        return Vec::new();
+    }
+    let scan_centre =
+        scan.points.iter().map(|p| p.as_dvec3()).sum::<DVec3>() / scan.points.len() as f64;
+    let Some(forward) = (scan_centre - eye).try_normalize() else {
+        return Vec::new();
+    };
+    let right = forward.any_orthonormal_vector();
+    let up = forward.cross(right);
+    let cad: Vec<(DVec3, DVec3)> = strided(samples.points.len(), SAMPLED_CAD_POINTS)
+        .map(|j| (samples.points[j].as_dvec3(), samples.normals[j].as_dvec3()))
+        .collect();
+    let cad_centre = cad.iter().map(|(p, _)| *p).sum::<DVec3>() / cad.len() as f64;
+    let radius = cad
+        .iter()
+        .map(|(p, _)| (*p - cad_centre).length())
+        .fold(0.0, f64::max)
+        .max(1.0);
+    // A 64 x 64 depth buffer across the CAD's sphere, orthographic along the view.
+    const GRID: usize = 64;
+    let cell = 2.0 * radius / GRID as f64;
+    let sigma = (radius / 20.0).max(2.0);
+    let few: Vec<(DVec3, DVec3)> = strided(scan_points.len(), SAMPLED_SCORE_POINTS)
+        .map(|i| scan_points[i])
+        .collect();
+    let mut depth = vec![f64::INFINITY; GRID * GRID];
+    let mut ranked: Vec<(f64, usize, DAffine3)> = Vec::new();
+    for (k, q) in super_fibonacci(SAMPLED_ROTATIONS).into_iter().enumerate() {
+        let r = DMat3::from_quat(q);
+        depth.fill(f64::INFINITY);
+        let placed: Vec<(usize, f64, bool)> = cad
+            .iter()
+            .map(|(p, n)| {
+                let x = r * (*p - cad_centre);
+                let u = ((x.dot(right) + radius) / cell)
+                    .floor()
+                    .clamp(0.0, GRID as f64 - 1.0);
+                let v = ((x.dot(up) + radius) / cell)
+                    .floor()
+                    .clamp(0.0, GRID as f64 - 1.0);
+                let slot = v as usize * GRID + u as usize;
+                let z = x.dot(forward);
+                let facing = (r * *n).dot(forward) < -0.05;
+                if facing && z < depth[slot] {
+                    depth[slot] = z;
+                }
+                (slot, z, facing)
+            })
+            .collect();
+        let mut sum = DVec3::ZERO;
+        let mut count = 0usize;
+        for ((p, _), (slot, z, facing)) in cad.iter().zip(&placed) {
+            if *facing && *z < depth[*slot] + 2.0 * cell {
+                sum += r * (*p - cad_centre);
+                count += 1;
+            }
+        }
+        if count == 0 {
+            continue;
+        }
+        let t = scan_centre - sum / count as f64 - r * cad_centre;
+        let pose = DAffine3::from_mat3_translation(r, t);
+        let cad_from_robot = pose.inverse();
+        let score: f64 = few
+            .iter()
+            .map(|(p, n)| {
+                let x = cad_from_robot.transform_point3(*p);
+                let Some((j, d)) = samples.index.nearest(x.as_vec3()) else {
+                    return 0.0;
+                };
+                let agree = cad_from_robot
+                    .transform_vector3(*n)
+                    .dot(samples.normals[j].as_dvec3());
+                let d = d as f64;
+                agree.max(0.0) * (-0.5 * d * d / (sigma * sigma)).exp()
+            })
+            .sum();
+        ranked.push((score, k, pose));
+    }
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let cos_apart = (0.5 * SAMPLED_APART_DEG.to_radians()).cos();
+    let mut kept: Vec<DAffine3> = Vec::new();
+    for (_, _, pose) in ranked {
+        if kept.len() >= SAMPLED_KEPT {
+            break;
+        }
+        let q = DQuat::from_mat3(&pose.matrix3);
+        if kept
+            .iter()
+            .all(|k| DQuat::from_mat3(&k.matrix3).dot(q).abs() < cos_apart)
+        {
+            kept.push(pose);
+        }
+    }
+    kept.into_iter()
+        .map(|pose| quick_icp(samples, &scan_points, pose, sigma))
+        .collect()
+}
+
+/// A few ICP iterations of `pose` (CAD to robot) on `scan_points` (robot frame, normals towards
+/// the camera) against the CAD's samples: each point paired with the foot on its nearest
+/// sample's tangent plane (normals agreeing), the pairs farther than a shrinking distance
+/// (from 3 `sigma_mm` down to 2 mm) left out, Horn's closed form (as eq. 10).
+fn quick_icp(
+    samples: &CadSamples,
+    scan_points: &[(DVec3, DVec3)],
+    mut pose: DAffine3,
+    sigma_mm: f64,
+) -> DAffine3 {
+    for iteration in 0..QUICK_ICP_ITERATIONS {
+        let f = iteration as f64 / (QUICK_ICP_ITERATIONS - 1) as f64;
+        let within = (3.0 * sigma_mm) * (1.0 - f) + 2.0 * f;
+        let cad_from_robot = pose.inverse();
+        let mut acc = RigidAccumulator::default();
+        for (p, n) in scan_points {
+            let x = cad_from_robot.transform_point3(*p);
+            let Some((j, d)) = samples.index.nearest(x.as_vec3()) else {
+                continue;
+            };
+            let c = samples.points[j].as_dvec3();
+            let nc = samples.normals[j].as_dvec3();
+            if d as f64 > within || cad_from_robot.transform_vector3(*n).dot(nc) < NORMAL_AGREEMENT
+            {
+                continue;
+            }
+            let foot = x - nc * (x - c).dot(nc);
+            acc.add(foot, *p, 1.0);
+        }
+        if acc.weight() < 10.0 {
+            break;
+        }
+        match acc.solve() {
+            Some(next) if next.is_finite() => pose = next,
+            _ => break,
+        }
+    }
+    pose
 }
 
 /// Translations for rotation `r` with scan face `a` on CAD face `ca` and `b` on `cb`: a third
