@@ -86,10 +86,50 @@ fn bracket_clicks() -> Vec<Click> {
         .collect()
 }
 
+/// The open box (CAD frame, mm): a floor 160 x 100 x 8 (x in ±80, y in ±50, z in [0, 8]), two
+/// side walls 8 thick along its long edges and an end wall 8 thick at x = -80, all up to
+/// z = 48, and a partition 6 thick at x in [16, 22] up to z = 38: a channel closed at one end
+/// with its second compartment open (no turn maps it onto itself).
+fn open_box() -> Mesh {
+    let cuboid = |min: [f64; 3], max: [f64; 3]| {
+        let (min, max) = (DVec3::from_array(min), DVec3::from_array(max));
+        common::cuboid_mm(0.5 * (min + max), 0.5 * (max - min), DMat3::IDENTITY)
+    };
+    let mut m = cuboid([-80.0, -50.0, 0.0], [80.0, 50.0, 8.0]);
+    m.merge_owned(cuboid([-80.0, -50.0, 8.0], [80.0, -42.0, 48.0]));
+    m.merge_owned(cuboid([-80.0, 42.0, 8.0], [80.0, 50.0, 48.0]));
+    m.merge_owned(cuboid([-80.0, -42.0, 8.0], [-72.0, 42.0, 48.0]));
+    m.merge_owned(cuboid([16.0, -42.0, 8.0], [22.0, 42.0, 38.0]));
+    m
+}
+
+/// Clicks (CAD frame) on the box's floor 8 mm from the inner walls of the closed compartment
+/// (fillet toe lines along the partition's foot and the end wall's), aimed from above.
+fn open_box_clicks() -> Vec<Click> {
+    [
+        (8.0, -25.0),
+        (8.0, 0.0),
+        (8.0, 25.0),
+        (-64.0, -25.0),
+        (-64.0, 25.0),
+    ]
+    .iter()
+    .map(|&(x, y)| {
+        let aim = DVec3::new(x, y, 8.0);
+        let origin = aim + DVec3::new(0.0, 40.0, 192.0);
+        Click {
+            origin: origin.to_array(),
+            direction: (aim - origin).normalize().to_array(),
+        }
+    })
+    .collect()
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Part {
     TJoint,
     Bracket,
+    OpenBox,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,6 +149,10 @@ fn cad_of(part: Part) -> (Cad, Vec<Click>) {
         Part::Bracket => (
             Cad::from_mesh(bracket(), "bracket.stl", String::new()).unwrap(),
             bracket_clicks(),
+        ),
+        Part::OpenBox => (
+            Cad::from_mesh(open_box(), "open-box.stl", String::new()).unwrap(),
+            open_box_clicks(),
         ),
     }
 }
@@ -211,6 +255,7 @@ fn run_case(part: Part, model: Model, seed: u64, tally: &mut Tally) {
     let side = match part {
         Part::TJoint => towards_eye(),
         Part::Bracket => DVec3::new(0.0, 0.6, 0.8).normalize(),
+        Part::OpenBox => DVec3::new(0.2, 0.3, 0.93).normalize(),
     };
     let back = truth.transform_vector3((side + rng.unit_vector() * 0.45).normalize());
     let target = truth.transform_point3(weld_centre);
@@ -308,27 +353,51 @@ fn run_case(part: Part, model: Model, seed: u64, tally: &mut Tally) {
     }
 }
 
+impl Tally {
+    /// One line: the counts and the mean time per case.
+    fn summary(&self) -> String {
+        format!(
+            "{} cases: {} right, {} wrong, {} ambiguous, {} too little, {} no fit, {} placed but NO-GO; {} placed within 0.1 mm; {:.2} s per case",
+            self.cases,
+            self.right,
+            self.wrong,
+            self.ambiguous,
+            self.too_little,
+            self.no_fit,
+            self.placed_no_go,
+            self.placed_within,
+            self.seconds / self.cases.max(1) as f64
+        )
+    }
+
+    fn add(&mut self, other: &Tally) {
+        self.cases += other.cases;
+        self.right += other.right;
+        self.wrong += other.wrong;
+        self.ambiguous += other.ambiguous;
+        self.too_little += other.too_little;
+        self.no_fit += other.no_fit;
+        self.placed_no_go += other.placed_no_go;
+        self.placed_within += other.placed_within;
+        self.seconds += other.seconds;
+    }
+}
+
+/// Every part and scanner model over `seeds`: the tally per part printed, and the total.
 fn run_cases(seeds: std::ops::Range<u64>) -> Tally {
     let mut tally = Tally::default();
-    for part in [Part::TJoint, Part::Bracket] {
+    let mut lines = Vec::new();
+    for part in [Part::TJoint, Part::Bracket, Part::OpenBox] {
+        let mut of_part = Tally::default();
         for model in [Model::Sample, Model::Parry] {
             for seed in seeds.clone() {
-                run_case(part, model, seed, &mut tally);
+                run_case(part, model, seed, &mut of_part);
             }
         }
+        lines.push(format!("{part:?}: {}", of_part.summary()));
+        tally.add(&of_part);
     }
-    eprintln!(
-        "{} cases: {} right, {} wrong, {} ambiguous, {} too little, {} no fit, {} placed but NO-GO; {} placed within 0.1 mm; {:.2} s per case",
-        tally.cases,
-        tally.right,
-        tally.wrong,
-        tally.ambiguous,
-        tally.too_little,
-        tally.no_fit,
-        tally.placed_no_go,
-        tally.placed_within,
-        tally.seconds / tally.cases.max(1) as f64
-    );
+    eprintln!("{}\nall: {}", lines.join("\n"), tally.summary());
     tally
 }
 
@@ -340,7 +409,7 @@ fn random_poses_are_placed_or_refused_never_wrong() {
     assert!(tally.right >= 1, "{tally:?}");
 }
 
-/// The rate over 25 seeds of each part and model (100 cases): printed, and no wrong placement.
+/// The rate over 25 seeds of each part and model (150 cases): printed, and no wrong placement.
 #[test]
 #[ignore = "the full rate measurement (about five minutes); run with --ignored --nocapture"]
 fn placement_success_rate() {
