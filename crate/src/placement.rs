@@ -11,7 +11,12 @@
 //! 2. Candidate rotations from matched pairs of non-parallel planes: a scan pair and a CAD pair
 //!    with the same angle between them (within a tolerance) whose scan segments fit inside the
 //!    CAD faces; a rotation is kept only when every large scan segment then has a CAD face of
-//!    its normal.
+//!    its normal. On a curved scan (fewer than half of its points on its largest flat faces:
+//!    a curved surface cut into many small patches) a second source that needs no planes: a
+//!    fixed, even set of rotations over SO(3) (a super-Fibonacci spiral), each with the
+//!    translation that puts the centroid of the CAD's part facing the camera (a coarse depth
+//!    buffer along the view) on the scan's centroid, pre-scored on a few dozen scan points;
+//!    the best few, well apart, moved by a quick ICP against the CAD's samples.
 //! 3. Translations from three independent planes where the scan shows them, else from the
 //!    matched pair's offsets and the segments' extents along their common line (centred, or
 //!    aligned at either end); poses deduplicated, pre-scored on a few hundred scan points and
@@ -679,7 +684,7 @@ fn score(
 /// visibility from `view` at each candidate.
 ///
 /// Errors: [`PlacementFailure::TooLittle`] when the scan shows fewer than two faces at an
-/// angle, [`PlacementFailure::NoFit`] when no candidate fits (a scan of another part).
+/// angle and is not curved, [`PlacementFailure::NoFit`] when no candidate fits (a scan of another part).
 pub fn place(
     pipeline: &Pipeline<'_>,
     cad: &Cad,

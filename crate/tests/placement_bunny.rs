@@ -155,3 +155,31 @@ fn bunny_is_placed_on_its_ten_range_scans_from_no_pose() {
     assert_eq!(wrong, 0, "a scan placed wrong:\n{table}");
     assert!(right >= 9, "only {right} of 10 right:\n{table}");
 }
+
+/// A curved scan of another part is not placed: two of the bunny's range scans refused as the
+/// sample T-joint (the curved scan's candidates fit it nowhere).
+#[test]
+fn bunny_scans_are_not_placed_as_another_part() {
+    let cad = common::sample_cad("t-joint.stl");
+    let config = Config::default();
+    let pipeline = Pipeline::new(&config);
+    for name in ["bun000.ply", "top2.ply"] {
+        let Some(bytes) = common::shared_data_file(&format!("stanford-bunny/{name}")) else {
+            return;
+        };
+        let scan = Scan::from_bytes(&bytes, name, Units::M).unwrap();
+        let result = place(
+            &pipeline,
+            &cad,
+            &scan,
+            &scanner_view(&scan),
+            &[],
+            &PlacementConfig::default(),
+        );
+        assert!(
+            !matches!(result, Ok(Placed::Placed { .. })),
+            "{name}: placed the bunny as the T-joint: {result:?}"
+        );
+        eprintln!("{name} against the T-joint: {result:?}");
+    }
+}
