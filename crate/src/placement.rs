@@ -970,19 +970,22 @@ const CURVED_POINTS: usize = 2_000;
 const CURVED_BELOW: f64 = 0.5;
 /// Rotations in the fixed set of [`sampled_poses`].
 const SAMPLED_ROTATIONS: usize = 4_096;
-/// Scan points each sampled rotation is pre-scored on.
-const SAMPLED_SCORE_POINTS: usize = 64;
+/// Scan points each sampled rotation is pre-scored on (first every rotation on the fewer, then
+/// the best [`SAMPLED_SECOND`] again on the more).
+const SAMPLED_SCORE_POINTS: [usize; 2] = [32, 96];
+/// Sampled rotations scored again on more points.
+const SAMPLED_SECOND: usize = 256;
 /// CAD samples whose visible part gives each sampled rotation's translation.
 const SAMPLED_CAD_POINTS: usize = 3_000;
 /// Sampled rotations kept for the quick ICP (best first, each at least
 /// [`SAMPLED_APART_DEG`] from the better ones).
-const SAMPLED_KEPT: usize = 24;
+const SAMPLED_KEPT: usize = 16;
 /// Smallest angle between two kept sampled rotations, degrees.
 const SAMPLED_APART_DEG: f64 = 20.0;
 /// Scan points of the quick ICP.
-const QUICK_ICP_POINTS: usize = 300;
+const QUICK_ICP_POINTS: usize = 200;
 /// Iterations of the quick ICP.
-const QUICK_ICP_ITERATIONS: usize = 25;
+const QUICK_ICP_ITERATIONS: usize = 20;
 
 /// The scan's fault when it shows too little of the part to place it: fewer than two flat
 /// faces at an angle (the number found), unless the scan is curved (a curved surface fixes the
@@ -1087,6 +1090,11 @@ fn sampled_poses(scan: &Scan, eye: DVec3, samples: &CadSamples) -> Vec<DAffine3>
     let cad: Vec<(DVec3, DVec3)> = strided(samples.points.len(), SAMPLED_CAD_POINTS)
         .map(|j| (samples.points[j].as_dvec3(), samples.normals[j].as_dvec3()))
         .collect();
+    // The few CAD samples in an index of their own: the many look-ups below stay cheap.
+    let coarse = Coarse {
+        index: PointIndex::new(&cad.iter().map(|(p, _)| p.as_vec3()).collect::<Vec<_>>()),
+        points: &cad,
+    };
     let cad_centre = cad.iter().map(|(p, _)| *p).sum::<DVec3>() / cad.len() as f64;
     let radius = cad
         .iter()
@@ -1097,9 +1105,15 @@ fn sampled_poses(scan: &Scan, eye: DVec3, samples: &CadSamples) -> Vec<DAffine3>
     const GRID: usize = 64;
     let cell = 2.0 * radius / GRID as f64;
     let sigma = (radius / 20.0).max(2.0);
-    let few: Vec<(DVec3, DVec3)> = strided(scan_points.len(), SAMPLED_SCORE_POINTS)
-        .map(|i| scan_points[i])
-        .collect();
+    let subset = |n: usize| -> Vec<(DVec3, DVec3)> {
+        strided(scan_points.len(), n)
+            .map(|i| scan_points[i])
+            .collect()
+    };
+    let (few, more) = (
+        subset(SAMPLED_SCORE_POINTS[0]),
+        subset(SAMPLED_SCORE_POINTS[1]),
+    );
     let mut depth = vec![f64::INFINITY; GRID * GRID];
     let mut ranked: Vec<(f64, usize, DAffine3)> = Vec::new();
     for (k, q) in super_fibonacci(SAMPLED_ROTATIONS).into_iter().enumerate() {
@@ -1137,22 +1151,13 @@ fn sampled_poses(scan: &Scan, eye: DVec3, samples: &CadSamples) -> Vec<DAffine3>
         }
         let t = scan_centre - sum / count as f64 - r * cad_centre;
         let pose = DAffine3::from_mat3_translation(r, t);
-        let cad_from_robot = pose.inverse();
-        let score: f64 = few
-            .iter()
-            .map(|(p, n)| {
-                let x = cad_from_robot.transform_point3(*p);
-                let Some((j, d)) = samples.index.nearest(x.as_vec3()) else {
-                    return 0.0;
-                };
-                let agree = cad_from_robot
-                    .transform_vector3(*n)
-                    .dot(samples.normals[j].as_dvec3());
-                let d = d as f64;
-                agree.max(0.0) * (-0.5 * d * d / (sigma * sigma)).exp()
-            })
-            .sum();
+        let score = coarse.score(&few, &pose, sigma);
         ranked.push((score, k, pose));
+    }
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    ranked.truncate(SAMPLED_SECOND);
+    for entry in &mut ranked {
+        entry.0 = coarse.score(&more, &entry.2, sigma);
     }
     ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     let cos_apart = (0.5 * SAMPLED_APART_DEG.to_radians()).cos();
@@ -1170,16 +1175,43 @@ fn sampled_poses(scan: &Scan, eye: DVec3, samples: &CadSamples) -> Vec<DAffine3>
         }
     }
     kept.into_iter()
-        .map(|pose| quick_icp(samples, &scan_points, pose, sigma))
+        .map(|pose| quick_icp(&coarse, &scan_points, pose, sigma))
         .collect()
 }
 
+/// A few thousand of the CAD's samples (points, outward normals) and their index.
+struct Coarse<'a> {
+    index: PointIndex,
+    points: &'a [(DVec3, DVec3)],
+}
+
+impl Coarse<'_> {
+    /// How well `pose` puts `scan_points` (robot frame, normals towards the camera) on the CAD:
+    /// the sum of a Gaussian of each point's distance to its nearest sample (`sigma_mm`),
+    /// weighted by the agreement of their normals.
+    fn score(&self, scan_points: &[(DVec3, DVec3)], pose: &DAffine3, sigma_mm: f64) -> f64 {
+        let cad_from_robot = pose.inverse();
+        scan_points
+            .iter()
+            .map(|(p, n)| {
+                let x = cad_from_robot.transform_point3(*p);
+                let Some((j, d)) = self.index.nearest(x.as_vec3()) else {
+                    return 0.0;
+                };
+                let agree = cad_from_robot.transform_vector3(*n).dot(self.points[j].1);
+                let d = d as f64;
+                agree.max(0.0) * (-0.5 * d * d / (sigma_mm * sigma_mm)).exp()
+            })
+            .sum()
+    }
+}
+
 /// A few ICP iterations of `pose` (CAD to robot) on `scan_points` (robot frame, normals towards
-/// the camera) against the CAD's samples: each point paired with the foot on its nearest
-/// sample's tangent plane (normals agreeing), the pairs farther than a shrinking distance
-/// (from 3 `sigma_mm` down to 2 mm) left out, Horn's closed form (as eq. 10).
+/// the camera) against a few thousand of the CAD's samples: each point paired with the foot on its nearest
+/// sample's tangent plane (normals agreeing), the pairs farther from that plane than a shrinking
+/// distance (from 3 `sigma_mm` down to 2 mm) left out, Horn's closed form (as eq. 10).
 fn quick_icp(
-    samples: &CadSamples,
+    samples: &Coarse<'_>,
     scan_points: &[(DVec3, DVec3)],
     mut pose: DAffine3,
     sigma_mm: f64,
@@ -1194,13 +1226,16 @@ fn quick_icp(
             let Some((j, d)) = samples.index.nearest(x.as_vec3()) else {
                 continue;
             };
-            let c = samples.points[j].as_dvec3();
-            let nc = samples.normals[j].as_dvec3();
-            if d as f64 > within || cad_from_robot.transform_vector3(*n).dot(nc) < NORMAL_AGREEMENT
+            let (c, nc) = samples.points[j];
+            let across = (x - c).dot(nc);
+            // The plane distance counts: the few samples lie a few mm apart.
+            if across.abs() > within
+                || d as f64 > 3.0 * within
+                || cad_from_robot.transform_vector3(*n).dot(nc) < NORMAL_AGREEMENT
             {
                 continue;
             }
-            let foot = x - nc * (x - c).dot(nc);
+            let foot = x - nc * across;
             acc.add(foot, *p, 1.0);
         }
         if acc.weight() < 10.0 {
