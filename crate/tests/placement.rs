@@ -87,7 +87,7 @@ fn bracket_clicks() -> Vec<Click> {
 }
 
 /// The open box (CAD frame, mm): a floor 160 x 100 x 8 (x in ±80, y in ±50, z in [0, 8]), two
-/// side walls 8 thick along its long edges and an end wall 8 thick at x = -80, all up to
+/// side walls 8 thick along its long edges up to z = 33, an end wall 8 thick at x = -80 up to
 /// z = 48, and a partition 6 thick at x in [16, 22] up to z = 38: a channel closed at one end
 /// with its second compartment open (no turn maps it onto itself).
 fn open_box() -> Mesh {
@@ -96,27 +96,28 @@ fn open_box() -> Mesh {
         common::cuboid_mm(0.5 * (min + max), 0.5 * (max - min), DMat3::IDENTITY)
     };
     let mut m = cuboid([-80.0, -50.0, 0.0], [80.0, 50.0, 8.0]);
-    m.merge_owned(cuboid([-80.0, -50.0, 8.0], [80.0, -42.0, 48.0]));
-    m.merge_owned(cuboid([-80.0, 42.0, 8.0], [80.0, 50.0, 48.0]));
+    m.merge_owned(cuboid([-80.0, -50.0, 8.0], [80.0, -42.0, 33.0]));
+    m.merge_owned(cuboid([-80.0, 42.0, 8.0], [80.0, 50.0, 33.0]));
     m.merge_owned(cuboid([-80.0, -42.0, 8.0], [-72.0, 42.0, 48.0]));
     m.merge_owned(cuboid([16.0, -42.0, 8.0], [22.0, 42.0, 38.0]));
     m
 }
 
-/// Clicks (CAD frame) on the box's floor 8 mm from the inner walls of the closed compartment
-/// (fillet toe lines along the partition's foot and the end wall's), aimed from above.
+/// Clicks (CAD frame) on the box's floor 8 mm from the inner faces that look towards +x
+/// (fillet toe lines along the end wall's foot and the partition's open side), aimed from
+/// above on the +x side, where the scanner looks from.
 fn open_box_clicks() -> Vec<Click> {
     [
-        (8.0, -25.0),
-        (8.0, 0.0),
-        (8.0, 25.0),
-        (-64.0, -25.0),
-        (-64.0, 25.0),
+        (-64.0, -20.0),
+        (-64.0, 20.0),
+        (30.0, -20.0),
+        (30.0, 0.0),
+        (30.0, 20.0),
     ]
     .iter()
     .map(|&(x, y)| {
         let aim = DVec3::new(x, y, 8.0);
-        let origin = aim + DVec3::new(0.0, 40.0, 192.0);
+        let origin = aim + DVec3::new(60.0, 0.0, 190.0);
         Click {
             origin: origin.to_array(),
             direction: (aim - origin).normalize().to_array(),
@@ -255,7 +256,7 @@ fn run_case(part: Part, model: Model, seed: u64, tally: &mut Tally) {
     let side = match part {
         Part::TJoint => towards_eye(),
         Part::Bracket => DVec3::new(0.0, 0.6, 0.8).normalize(),
-        Part::OpenBox => DVec3::new(0.2, 0.3, 0.93).normalize(),
+        Part::OpenBox => DVec3::new(0.45, 0.1, 0.89).normalize(),
     };
     let back = truth.transform_vector3((side + rng.unit_vector() * 0.45).normalize());
     let target = truth.transform_point3(weld_centre);
