@@ -74,7 +74,7 @@ enum Outcome {
 }
 
 /// Each of the ten scans placed from nothing: at least 9 within 0.2° / 0.5 mm of `bun.conf`,
-/// and none placed farther off (the rest refused).
+/// and none placed farther off (the rest refused); bun045 placed twice the same.
 #[test]
 fn bunny_is_placed_on_its_ten_range_scans_from_no_pose() {
     let (Some(conf), Some(cad)) = (
@@ -147,6 +147,21 @@ fn bunny_is_placed_on_its_ten_range_scans_from_no_pose() {
         eprintln!("{line}");
         table.push(line);
         outcomes.push(outcome);
+        if name == "bun045.ply" {
+            let again = place(
+                &pipeline,
+                &cad,
+                &scan,
+                &scanner_view(&scan),
+                &[],
+                &PlacementConfig::default(),
+            );
+            assert_eq!(
+                format!("{again:?}"),
+                format!("{result:?}"),
+                "{name}: the same files gave another placement"
+            );
+        }
     }
     let right = outcomes.iter().filter(|o| **o == Outcome::Right).count();
     let wrong = outcomes.iter().filter(|o| **o == Outcome::Wrong).count();
