@@ -379,7 +379,7 @@ pub enum RegistrationFailure {
 #[serde(tag = "reason", rename_all = "snake_case")]
 pub enum PlacementFailure {
     /// The scan shows too few flat faces at an angle to each other to fix the part's pose (and
-    /// is mostly flat: a curved scan is placed without faces).
+    /// is neither curved nor stepped: those are placed without a pair of faces).
     #[error("the scan shows {faces} flat face(s) of the part at an angle to each other, too little to place it: scan so that at least two faces meeting at an angle are in view (a plate and the web, or a plate and its side), or place it by three points")]
     TooLittle {
         /// Flat faces found in the scan that are not parallel to each other.

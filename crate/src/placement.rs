@@ -12,7 +12,9 @@
 //!    with the same angle between them (within a tolerance) whose scan segments fit inside the
 //!    CAD faces; a rotation is kept only when every large scan segment then has a CAD face of
 //!    its normal. On a curved scan (fewer than half of its points on its largest flat faces:
-//!    a curved surface cut into many small patches) a second source that needs no planes: a
+//!    a curved surface cut into many small patches), or when the pairs give nothing (parallel
+//!    faces at different heights only, a box seen from above), a second source that needs no
+//!    planes: a
 //!    fixed, even set of rotations over SO(3) (a super-Fibonacci spiral), each with the
 //!    translation that puts the centroid of the CAD's part facing the camera (a coarse depth
 //!    buffer along the view) on the scan's centroid, pre-scored on a few dozen scan points;
@@ -684,7 +686,8 @@ fn score(
 /// visibility from `view` at each candidate.
 ///
 /// Errors: [`PlacementFailure::TooLittle`] when the scan shows fewer than two faces at an
-/// angle and is not curved, [`PlacementFailure::NoFit`] when no candidate fits (a scan of another part).
+/// angle and is neither curved nor stepped (parallel faces at different heights),
+/// [`PlacementFailure::NoFit`] when no candidate fits (a scan of another part).
 pub fn place(
     pipeline: &Pipeline<'_>,
     cad: &Cad,
@@ -877,7 +880,8 @@ fn refine(
 }
 
 /// Candidate poses, deduplicated, in a deterministic order: from matched plane pairs, and on a
-/// curved scan (see [`is_curved`]) from a fixed set of rotations as well ([`sampled_poses`]).
+/// curved scan (see [`is_curved`]) or one where the pairs give none (parallel faces only) from
+/// a fixed set of rotations as well ([`sampled_poses`]).
 fn candidate_poses(
     scan: &Scan,
     eye: DVec3,
@@ -887,7 +891,7 @@ fn candidate_poses(
     config: &PlacementConfig,
 ) -> Vec<DAffine3> {
     let mut poses = plane_pair_poses(scan_faces, cad_faces, config);
-    if is_curved(scan, eye, scan_faces) {
+    if poses.is_empty() || is_curved(scan, eye, scan_faces) {
         poses.extend(sampled_poses(scan, eye, samples));
     }
     poses
@@ -989,10 +993,29 @@ const QUICK_ICP_ITERATIONS: usize = 20;
 
 /// The scan's fault when it shows too little of the part to place it: fewer than two flat
 /// faces at an angle (the number found), unless the scan is curved (a curved surface fixes the
-/// pose without faces; [`is_curved`]).
+/// pose without faces; [`is_curved`]) or shows parallel faces at different heights (a step:
+/// [`is_stepped`]).
 fn too_little(scan: &Scan, eye: DVec3, scan_faces: &[PlanarSegment]) -> Option<usize> {
     let directions = distinct_directions(scan_faces);
-    (directions < 2 && !is_curved(scan, eye, scan_faces)).then_some(directions)
+    (directions < 2 && !is_curved(scan, eye, scan_faces) && !is_stepped(scan_faces))
+        .then_some(directions)
+}
+
+/// Whether two of the scan's faces of at least 5 % of the largest's area are parallel (within
+/// 20°) and at least 5 mm apart: a floor and the tops of walls seen from above.
+fn is_stepped(scan_faces: &[PlanarSegment]) -> bool {
+    let largest = scan_faces.first().map_or(0.0, |f| f.area_mm2);
+    let large: Vec<&PlanarSegment> = scan_faces
+        .iter()
+        .filter(|f| f.area_mm2 >= 0.05 * largest)
+        .collect();
+    let cos_parallel = PARALLEL_DEG.to_radians().cos();
+    large.iter().enumerate().any(|(i, a)| {
+        large[i + 1..].iter().any(|b| {
+            a.normal.dot(b.normal) > cos_parallel
+                && a.normal.dot(b.centroid - a.centroid).abs() >= 5.0
+        })
+    })
 }
 
 /// Whether the scan is mostly curved: fewer than half of an even subset of its points (with
