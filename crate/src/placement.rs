@@ -14,11 +14,10 @@
 //!    its normal. On a curved scan (fewer than half of its points on its largest flat faces:
 //!    a curved surface cut into many small patches), or when the pairs give nothing (parallel
 //!    faces at different heights only, a box seen from above), a second source that needs no
-//!    planes: a
-//!    fixed, even set of rotations over SO(3) (a super-Fibonacci spiral), each with the
-//!    translation that puts the centroid of the CAD's part facing the camera (a coarse depth
-//!    buffer along the view) on the scan's centroid, pre-scored on a few dozen scan points;
-//!    the best few, well apart, moved by a quick ICP against the CAD's samples.
+//!    planes: a fixed, even set of rotations over SO(3) (a super-Fibonacci spiral), each with
+//!    the translation that puts the centroid of the CAD's part facing the camera (a coarse
+//!    depth buffer along the view) on the scan's centroid, pre-scored on a few dozen scan
+//!    points; the best few, well apart, moved by a quick ICP against the CAD's samples.
 //! 3. Translations from three independent planes where the scan shows them, else from the
 //!    matched pair's offsets and the segments' extents along their common line (centred, or
 //!    aligned at either end); poses deduplicated, pre-scored on a few hundred scan points and

@@ -1,11 +1,13 @@
-//! Automatic placement (issue 17): the CAD placed on a partial scan from no initial pose, at
-//! rotations uniform over SO(3) and translations up to 200 mm, scanned by the sample scanner
-//! and by parry's ray caster (a second model), with 0.05 mm noise and outliers. A case is
+//! Automatic placement (issue 17): the CAD (the T-joint, a bracket, an open box) placed on a
+//! partial scan from no initial pose, at rotations uniform over SO(3) and translations up to
+//! 200 mm, scanned by the sample scanner and by parry's ray caster (a second model), with
+//! 0.05 mm noise and outliers. A case is
 //! right when the normal chain run from the placement puts every weld point within 0.1 mm of
 //! the truth; a placement returned as placed that is wrong fails the test.
 //!
 //! `cargo test -p weldpath --test placement` runs a few seeded cases; the rate over many is
-//! `cargo test -p weldpath --test placement -- --ignored --nocapture`.
+//! `cargo test --release -p weldpath --test placement -- --ignored --nocapture` (the tally per
+//! part, then all).
 
 #![allow(clippy::unwrap_used)]
 
@@ -412,7 +414,7 @@ fn random_poses_are_placed_or_refused_never_wrong() {
 
 /// The rate over 25 seeds of each part and model (150 cases): printed, and no wrong placement.
 #[test]
-#[ignore = "the full rate measurement (about five minutes); run with --ignored --nocapture"]
+#[ignore = "the full rate measurement (about eight minutes in release on a loaded 2-core machine); run with --release --ignored --nocapture"]
 fn placement_success_rate() {
     let tally = run_cases(1..26);
     assert_eq!(tally.wrong, 0, "{tally:?}");
