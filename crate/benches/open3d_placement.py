@@ -144,7 +144,7 @@ def tally(results):
     right = sum(r["right"] for r in results)
     wrong = [r for r in results if not r["right"]]
     by_part = {}
-    for part in ("tjoint", "bracket"):
+    for part in ("tjoint", "bracket", "openbox"):
         of = [r for r in results if r["name"].startswith(part)]
         by_part[part] = {"cases": len(of), "right": sum(r["right"] for r in of)}
     return {"cases": len(results), "right": right, "wrong": len(wrong),

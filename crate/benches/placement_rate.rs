@@ -2,7 +2,7 @@
 //! (`crate/benches/open3d_placement.py`) on the same files.
 //!
 //! The cases are the test's (`crate/tests/placement.rs`), from the one generator in
-//! `crate/tests/common/placement_cases.rs`: the T-joint and the bracket × the sample scanner and
+//! `crate/tests/common/placement_cases.rs`: the T-joint, the bracket and the open box × the sample scanner and
 //! parry's ray caster × seeds 1..=N (`WELDPATH_BENCH_PLACEMENT_SEEDS`, default 10: 20 cases per
 //! part; a quick run takes 2), rotations uniform over SO(3), translations up to 200 mm, 0.05 mm
 //! noise and outliers. Written to `bench-output/placement/`: each part's CAD as binary STL
@@ -37,6 +37,7 @@ fn part_name(part: Part) -> &'static str {
     match part {
         Part::TJoint => "tjoint",
         Part::Bracket => "bracket",
+        Part::OpenBox => "openbox",
     }
 }
 
@@ -194,7 +195,7 @@ pub fn run(out: &Path, quick: bool) -> Value {
         "error": count("error"),
     });
     let mut by_part = serde_json::Map::new();
-    for part in ["tjoint", "bracket"] {
+    for part in ["tjoint", "bracket", "openbox"] {
         let of: Vec<&Value> = results
             .iter()
             .filter(|r| r["name"].as_str().is_some_and(|n| n.starts_with(part)))

@@ -44,8 +44,18 @@ def setting(s):
             + ''.join(f", then {mm} mm" for mm in s["icp_mm"]) + f" ({s['icp_iterations']} iterations)")
 
 
+# The generated parts (the case names' prefixes) and their names in the table.
+PARTS = (("tjoint", "T-joint"), ("bracket", "bracket"), ("openbox", "open box"))
+
+
+def of_part(by_part, key):
+    """A part's right/cases, or a dash when the run had none of it."""
+    p = by_part.get(key)
+    return frac(p["right"], p["cases"]) if p and p["cases"] else "–"
+
+
 def rows(ours, o3d):
-    head = ["method", "T-joint right", "bracket right", "all right", "refused: ambiguous",
+    head = ["method"] + [f"{label} right" for _, label in PARTS] + ["all right", "refused: ambiguous",
             "refused: other", "wrong", "wrong with fitness > 0.9", "median s per case"]
     out = [head]
     if ours:
@@ -53,8 +63,7 @@ def rows(ours, o3d):
         median = statistics.median(r["place_s"] for r in ours["results"]) if ours["results"] else None
         out.append([
             "weldpath `place` + the chain",
-            frac(bp["tjoint"]["right"], bp["tjoint"]["cases"]),
-            frac(bp["bracket"]["right"], bp["bracket"]["cases"]),
+            *(of_part(bp, key) for key, _ in PARTS),
             frac(t["right"], t["cases"]),
             str(t["ambiguous"]),
             str(t["too_little"] + t["no_fit"] + t["refused_by_chain"] + t["error"]),
@@ -70,8 +79,7 @@ def rows(ours, o3d):
             bp = t["by_part"]
             out.append([
                 label,
-                frac(bp["tjoint"]["right"], bp["tjoint"]["cases"]),
-                frac(bp["bracket"]["right"], bp["bracket"]["cases"]),
+                *(of_part(bp, key) for key, _ in PARTS),
                 frac(t["right"], t["cases"]),
                 "–", "–",
                 str(t["wrong"]),
@@ -102,7 +110,7 @@ def section(directory):
              + "._", "",
              markdown(rows(ours, o3d)), ""]
     if ours:
-        lines += [f"{ours['tally']['cases']} cases: the T-joint and the bracket × the sample scanner and parry's ray "
+        lines += [f"{ours['tally']['cases']} cases: the T-joint, the bracket and the open box × the sample scanner and parry's ray "
                   f"caster × seeds 1-{ours.get('seeds', '?')}; right = every weld point within 0.1 mm of the truth "
                   "(weldpath: after its whole chain, GO; Open3D: its pose after its ICP). weldpath refuses rather than "
                   "guess (ambiguous, too little, no fit, or the chain's NO-GO); Open3D always returns a pose.", ""]

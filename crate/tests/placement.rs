@@ -1,11 +1,13 @@
-//! Automatic placement (issue 17): the CAD placed on a partial scan from no initial pose, at
-//! rotations uniform over SO(3) and translations up to 200 mm, scanned by the sample scanner
-//! and by parry's ray caster (a second model), with 0.05 mm noise and outliers. A case is
+//! Automatic placement (issue 17): the CAD (the T-joint, a bracket, an open box) placed on a
+//! partial scan from no initial pose, at rotations uniform over SO(3) and translations up to
+//! 200 mm, scanned by the sample scanner and by parry's ray caster (a second model), with
+//! 0.05 mm noise and outliers. A case is
 //! right when the normal chain run from the placement puts every weld point within 0.1 mm of
 //! the truth; a placement returned as placed that is wrong fails the test.
 //!
 //! `cargo test -p weldpath --test placement` runs a few seeded cases; the rate over many is
-//! `cargo test -p weldpath --test placement -- --ignored --nocapture`.
+//! `cargo test --release -p weldpath --test placement -- --ignored --nocapture` (the tally per
+//! part, then all).
 
 #![allow(clippy::unwrap_used)]
 
@@ -146,25 +148,51 @@ fn run_case(part: Part, model: Model, seed: u64, tally: &mut Tally) {
     }
 }
 
+impl Tally {
+    /// One line: the counts and the mean time per case.
+    fn summary(&self) -> String {
+        format!(
+            "{} cases: {} right, {} wrong, {} ambiguous, {} too little, {} no fit, {} placed but NO-GO; {} placed within 0.1 mm; {:.2} s per case",
+            self.cases,
+            self.right,
+            self.wrong,
+            self.ambiguous,
+            self.too_little,
+            self.no_fit,
+            self.placed_no_go,
+            self.placed_within,
+            self.seconds / self.cases.max(1) as f64
+        )
+    }
+
+    fn add(&mut self, other: &Tally) {
+        self.cases += other.cases;
+        self.right += other.right;
+        self.wrong += other.wrong;
+        self.ambiguous += other.ambiguous;
+        self.too_little += other.too_little;
+        self.no_fit += other.no_fit;
+        self.placed_no_go += other.placed_no_go;
+        self.placed_within += other.placed_within;
+        self.seconds += other.seconds;
+    }
+}
+
+/// Every part and scanner model over `seeds`: the tally per part printed, and the total.
 fn run_cases(seeds: std::ops::Range<u64>) -> Tally {
     let mut tally = Tally::default();
-    for (part, model) in PARTS_MODELS {
-        for seed in seeds.clone() {
-            run_case(part, model, seed, &mut tally);
+    let mut lines = Vec::new();
+    for part in [Part::TJoint, Part::Bracket, Part::OpenBox] {
+        let mut of_part = Tally::default();
+        for (_, model) in PARTS_MODELS.iter().filter(|(p, _)| *p == part) {
+            for seed in seeds.clone() {
+                run_case(part, *model, seed, &mut of_part);
+            }
         }
+        lines.push(format!("{part:?}: {}", of_part.summary()));
+        tally.add(&of_part);
     }
-    eprintln!(
-        "{} cases: {} right, {} wrong, {} ambiguous, {} too little, {} no fit, {} placed but NO-GO; {} placed within 0.1 mm; {:.2} s per case",
-        tally.cases,
-        tally.right,
-        tally.wrong,
-        tally.ambiguous,
-        tally.too_little,
-        tally.no_fit,
-        tally.placed_no_go,
-        tally.placed_within,
-        tally.seconds / tally.cases.max(1) as f64
-    );
+    eprintln!("{}\nall: {}", lines.join("\n"), tally.summary());
     tally
 }
 
@@ -176,9 +204,9 @@ fn random_poses_are_placed_or_refused_never_wrong() {
     assert!(tally.right >= 1, "{tally:?}");
 }
 
-/// The rate over 25 seeds of each part and model (100 cases): printed, and no wrong placement.
+/// The rate over 25 seeds of each part and model (150 cases): printed, and no wrong placement.
 #[test]
-#[ignore = "the full rate measurement (about five minutes); run with --ignored --nocapture"]
+#[ignore = "the full rate measurement (about eight minutes in release on a loaded 2-core machine); run with --release --ignored --nocapture"]
 fn placement_success_rate() {
     let tally = run_cases(1..26);
     assert_eq!(tally.wrong, 0, "{tally:?}");

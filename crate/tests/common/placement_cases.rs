@@ -1,10 +1,10 @@
 //! The generated placement cases of issue 17, written once for the test
 //! (`crate/tests/placement.rs`) and the bench (`crate/benches/placement_rate.rs`, which
-//! includes `crate/tests/common/mod.rs` by `#[path]`): the T-joint and a bracket at rotations
+//! includes `crate/tests/common/mod.rs` by `#[path]`): the T-joint, a bracket and an open box at rotations
 //! uniform over SO(3) and translations up to 200 mm, scanned by the sample scanner or by
 //! parry's ray caster, with 0.05 mm noise and outliers.
 
-use glam::{DAffine3, DQuat, DVec3, Vec3};
+use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
 use weldpath::job::{Click, Config, View};
 use weldpath::mesh::Mesh;
 use weldpath::plan::{Cad, Scan};
@@ -45,12 +45,12 @@ pub fn bracket() -> Mesh {
     let mut m = super::cuboid_mm(
         DVec3::new(0.0, 0.0, 5.0),
         DVec3::new(75.0, 50.0, 5.0),
-        glam::DMat3::IDENTITY,
+        DMat3::IDENTITY,
     );
     m.merge_owned(super::cuboid_mm(
         DVec3::new(0.0, -45.0, 60.0),
         DVec3::new(75.0, 5.0, 50.0),
-        glam::DMat3::IDENTITY,
+        DMat3::IDENTITY,
     ));
     m.merge_owned(prism_x(
         [(-40.0, 10.0), (10.0, 10.0), (-40.0, 60.0)],
@@ -77,10 +77,51 @@ pub fn bracket_clicks() -> Vec<Click> {
         .collect()
 }
 
+/// The open box (CAD frame, mm): a floor 160 x 100 x 8 (x in ±80, y in ±50, z in [0, 8]), two
+/// side walls 8 thick along its long edges up to z = 33, an end wall 8 thick at x = -80 up to
+/// z = 48, and a partition 6 thick at x in [16, 22] up to z = 38: a channel closed at one end
+/// with its second compartment open (no turn maps it onto itself).
+pub fn open_box() -> Mesh {
+    let cuboid = |min: [f64; 3], max: [f64; 3]| {
+        let (min, max) = (DVec3::from_array(min), DVec3::from_array(max));
+        super::cuboid_mm(0.5 * (min + max), 0.5 * (max - min), DMat3::IDENTITY)
+    };
+    let mut m = cuboid([-80.0, -50.0, 0.0], [80.0, 50.0, 8.0]);
+    m.merge_owned(cuboid([-80.0, -50.0, 8.0], [80.0, -42.0, 33.0]));
+    m.merge_owned(cuboid([-80.0, 42.0, 8.0], [80.0, 50.0, 33.0]));
+    m.merge_owned(cuboid([-80.0, -42.0, 8.0], [-72.0, 42.0, 48.0]));
+    m.merge_owned(cuboid([16.0, -42.0, 8.0], [22.0, 42.0, 38.0]));
+    m
+}
+
+/// Clicks (CAD frame) on the box's floor 8 mm from the inner faces that look towards +x
+/// (fillet toe lines along the end wall's foot and the partition's open side), aimed from
+/// above on the +x side, where the scanner looks from.
+pub fn open_box_clicks() -> Vec<Click> {
+    [
+        (-64.0, -20.0),
+        (-64.0, 20.0),
+        (30.0, -20.0),
+        (30.0, 0.0),
+        (30.0, 20.0),
+    ]
+    .iter()
+    .map(|&(x, y)| {
+        let aim = DVec3::new(x, y, 8.0);
+        let origin = aim + DVec3::new(60.0, 0.0, 190.0);
+        Click {
+            origin: origin.to_array(),
+            direction: (aim - origin).normalize().to_array(),
+        }
+    })
+    .collect()
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Part {
     TJoint,
     Bracket,
+    OpenBox,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,6 +141,10 @@ pub fn cad_of(part: Part) -> (Cad, Vec<Click>) {
         Part::Bracket => (
             Cad::from_mesh(bracket(), "bracket.stl", String::new()).unwrap(),
             bracket_clicks(),
+        ),
+        Part::OpenBox => (
+            Cad::from_mesh(open_box(), "open-box.stl", String::new()).unwrap(),
+            open_box_clicks(),
         ),
     }
 }
@@ -167,11 +212,13 @@ pub fn scan_of(part: &Mesh, target: DVec3, back: DVec3, model: Model, seed: u64)
 }
 
 /// Every (part, model) pair, in the order the test and the bench run them.
-pub const PARTS_MODELS: [(Part, Model); 4] = [
+pub const PARTS_MODELS: [(Part, Model); 6] = [
     (Part::TJoint, Model::Sample),
     (Part::TJoint, Model::Parry),
     (Part::Bracket, Model::Sample),
     (Part::Bracket, Model::Parry),
+    (Part::OpenBox, Model::Sample),
+    (Part::OpenBox, Model::Parry),
 ];
 
 /// One generated case: the part at a random pose (seeded), its weld points, and its scan.
@@ -210,6 +257,7 @@ pub fn case(part: Part, model: Model, seed: u64) -> Case {
     let side = match part {
         Part::TJoint => towards_eye(),
         Part::Bracket => DVec3::new(0.0, 0.6, 0.8).normalize(),
+        Part::OpenBox => DVec3::new(0.45, 0.1, 0.89).normalize(),
     };
     let back = truth.transform_vector3((side + rng.unit_vector() * 0.45).normalize());
     let target = truth.transform_point3(weld_centre);
