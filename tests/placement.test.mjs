@@ -150,7 +150,7 @@ function boxScan( half, offset, eye ) {
 	return out.join( '\n' ) + '\n';
 }
 
-test( 'a symmetric box seen at a corner, a weld point at a corner: the page asks to choose; Register waits', async () => {
+test( 'a symmetric box seen at a corner, a weld point at a corner: the page asks to choose; Register waits, then GO and the XML from the chosen one', async () => {
 	const page = app.page;
 	const half = [ 100, 60, 30 ];
 	const offset = [ 40, 25, 10 ];
@@ -209,6 +209,16 @@ test( 'a symmetric box seen at a corner, a weld point at a corner: the page asks
 	await dialog.waitFor( { state: 'hidden' } );
 	assert.deepEqual( await pose(), choice.placements[ right ].robotFromCad );
 	assert.equal( await button( 'Register' ).isEnabled(), true, 'Register once a placement is chosen' );
+
+	// The chosen placement goes through the chain: Register is GO, the weld point where the
+	// scanned box has it, and the XML exported.
+	await button( 'Register' ).click();
+	assert.match( await waitForVerdict( page ), /^GO\b/ );
+	const xml = await download( page, 'Export XML' );
+	const welds = [ ...xml.text.matchAll( /<weld\b[^>]*\bx="([^"]+)"[^>]*\by="([^"]+)"[^>]*\bz="([^"]+)"/g ) ].map( ( m ) => m.slice( 1, 4 ).map( Number ) );
+	assert.equal( welds.length, 1, 'one weld point in the XML' );
+	const off = distance( welds[ 0 ], truthWeld );
+	assert.ok( off < 0.1, `the exported weld point is ${off.toFixed( 3 )} mm from the truth` );
 } );
 
 test( 'Place by three points: three taps on the CAD, three on the scan; Esc cancels', async () => {
