@@ -456,10 +456,12 @@ impl Points {
         }
         // Normals only when every one is a usable direction (PCL writes NaN where it could not
         // estimate one); otherwise they are recomputed downstream, as for a file without them.
+        // Normalised in f64: in f32 the squared length of a tiny (or huge) but valid vector
+        // underflows (or overflows) and the "unit" vector comes out far from unit length.
         let normals = self.normals.and_then(|normals| {
             normals
                 .iter()
-                .map(|n| n.try_normalize())
+                .map(|n| n.as_dvec3().try_normalize().map(|u| u.as_vec3()))
                 .collect::<Option<Vec<Vec3>>>()
         });
         Ok(Mesh {
@@ -773,6 +775,23 @@ mod tests {
             .expect_err("short")
             .to_string();
         assert!(e.contains("values") && e.contains("p.pcd"), "{e}");
+    }
+
+    /// Issue 16 (found by `make fuzz-smoke`): a normal of tiny components is still a direction,
+    /// and comes out of unit length (in f32 its squared length underflowed); a zero normal
+    /// drops the file's normals (recomputed downstream).
+    #[test]
+    fn tiny_normals_come_out_unit_length() {
+        let text = b"FIELDS x y z normal_x normal_y normal_z\nSIZE 4 4 4 4 4 4\nTYPE F F F F F F\nWIDTH 2\nPOINTS 2\nDATA ascii\n0 0 0 1e-22 2e-22 -2e-22\n1 0 0 3e30 0 4e30\n";
+        let m = read(text, "n.pcd").expect("read");
+        let normals = m.normals.expect("normals kept");
+        for n in &normals {
+            assert!((n.length() - 1.0).abs() < 1e-6, "{n:?}");
+        }
+        assert!((normals[0] - Vec3::new(1.0, 2.0, -2.0) / 3.0).length() < 1e-6);
+        assert!((normals[1] - Vec3::new(0.6, 0.0, 0.8)).length() < 1e-6);
+        let zero = b"FIELDS x y z normal_x normal_y normal_z\nSIZE 4 4 4 4 4 4\nTYPE F F F F F F\nWIDTH 1\nPOINTS 1\nDATA ascii\n0 0 0 0 0 0\n";
+        assert!(read(zero, "z.pcd").expect("read").normals.is_none());
     }
 
     #[test]
