@@ -37,7 +37,13 @@ function precacheList() {
 test( 'the first visit installs the service worker with the whole app shell cached', async () => {
 	const page = app.page;
 	const cached = await page.evaluate( async () => {
+		// `ready` resolves once there is an active worker, which may still be activating (its
+		// activate handler clearing old caches): wait for it to finish.
 		const registration = await navigator.serviceWorker.ready;
+		const active = registration.active;
+		if ( active.state !== 'activated' ) {
+			await new Promise( ( resolve ) => active.addEventListener( 'statechange', () => active.state === 'activated' && resolve() ) );
+		}
 		const names = await caches.keys();
 		const urls = [];
 		for ( const name of names ) for ( const r of await ( await caches.open( name ) ).keys() ) urls.push( new URL( r.url ).pathname );
