@@ -112,14 +112,7 @@ pub fn scene() -> Result<Scene, String> {
 
 /// The corners of `mesh`'s bounding box; `None` for an empty mesh.
 pub fn corners_of(mesh: &Mesh) -> Option<[DVec3; 8]> {
-    let b = mesh.aabb()?;
-    Some(std::array::from_fn(|i| {
-        DVec3::new(
-            if i & 1 == 0 { b.min.x } else { b.max.x },
-            if i & 2 == 0 { b.min.y } else { b.max.y },
-            if i & 4 == 0 { b.min.z } else { b.max.z },
-        )
-    }))
+    Some(mesh.aabb()?.corners())
 }
 
 // ---------------------------------------------------------------------------------------------

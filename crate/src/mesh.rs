@@ -56,6 +56,18 @@ impl Aabb {
         (self.max - self.min).length()
     }
 
+    /// The eight corners: corner `i` takes max x when bit 0 of `i` is set, max y for bit 1, max
+    /// z for bit 2.
+    pub fn corners(&self) -> [DVec3; 8] {
+        std::array::from_fn(|i| {
+            DVec3::new(
+                if i & 1 == 0 { self.min.x } else { self.max.x },
+                if i & 2 == 0 { self.min.y } else { self.max.y },
+                if i & 4 == 0 { self.min.z } else { self.max.z },
+            )
+        })
+    }
+
     /// Centre of the box.
     pub fn center(&self) -> DVec3 {
         (self.min + self.max) * 0.5

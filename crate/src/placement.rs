@@ -1168,22 +1168,13 @@ fn sort_placements(placements: &mut [Placement]) {
     });
 }
 
-/// The points whose displacement tells placements apart: the weld points, else the CAD box's
-/// corners.
-fn marks(cad: &Cad, weld_points_cad: &[DVec3]) -> Vec<DVec3> {
+/// The points (CAD frame) whose displacement tells placements apart: the weld points, else the
+/// CAD box's corners.
+pub fn marks(cad: &Cad, weld_points_cad: &[DVec3]) -> Vec<DVec3> {
     if !weld_points_cad.is_empty() {
         return weld_points_cad.to_vec();
     }
-    let b = cad.aabb;
-    (0..8)
-        .map(|i| {
-            DVec3::new(
-                if i & 1 == 0 { b.min.x } else { b.max.x },
-                if i & 2 == 0 { b.min.y } else { b.max.y },
-                if i & 4 == 0 { b.min.z } else { b.max.z },
-            )
-        })
-        .collect()
+    cad.aabb.corners().to_vec()
 }
 
 /// The placements (best first) with those that put every mark within `within_mm` of where a

@@ -184,13 +184,7 @@ impl<'a> Icp<'a> {
         let aabb = Aabb::from_points(model.points.iter().map(|p| p.as_dvec3())).ok_or(
             Error::Registration(RegistrationFailure::TooFewVisible { visible: 0 }),
         )?;
-        let corners_in_cad = std::array::from_fn(|i| {
-            DVec3::new(
-                if i & 1 == 0 { aabb.min.x } else { aabb.max.x },
-                if i & 2 == 0 { aabb.min.y } else { aabb.max.y },
-                if i & 4 == 0 { aabb.min.z } else { aabb.max.z },
-            )
-        });
+        let corners_in_cad = aabb.corners();
         let subset = subsample(scan.points.len(), config.max_points, 0x1c9);
         let model_spacing_mm = median_spacing(&model.points, &model_index);
         let scan_spacing_mm = scan.spacing_mm;
@@ -554,16 +548,7 @@ mod tests {
             .visibility(&cad, &view, DAffine3::IDENTITY, None, &mut NoHooks)
             .unwrap()
             .surface;
-        let b = cad.aabb;
-        let corners: Vec<DVec3> = (0..8)
-            .map(|i| {
-                DVec3::new(
-                    if i & 1 == 0 { b.min.x } else { b.max.x },
-                    if i & 2 == 0 { b.min.y } else { b.max.y },
-                    if i & 4 == 0 { b.min.z } else { b.max.z },
-                )
-            })
-            .collect();
+        let corners = cad.aabb.corners();
         let mut rng = Rng::new(99);
         for case in 0..12u64 {
             let deg = rng.uniform(0.5, 6.0);

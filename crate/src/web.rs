@@ -2080,23 +2080,6 @@ struct PlaceProgress {
     stage: &'static str,
 }
 
-/// The points whose shift tells placements apart: the weld points, else the CAD box's corners.
-fn shift_marks(cad: &Cad, weld_points_cad: &[DVec3]) -> Vec<DVec3> {
-    if !weld_points_cad.is_empty() {
-        return weld_points_cad.to_vec();
-    }
-    let b = cad.aabb;
-    (0..8)
-        .map(|i| {
-            DVec3::new(
-                if i & 1 == 0 { b.min.x } else { b.max.x },
-                if i & 2 == 0 { b.min.y } else { b.max.y },
-                if i & 4 == 0 { b.min.z } else { b.max.z },
-            )
-        })
-        .collect()
-}
-
 fn placement_out(p: &Placement, best: &DAffine3, marks: &[DVec3]) -> PlacementOut {
     let weld_shift_mm = marks
         .iter()
@@ -2197,7 +2180,7 @@ impl Session {
             if state.borrow().generation != generation {
                 return Err(Error::Sequence(Sequence::FilesChanged).into());
             }
-            let marks = shift_marks(&cad, &welds);
+            let marks = crate::placement::marks(&cad, &welds);
             let out = match &placed {
                 Placed::Placed { placement, .. } => PlacedOut {
                     result: "placed",
