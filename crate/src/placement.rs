@@ -987,12 +987,13 @@ impl<'a, 'p> Placer<'a, 'p> {
         let settings = pipeline.config();
         let eye = DVec3::from_array(view.eye);
         let scan_faces = scan_planes(scan, eye, config.segment_points);
-        if let Some(faces) = too_little(scan, eye, &scan_faces) {
+        let curved = is_curved(scan, eye, &scan_faces);
+        if let Some(faces) = too_little(&scan_faces, curved) {
             return Err(fail(PlacementFailure::TooLittle { faces }));
         }
         let (cad_faces, _) = cad_faces(&cad.mesh);
         let samples = CadSamples::new(&cad.mesh);
-        let poses = candidate_poses(scan, eye, &scan_faces, &cad_faces, &samples, config);
+        let poses = candidate_poses(scan, eye, &scan_faces, curved, &cad_faces, &samples, config);
         let candidates = poses.len();
 
         // Pre-score every pose on a few dozen points, the best 150 again on a few hundred (3 mm,
@@ -1244,18 +1245,19 @@ fn refine(
 }
 
 /// Candidate poses, deduplicated, in a deterministic order: from matched plane pairs, and on a
-/// curved scan (see [`is_curved`]) or one where the pairs give none (parallel faces only) from
-/// a fixed set of rotations as well ([`sampled_poses`]).
+/// `curved` scan (see [`is_curved`]) or one where the pairs give none (parallel faces only)
+/// from a fixed set of rotations as well ([`sampled_poses`]).
 fn candidate_poses(
     scan: &Scan,
     eye: DVec3,
     scan_faces: &[PlanarSegment],
+    curved: bool,
     cad_faces: &[PlanarSegment],
     samples: &CadSamples,
     config: &PlacementConfig,
 ) -> Vec<DAffine3> {
     let mut poses = plane_pair_poses(scan_faces, cad_faces, config);
-    if poses.is_empty() || is_curved(scan, eye, scan_faces) {
+    if poses.is_empty() || curved {
         poses.extend(sampled_poses(scan, eye, samples));
     }
     poses
@@ -1356,13 +1358,12 @@ const QUICK_ICP_POINTS: usize = 200;
 const QUICK_ICP_ITERATIONS: usize = 20;
 
 /// The scan's fault when it shows too little of the part to place it: fewer than two flat
-/// faces at an angle (the number found), unless the scan is curved (a curved surface fixes the
-/// pose without faces; [`is_curved`]) or shows parallel faces at different heights (a step:
-/// [`is_stepped`]).
-fn too_little(scan: &Scan, eye: DVec3, scan_faces: &[PlanarSegment]) -> Option<usize> {
+/// faces at an angle (the number found), unless the scan is `curved` (a curved surface fixes
+/// the pose without faces; [`is_curved`]) or shows parallel faces at different heights (a
+/// step: [`is_stepped`]).
+fn too_little(scan_faces: &[PlanarSegment], curved: bool) -> Option<usize> {
     let directions = distinct_directions(scan_faces);
-    (directions < 2 && !is_curved(scan, eye, scan_faces) && !is_stepped(scan_faces))
-        .then_some(directions)
+    (directions < 2 && !curved && !is_stepped(scan_faces)).then_some(directions)
 }
 
 /// Whether two of the scan's faces of at least 5 % of the largest's area are parallel (within
