@@ -269,40 +269,6 @@ impl Bench {
 // ---------------------------------------------------------------------------------------------
 // Geometry helpers
 
-/// Splits every triangle of `mesh` into `n * n` (each edge into `n` parts): the same surface
-/// with `n²` times the triangles, same winding. Vertices are not shared between the original
-/// triangles (the STL file is a soup anyway).
-fn subdivide(mesh: &Mesh, n: usize) -> Mesh {
-    let mut out = Mesh::default();
-    out.positions
-        .reserve(mesh.triangles.len() * (n + 1) * (n + 2) / 2);
-    out.triangles.reserve(mesh.triangles.len() * n * n);
-    for i in 0..mesh.triangles.len() {
-        let [a, b, c] = mesh.triangle(i).map(|p| p.as_dvec3());
-        let base = out.positions.len() as u32;
-        // Vertex (u, v), u + v <= n, at a + (b - a) u / n + (c - a) v / n; row u holds n + 1 - u.
-        let mut row_start = Vec::with_capacity(n + 2);
-        for u in 0..=n {
-            row_start.push(out.positions.len() as u32 - base);
-            for v in 0..=(n - u) {
-                let p = a + (b - a) * (u as f64 / n as f64) + (c - a) * (v as f64 / n as f64);
-                out.positions.push(p.as_vec3());
-            }
-        }
-        let at = |u: usize, v: usize| base + row_start[u] + v as u32;
-        for u in 0..n {
-            for v in 0..(n - u) {
-                out.triangles.push([at(u, v), at(u + 1, v), at(u, v + 1)]);
-                if u + v + 1 < n {
-                    out.triangles
-                        .push([at(u + 1, v), at(u + 1, v + 1), at(u, v + 1)]);
-                }
-            }
-        }
-    }
-    out
-}
-
 /// The seam stages on the fine CAD and a scan: the finder's build, following the +y bead's
 /// toe (where the bead meets the base plate) over 200 mm at 0.1 mm steps (2,001 points), and
 /// each point found on the scan at the registered pose `t` (two fitted faces).
@@ -649,7 +615,7 @@ fn main() {
     if only("placement") {
         let scene = cases::scene().expect("the scene");
         let n = ((FINE_TRIANGLES as f64 / scene.coarse.triangles.len() as f64).sqrt()).round();
-        let stl = io::stl::write_binary(&subdivide(&scene.coarse, n as usize), "fine");
+        let stl = io::stl::write_binary(&scene.coarse.subdivided(n as usize), "fine");
         // The wasm side's run of this part reads it.
         bench.write(&cad_file("fine"), &stl);
         let fine = io::read_cad(&stl, "cad_fine.stl", Units::Mm).expect("the fine CAD");
@@ -668,7 +634,7 @@ fn main() {
         corners,
     } = cases::scene().expect("the scene");
     let n = ((FINE_TRIANGLES as f64 / coarse.triangles.len() as f64).sqrt()).round() as usize;
-    let fine_soup = subdivide(&coarse, n);
+    let fine_soup = coarse.subdivided(n);
     bench.write(
         &cad_file("coarse"),
         &io::stl::write_binary(&coarse, "weldpath bench: T-joint, coarse, mm"),

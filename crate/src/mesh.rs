@@ -144,6 +144,41 @@ impl Mesh {
         ]
     }
 
+    /// Every triangle split into `n * n` (each edge into `n` parts): the same surface with `n²`
+    /// times the triangles, the same winding. Vertices are not shared between the original
+    /// triangles (a triangle soup, as an STL file is); normals and faces are not carried over.
+    pub fn subdivided(&self, n: usize) -> Mesh {
+        let mut out = Mesh::default();
+        out.positions
+            .reserve(self.triangles.len() * (n + 1) * (n + 2) / 2);
+        out.triangles.reserve(self.triangles.len() * n * n);
+        for i in 0..self.triangles.len() {
+            let [a, b, c] = self.triangle(i).map(|p| p.as_dvec3());
+            let base = out.positions.len() as u32;
+            // Vertex (u, v), u + v <= n, at a + (b - a) u / n + (c - a) v / n; row u holds
+            // n + 1 - u.
+            let mut row_start = Vec::with_capacity(n + 2);
+            for u in 0..=n {
+                row_start.push(out.positions.len() as u32 - base);
+                for v in 0..=(n - u) {
+                    let p = a + (b - a) * (u as f64 / n as f64) + (c - a) * (v as f64 / n as f64);
+                    out.positions.push(p.as_vec3());
+                }
+            }
+            let at = |u: usize, v: usize| base + row_start[u] + v as u32;
+            for u in 0..n {
+                for v in 0..(n - u) {
+                    out.triangles.push([at(u, v), at(u + 1, v), at(u, v + 1)]);
+                    if u + v + 1 < n {
+                        out.triangles
+                            .push([at(u + 1, v), at(u + 1, v + 1), at(u, v + 1)]);
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// Unit normal of triangle `i` (right-hand rule), `None` for a zero-area triangle.
     pub fn face_normal(&self, i: usize) -> Option<DVec3> {
         let [a, b, c] = self.triangle(i).map(|p| p.as_dvec3());
@@ -500,6 +535,34 @@ fn hash_cell(cell: [i64; 3]) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn subdivided_is_the_same_surface_with_n_squared_triangles() {
+        let mesh = Mesh {
+            positions: vec![
+                Vec3::ZERO,
+                Vec3::new(30.0, 0.0, 0.0),
+                Vec3::new(0.0, 20.0, 0.0),
+                Vec3::new(0.0, 0.0, 10.0),
+            ],
+            triangles: vec![[0, 2, 1], [0, 1, 3]],
+            normals: None,
+            faces: None,
+        };
+        let area_and_normal = |m: &Mesh| {
+            (0..m.triangles.len()).fold(DVec3::ZERO, |sum, i| {
+                let [a, b, c] = m.triangle(i).map(|p| p.as_dvec3());
+                sum + 0.5 * (b - a).cross(c - a)
+            })
+        };
+        let fine = mesh.subdivided(4);
+        assert_eq!(fine.triangles.len(), 2 * 16);
+        assert_eq!(fine.positions.len(), 2 * 15);
+        // Same winding and area: the summed area vectors agree.
+        assert!((area_and_normal(&fine) - area_and_normal(&mesh)).length() < 1e-3);
+        let b = fine.aabb().expect("box");
+        assert_eq!((b.min, b.max), (DVec3::ZERO, DVec3::new(30.0, 20.0, 10.0)));
+    }
 
     #[test]
     fn ray_entry_hits_the_near_face() {

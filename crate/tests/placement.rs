@@ -19,7 +19,6 @@ use common::placement_cases::{
 use glam::{DAffine3, DMat3, DVec3};
 use weldpath::error::{Error, PlacementFailure};
 use weldpath::job::Config;
-use weldpath::mesh::Mesh;
 use weldpath::placement::{place, place_by_points, Placed, PlacementConfig, Placer};
 use weldpath::plan::{Cad, Pipeline, Scan};
 use weldpath::rng::Rng;
@@ -545,34 +544,6 @@ fn symmetric_part_is_ambiguous_unless_the_weld_points_map_onto_themselves() {
     }
 }
 
-/// Every triangle of `mesh` split into `n * n` (each edge into `n` parts): the same surface.
-fn subdivided(mesh: &Mesh, n: usize) -> Mesh {
-    let mut out = Mesh::from_points(Vec::new());
-    for i in 0..mesh.triangles.len() {
-        let [a, b, c] = mesh.triangle(i).map(|p| p.as_dvec3());
-        let base = out.positions.len() as u32;
-        let mut row_start = Vec::with_capacity(n + 1);
-        for u in 0..=n {
-            row_start.push(out.positions.len() as u32 - base);
-            for v in 0..=(n - u) {
-                let p = a + (b - a) * (u as f64 / n as f64) + (c - a) * (v as f64 / n as f64);
-                out.positions.push(p.as_vec3());
-            }
-        }
-        let at = |u: usize, v: usize| base + row_start[u] + v as u32;
-        for u in 0..n {
-            for v in 0..(n - u) {
-                out.triangles.push([at(u, v), at(u + 1, v), at(u, v + 1)]);
-                if u + v + 1 < n {
-                    out.triangles
-                        .push([at(u + 1, v), at(u + 1, v + 1), at(u, v + 1)]);
-                }
-            }
-        }
-    }
-    out
-}
-
 /// A large CAD (the T-joint split into over 200,000 triangles) takes the candidates' faster
 /// visibility (a vertex-clustered copy's depth buffer, issue 17): placed from no pose at a
 /// random pose with the weld points within 0.1 mm of the truth.
@@ -584,7 +555,7 @@ fn large_cad_is_placed_through_its_coarser_copy() {
     let n = (250_000.0 / coarse.mesh.triangles.len() as f64)
         .sqrt()
         .ceil() as usize;
-    let cad = Cad::from_mesh(subdivided(&coarse.mesh, n), "fine.stl", String::new()).unwrap();
+    let cad = Cad::from_mesh(coarse.mesh.subdivided(n), "fine.stl", String::new()).unwrap();
     assert!(cad.mesh.triangles.len() >= 200_000);
     let clicks = sample::sample_job(1).job.clicks;
     let welds: Vec<DVec3> = common::tag(&coarse, &clicks, &config)
