@@ -10,7 +10,7 @@
 
 mod common;
 
-use glam::{DAffine3, DMat3, DQuat, DVec3};
+use glam::DVec3;
 use weldpath::error::Error;
 use weldpath::io::Units;
 use weldpath::job::{Config, View};
@@ -30,24 +30,6 @@ const SCANS: [&str; 10] = [
     "chin.ply",
     "ear_back.ply",
 ];
-
-/// `world_from_scan` (mm) of scan `name` from `bun.conf`: `p_world = R(q)ᵀ p_scan + t`.
-fn world_from_scan(conf: &str, name: &str) -> DAffine3 {
-    let line = conf
-        .lines()
-        .find(|l| l.split_whitespace().nth(1) == Some(name))
-        .unwrap();
-    let v: Vec<f64> = line
-        .split_whitespace()
-        .skip(2)
-        .map(|x| x.parse().unwrap())
-        .collect();
-    let q = DQuat::from_xyzw(v[3], v[4], v[5], v[6]).normalize();
-    DAffine3::from_mat3_translation(
-        DMat3::from_quat(q).transpose(),
-        DVec3::new(v[0], v[1], v[2]) * 1000.0,
-    )
-}
 
 /// The camera on the scanner's axis, 500 mm out along +z from the scan's centroid, looking at
 /// it (the scanner looks along -z of its frame).
@@ -97,7 +79,7 @@ fn bunny_is_placed_on_its_ten_range_scans_from_no_pose() {
             return;
         };
         let scan = Scan::from_bytes(&bytes, name, Units::M).unwrap();
-        let truth = world_from_scan(&conf, name).inverse();
+        let truth = common::bunny_world_from_scan(&conf, name).inverse();
         let result = place(
             &pipeline,
             &cad,

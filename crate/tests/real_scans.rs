@@ -9,7 +9,7 @@
 //! along the ray, from the moved point to the scan point the ray was aimed through.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use glam::{DAffine3, DMat3, DQuat, DVec3};
+use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use weldpath::io::Units;
 use weldpath::job::{Click, Config};
@@ -34,24 +34,6 @@ const SCANS: [&str; 10] = [
 
 /// Clicks per scan and mode.
 const CLICKS: usize = 48;
-
-/// `world_from_scan` (mm) of scan `name` from `bun.conf`: `p_world = R(q)ᵀ p_scan + t`.
-fn world_from_scan(conf: &str, name: &str) -> DAffine3 {
-    let line = conf
-        .lines()
-        .find(|l| l.split_whitespace().nth(1) == Some(name))
-        .unwrap();
-    let v: Vec<f64> = line
-        .split_whitespace()
-        .skip(2)
-        .map(|x| x.parse().unwrap())
-        .collect();
-    let q = DQuat::from_xyzw(v[3], v[4], v[5], v[6]).normalize();
-    DAffine3::from_mat3_translation(
-        DMat3::from_quat(q).transpose(),
-        DVec3::new(v[0], v[1], v[2]) * 1000.0,
-    )
-}
 
 /// The scanner looks along -z of each scan's own frame (its points face +z).
 const VIEW: DVec3 = DVec3::new(0.0, 0.0, -1.0);
@@ -181,7 +163,7 @@ impl Tally {
 /// With the CAD: each click tagged on the zipper mesh (CAD frame), moved onto the scan at the
 /// true pose as `evaluate` does.
 fn with_cad(data: &Stanford, name: &str, scan: &Scan, config: &Config) -> Tally {
-    let robot_from_cad = world_from_scan(&data.conf, name).inverse();
+    let robot_from_cad = common::bunny_world_from_scan(&data.conf, name).inverse();
     let cad_from_robot = robot_from_cad.inverse();
     let pipeline = Pipeline::new(config);
     // The CAD's first hit along the aimed ray must be the aimed point's surface.
@@ -292,7 +274,7 @@ fn rays_through_holes_in_a_real_scan_are_refused() {
     let config = Config::default();
     let name = "bun045.ply";
     let full = load_scan(name);
-    let robot_from_cad = world_from_scan(&data.conf, name).inverse();
+    let robot_from_cad = common::bunny_world_from_scan(&data.conf, name).inverse();
     let cad_from_robot = robot_from_cad.inverse();
     let pipeline = Pipeline::new(&config);
     let aimed = aimed_points(&full, 6, 5, |_| true);
@@ -355,7 +337,7 @@ fn the_chain_on_a_real_scan_from_the_truth_and_off_it() {
     let config = Config::default();
     let name = "bun045.ply";
     let scan = load_scan(name);
-    let truth = world_from_scan(&data.conf, name).inverse();
+    let truth = common::bunny_world_from_scan(&data.conf, name).inverse();
     let cad_from_robot = truth.inverse();
     let centre = scan.points.iter().map(|p| p.as_dvec3()).sum::<DVec3>() / scan.points.len() as f64;
     let view = weldpath::job::View {
@@ -515,7 +497,7 @@ fn rays_through_real_holes_are_refused() {
     // middle, from the scan's interlaced passes.)
     for name in ["top2.ply", "chin.ply"] {
         let scan = load_scan(name);
-        let robot_from_cad = world_from_scan(&data.conf, name).inverse();
+        let robot_from_cad = common::bunny_world_from_scan(&data.conf, name).inverse();
         let cad_from_robot = robot_from_cad.inverse();
         for (hole, normal) in real_holes(name, 30) {
             tried += 1;

@@ -89,6 +89,25 @@ pub fn shared_data_dir() -> String {
         .unwrap_or_else(|_| format!("{}/../../shared/data", env!("CARGO_MANIFEST_DIR")))
 }
 
+/// `world_from_scan` (mm) of the Stanford bunny's range scan `name` from `bun.conf` (`conf`, its
+/// text: `bmesh NAME tx ty tz qx qy qz qw`, metres): `p_world = R(q)ᵀ p_scan + t`.
+pub fn bunny_world_from_scan(conf: &str, name: &str) -> DAffine3 {
+    let line = conf
+        .lines()
+        .find(|l| l.split_whitespace().nth(1) == Some(name))
+        .unwrap();
+    let v: Vec<f64> = line
+        .split_whitespace()
+        .skip(2)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let q = glam::DQuat::from_xyzw(v[3], v[4], v[5], v[6]).normalize();
+    DAffine3::from_mat3_translation(
+        DMat3::from_quat(q).transpose(),
+        DVec3::new(v[0], v[1], v[2]) * 1000.0,
+    )
+}
+
 /// The bytes of `relative` under `../shared/data` (the real CAD parts and scans kept beside the
 /// clone), or None when it is not there: the test then skips its checks on that file and says
 /// so on the terminal even when it passes. Under `CI` (where `shared/` is always beside the
