@@ -685,4 +685,50 @@ impl PlacementCase {
             corners_of(mesh).map_or(f64::INFINITY, |c| c.iter().map(off).fold(0.0, f64::max));
         (welds, corners)
     }
+
+    /// How `placed` (a placement of this case's scan on `mesh`) came out against the truth.
+    pub fn judge(
+        &self,
+        placed: &weldpath::error::Result<weldpath::placement::Placed>,
+        mesh: &Mesh,
+    ) -> PlacementVerdict {
+        use weldpath::placement::Placed;
+        let (result, placement, candidates) = match placed {
+            Ok(Placed::Placed {
+                placement,
+                candidates,
+            }) => ("placed", Some(placement), *candidates),
+            Ok(Placed::Ambiguous { best, .. }) => ("ambiguous", Some(best), 0),
+            Err(_) => ("failed", None, 0),
+        };
+        let (weld_mm, corner_mm) = placement.map_or((f64::INFINITY, f64::INFINITY), |p| {
+            self.errors_mm(&p.robot_from_cad, mesh)
+        });
+        PlacementVerdict {
+            result,
+            candidates,
+            fitness: placement.map(|p| p.fitness),
+            weld_mm,
+            corner_mm,
+            right: result == "placed"
+                && weld_mm <= PLACEMENT_RIGHT_MM
+                && corner_mm <= PLACEMENT_RIGHT_MM,
+        }
+    }
+}
+
+/// [`PlacementCase::judge`]'s answer.
+pub struct PlacementVerdict {
+    /// "placed", "ambiguous" or "failed".
+    pub result: &'static str,
+    /// Candidate poses generated (0 unless placed).
+    pub candidates: usize,
+    /// The (best) placement's fitness.
+    pub fitness: Option<f64>,
+    /// The worst weld point's distance from the truth, mm (infinite without a placement).
+    pub weld_mm: f64,
+    /// The worst box corner's distance from the truth, mm.
+    pub corner_mm: f64,
+    /// Placed, with every weld point and corner within [`PLACEMENT_RIGHT_MM`].
+    pub right: bool,
 }

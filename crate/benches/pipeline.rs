@@ -1113,7 +1113,7 @@ fn bench_placement(
     coarse: &Mesh,
     clicks: &[weldpath::job::Click],
 ) {
-    use weldpath::placement::{self, Placed, PlacementConfig};
+    use weldpath::placement::{self, PlacementConfig};
     let case = cases::PlacementCase::new(coarse, clicks).expect("the placement case");
     let scan = Scan::from_mesh(case.scan.clone(), "scan_placement.ply", String::new());
     let config = Config::default();
@@ -1139,20 +1139,14 @@ fn bench_placement(
             &settings,
         )
     });
-    let (result, placement, candidates) = match &placed {
-        Ok(Placed::Placed {
-            placement,
-            candidates,
-        }) => ("placed", Some(placement), *candidates),
-        Ok(Placed::Ambiguous { best, .. }) => ("ambiguous", Some(best), 0),
-        Err(_) => ("failed", None, 0),
-    };
-    let (weld_mm, corner_mm) = placement.map_or((f64::INFINITY, f64::INFINITY), |p| {
-        case.errors_mm(&p.robot_from_cad, &cad_fine.mesh)
-    });
-    let right = result == "placed"
-        && weld_mm <= cases::PLACEMENT_RIGHT_MM
-        && corner_mm <= cases::PLACEMENT_RIGHT_MM;
+    let cases::PlacementVerdict {
+        result,
+        candidates,
+        fitness,
+        weld_mm,
+        corner_mm,
+        right,
+    } = case.judge(&placed, &cad_fine.mesh);
     eprintln!(
         "place_1m: {result} ({candidates} candidates), weld points {weld_mm:.4} mm and box corners {corner_mm:.4} mm from the truth: {}",
         if right { "placed right" } else { "NOT placed right" }
@@ -1163,7 +1157,7 @@ fn bench_placement(
         json!({"triangles": cad_fine.mesh.triangles.len(), "scan_points": scan.points.len(),
                "result": result, "candidates": candidates, "placed_right": right,
                "weld_err_mm": round(weld_mm, 5), "corner_err_mm": round(corner_mm, 5),
-               "fitness": placement.map(|p| round(p.fitness, 4)),
+               "fitness": fitness.map(|f| round(f, 4)),
                "scan_planes_ms": round(scan_planes_ms, 2), "cad_planes_ms": round(cad_planes_ms, 2),
                "seed": cases::PLACEMENT_SEED,
                "note": "placement::place from no pose, default settings; the CAD and the scan loaded"}),

@@ -618,7 +618,7 @@ impl Bench {
     /// (every weld point and box corner within 0.1 mm of the truth). Returns the results' JSON
     /// text.
     pub fn placement(&mut self) -> Result<String, JsError> {
-        use weldpath::placement::{self, Placed, PlacementConfig};
+        use weldpath::placement::{self, PlacementConfig};
         let file = cad_file("fine");
         let bytes = self.file(&file)?.to_vec();
         let mesh = io::read_cad(&bytes, &file, Units::Mm).map_err(js_error)?;
@@ -639,20 +639,14 @@ impl Bench {
                 &settings,
             )
         });
-        let (result, best, candidates) = match &placed {
-            Ok(Placed::Placed {
-                placement,
-                candidates,
-            }) => ("placed", Some(placement), *candidates),
-            Ok(Placed::Ambiguous { best, .. }) => ("ambiguous", Some(best), 0),
-            Err(_) => ("failed", None, 0),
-        };
-        let (weld_mm, corner_mm) = best.map_or((f64::INFINITY, f64::INFINITY), |p| {
-            case.errors_mm(&p.robot_from_cad, &cad.mesh)
-        });
-        let right = result == "placed"
-            && weld_mm <= cases::PLACEMENT_RIGHT_MM
-            && corner_mm <= cases::PLACEMENT_RIGHT_MM;
+        let cases::PlacementVerdict {
+            result,
+            candidates,
+            fitness,
+            weld_mm,
+            corner_mm,
+            right,
+        } = case.judge(&placed, &cad.mesh);
         let mut out = Map::new();
         out.insert(
             "place_1m".into(),
@@ -660,6 +654,7 @@ impl Bench {
                 json!({"triangles": cad.mesh.triangles.len(), "scan_points": scan.points.len(),
                              "result": result, "candidates": candidates, "placed_right": right,
                              "weld_err_mm": round(weld_mm, 5), "corner_err_mm": round(corner_mm, 5),
+                             "fitness": fitness.map(|f| round(f, 4)),
                              "seed": cases::PLACEMENT_SEED}),
             ),
         );
